@@ -1,0 +1,1 @@
+"""Reserved for the distributed system (see the project issues); empty for now."""
