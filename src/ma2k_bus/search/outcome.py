@@ -1,0 +1,106 @@
+"""What a search returns: a status value and its statistics."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class Status(enum.Enum):
+    """How a search ended. Only SOLVED carries a path."""
+
+    SOLVED = "solved"
+    NO_PATH = "no_path"            # OPEN exhausted: no free path on this graph
+    NODE_LIMIT = "node_limit"      # nodes generated reached the limit
+    TIME_LIMIT = "time_limit"      # the deadline passed
+    INVALID_START = "invalid_start"
+    INVALID_GOAL = "invalid_goal"
+    ABORTED = "aborted"            # the stop condition asked to stop
+
+
+def branching_factor(nodes: int, length: int) -> float | None:
+    """The effective branching factor B solving B + B² + … + B^L = T (seed §6.4.3).
+
+    None when it is undefined (L = 0 or T = 0). Solved by bisection to 1e-12.
+    """
+    if length <= 0 or nodes <= 0:
+        return None
+    if nodes <= length:  # B ≤ 1: the sum is ≤ L; solve on (0, 1]
+        lo, hi = 0.0, 1.0
+    else:
+        lo, hi = 1.0, max(2.0, float(nodes))
+
+    def total(b: float) -> float:
+        if abs(b - 1.0) < 1e-15:
+            return float(length)
+        # b (b^L - 1) / (b - 1), computed in logs to avoid overflow for large b
+        log_sum = math.log(b) + length * math.log(b) if b > 1 else 0.0
+        if b > 1 and log_sum > 700:
+            return math.inf
+        return b * (b ** length - 1.0) / (b - 1.0)
+
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if total(mid) < nodes:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchStats:
+    """Counters of one search. ``nodes_generated`` is the seed's T: successors that met the
+    rules' precondition (in range, collision-free state and motion), repeats included."""
+
+    nodes_generated: int
+    nodes_expanded: int
+    nodes_stored: int
+    repeats: int
+    redirects: int
+    revised_descendants: int
+    path_length: int           # L: arcs from the root to the final node
+    cost: float                # g of the final node = step × L
+    wall_time_s: float
+
+    @property
+    def penetration(self) -> float | None:
+        """P = L / T."""
+        return self.path_length / self.nodes_generated if self.nodes_generated else None
+
+    @property
+    def branching_factor(self) -> float | None:
+        return branching_factor(self.nodes_generated, self.path_length)
+
+    @property
+    def nodes_per_second(self) -> float | None:
+        return self.nodes_generated / self.wall_time_s if self.wall_time_s > 0 else None
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["penetration"] = self.penetration
+        d["branching_factor"] = self.branching_factor
+        d["nodes_per_second"] = self.nodes_per_second
+        return d
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchResult:
+    """Outcome of one search. ``path`` is (L + 1, 3) integer reference units from the root
+    to the final node (empty unless SOLVED); ``reason`` says in words why it ended."""
+
+    status: Status
+    path: NDArray[np.int64]
+    stats: SearchStats
+    reason: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
