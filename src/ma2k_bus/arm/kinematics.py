@@ -158,11 +158,46 @@ def wrist_centre(model: ArmModel, q: ArrayLike) -> NDArray[np.float64]:
     return np.stack([px, py, pz], axis=-1)
 
 
+def has_planar_arm(model: ArmModel) -> bool:
+    """True when waist/shoulder/elbow have the MA2000 (PUMA-like) structure: a1 = 0,
+    alpha1 = +90°, d2 = d3 = 0, alpha2 = alpha3 = 0, so that the wrist centre is
+    ``(r cos t1, r sin t1, d1 + a2 sin t2 + a3 sin(t2 + t3))``, ``r = a2 cos t2 + a3 cos(t2 + t3)``."""
+    j = model.joints
+    return (abs(j[0].a) < _TOL and abs(j[0].alpha - math.pi / 2) < _TOL
+            and abs(j[1].d) < _TOL and abs(j[2].d) < _TOL
+            and abs(j[1].alpha) < _TOL and abs(j[2].alpha) < _TOL)
+
+
+def wrist_centre_fast(model: ArmModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`wrist_centre` in closed form for models where :func:`has_planar_arm` holds."""
+    j1, j2, j3 = model.joints[:3]
+    t1 = q[..., 0] + j1.offset
+    t2 = q[..., 1] + j2.offset
+    t23 = t2 + q[..., 2] + j3.offset
+    r = j2.a * np.cos(t2) + j3.a * np.cos(t23)
+    out = np.empty(q.shape[:-1] + (3,))
+    out[..., 0] = r * np.cos(t1)
+    out[..., 1] = r * np.sin(t1)
+    out[..., 2] = j1.d + j2.a * np.sin(t2) + j3.a * np.sin(t23)
+    return out
+
+
+def wrist_lipschitz(model: ArmModel) -> float:
+    """A bound (mm per reference unit) on how far the wrist centre moves when no joint of
+    waist, shoulder, elbow moves more than one unit: ``sum_i lever_i · rad_per_unit_i``, with
+    ``lever_i`` the sum of the link lengths (|a|, |d|) from joint i to the wrist centre."""
+    j = model.joints
+    rpu = model.rad_per_unit
+    total = 0.0
+    for i in range(3):
+        lever = sum(abs(j[k].a) for k in range(i, 3)) + sum(abs(j[k].d) for k in range(i + 1, 3))
+        total += lever * float(rpu[i])
+    return total
+
+
 def _check_structure(model: ArmModel) -> None:
     j = model.joints
-    ok = (abs(j[0].a) < _TOL and abs(j[0].alpha - math.pi / 2) < _TOL
-          and abs(j[1].d) < _TOL and abs(j[2].d) < _TOL
-          and abs(j[1].alpha) < _TOL and abs(j[2].alpha) < _TOL
+    ok = (has_planar_arm(model)
           and abs(j[3].alpha + math.pi / 2) < _TOL and abs(j[4].alpha - math.pi / 2) < _TOL
           and abs(j[1].a) > _TOL and abs(j[2].a) > _TOL)
     if not ok:

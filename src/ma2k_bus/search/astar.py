@@ -59,13 +59,14 @@ from numpy.typing import ArrayLike, NDArray
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.outcome import SearchResult, SearchStats, Status
 
-StateFree = Callable[[NDArray[np.float64]], NDArray[np.bool_]]
+Clearance = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 MotionFree = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]
 StopCondition = Callable[[], "Status | None"]
 
 OPEN, CLOSED = 1, 0
 _DENSE_GRID_LIMIT = 1 << 24  # cells; 64 MiB of int32 at most
 _NO_NODE = -1
+_NONE_RANK = int(np.iinfo(np.int64).max)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -131,67 +132,122 @@ def deadline(seconds: float | None) -> StopCondition | None:
     return stop
 
 
+class _SparseCells(dict[int, int]):
+    """Cell → node map for grids too large to hold densely; missing cells read as empty."""
+
+    def __missing__(self, key: int) -> int:
+        return 0
+
+
 class RepeatIndex:
-    """Finds the stored node nearest to a point within the repeat tolerance (see module doc)."""
+    """Finds the stored node nearest to a point within the repeat tolerance (see module doc).
+
+    The index keeps its own copy of the node coordinates, row ``id + 1`` for node ``id``;
+    row 0 is a sentinel far outside the C-space, so an empty cell (which holds 0) is never
+    within the tolerance. A dense grid answers a batch with a dozen numpy operations; the
+    sparse map (small tolerances, whose grids would be too large) answers point by point.
+    """
+
+    _FAR = 1 << 20
 
     def __init__(self, tolerance: int, units_max: int) -> None:
         self.tolerance = tolerance
         self.cell = tolerance + 1
         k = units_max // self.cell + 3  # one padding cell on each side
+        self._k = k
         self._mult = np.array([k * k, k, 1], dtype=np.int64)
         reach = 1 if tolerance > 0 else 0
-        self._offsets = np.array([(dx * k + dy) * k + dz for dx, dy, dz in
-                                  product(range(-reach, reach + 1), repeat=3)], dtype=np.int64)
-        self._dense = k ** 3 <= _DENSE_GRID_LIMIT
-        self._grid = np.full(k ** 3 if self._dense else 0, _NO_NODE, dtype=np.int32)
-        self._map: dict[int, int] = {}
+        offsets = [(dx * k + dy) * k + dz for dx, dy, dz in product(range(-reach, reach + 1), repeat=3)]
+        self._offsets = tuple(offsets)
+        self._offsets_np = np.array(offsets, dtype=np.int64)
+        self._dense: NDArray[np.int32] | None = None
+        self._sparse = _SparseCells()
+        if k ** 3 <= _DENSE_GRID_LIMIT:
+            self._dense = np.zeros(k ** 3, dtype=np.int32)
+        self._coords = np.full((1024, 3), self._FAR, dtype=np.int64)
+        self._size = 0
 
-    def keys(self, points: NDArray[np.int64]) -> NDArray[np.int64]:
-        return (points // self.cell + 1) @ self._mult
+    def key(self, q: tuple[int, int, int]) -> int:
+        """The cell of one point."""
+        c, k = self.cell, self._k
+        return ((q[0] // c + 1) * k + q[1] // c + 1) * k + q[2] // c + 1
 
-    def candidates(self, keys: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Node ids in the cells around each key, (m, n_offsets), −1 where empty."""
-        cells = keys[:, None] + self._offsets[None, :]
-        if self._dense:
-            return self._grid[cells].astype(np.int64)
-        get = self._map.get
-        return np.array([[get(c, _NO_NODE) for c in row] for row in cells.tolist()],
-                        dtype=np.int64).reshape(cells.shape)
-
-    def insert(self, key: int, node: int) -> None:
-        if self._dense:
-            self._grid[key] = node
+    def insert(self, q: tuple[int, int, int], node: int) -> None:
+        """Add ``node`` (ids are given in order 0, 1, 2, …) at ``q``."""
+        if node + 1 >= len(self._coords):
+            grown = np.full((2 * len(self._coords), 3), self._FAR, dtype=np.int64)
+            grown[:len(self._coords)] = self._coords
+            self._coords = grown
+        self._coords[node + 1] = q
+        self._size = node + 1
+        if self._dense is not None:
+            self._dense[self.key(q)] = node + 1
         else:
-            self._map[key] = node
+            self._sparse[self.key(q)] = node + 1
+
+    def nearest(self, points: list[tuple[int, int, int]]) -> list[tuple[int, int]]:
+        """For each point, the stored node nearest to it within the tolerance and its
+        Chebyshev distance, ``(-1, tolerance + 1)`` when there is none; ties go to the lower
+        node id."""
+        if self._dense is None:
+            return [self._nearest_one(q) for q in points]
+        pts = np.array(points, dtype=np.int64)
+        rows = self._dense[((pts // self.cell + 1) @ self._mult)[:, None] + self._offsets_np]
+        dist = np.abs(self._coords[rows] - pts[:, None, :]).max(axis=2)
+        tol, miss = self.tolerance, (_NO_NODE, self.tolerance + 1)
+        out = []
+        for b in ((dist << 32) | rows).min(axis=1).tolist():
+            d = b >> 32
+            out.append(miss if d > tol else ((b & 0xFFFFFFFF) - 1, d))
+        return out
+
+    def _nearest_one(self, q: tuple[int, int, int]) -> tuple[int, int]:
+        cells, coords, tol = self._sparse, self._coords, self.tolerance
+        base = self.key(q)
+        best, best_d = 0, tol + 1
+        for off in self._offsets:
+            row = cells[base + off]
+            if row:
+                d = int(np.abs(coords[row] - q).max())
+                if d < best_d or (d == best_d and row < best):
+                    best, best_d = row, d
+        return (best - 1, best_d) if best else (_NO_NODE, tol + 1)
 
     @property
     def nbytes(self) -> int:
-        return int(self._grid.nbytes)
+        """Memory held by the index (the sparse map's size is an estimate)."""
+        grid = self._dense.nbytes if self._dense is not None else len(self._sparse) * 100
+        return int(grid + self._coords.nbytes)
 
 
 class Tree:
     """One direction of search: nodes, OPEN, CLOSED and the production rules.
 
-    ``root`` and ``target`` are integer reference units (3,). ``motion_free(a, b)`` answers
-    for arrays of motions (N, 3) → (N,) whether each is collision-free, end state included.
+    ``root`` and ``target`` are integer reference units (3,). ``clearance(q)`` answers for
+    configurations (N, 3) a Chebyshev radius of free configurations around each (< 0 where
+    it collides); ``motion_free(a, b)`` answers for motions (N, 3) → (N,) whether each is
+    collision-free, end state included. A node whose clearance exceeds one step has all six
+    successors and their motions free, so they are not checked again.
     """
 
     def __init__(self, root: ArrayLike, target: ArrayLike, config: SearchConfig,
-                 motion_free: MotionFree) -> None:
+                 clearance: Clearance, motion_free: MotionFree) -> None:
         self.config = config
+        self.clearance_of = clearance
         self.motion_free = motion_free
         self.root = np.asarray(root, dtype=np.int64).reshape(3)
         self.target = np.asarray(target, dtype=np.int64).reshape(3)
-        self._target_f = tuple(float(v) for v in self.target)
-        self._axis = (self.target - self.root).astype(np.float64)
-        self._axis_norm = float(np.linalg.norm(self._axis))
-        self._fixed_rules = self._rules(self.root) if config.triad == "fixed" else None
+        self._root_t = tuple(int(v) for v in self.root)
+        self._target_t = tuple(int(v) for v in self.target)
+        self._axis = tuple(t - r for t, r in zip(self._target_t, self._root_t))
+        self._axis_norm = math.sqrt(sum(c * c for c in self._axis))
+        self._fixed_rules = self._rules(self._root_t) if config.triad == "fixed" else None
+        self.xyz = array("i")
         self.index = RepeatIndex(config.tolerance, config.units_max)
-        self._cap = 1024
-        self.coords = np.zeros((self._cap, 3), dtype=np.int64)
         self.parent = array("i")
         self.depth = array("i")
         self.h = array("d")
+        self.clear = array("d")
         self.status = bytearray()
         self.first_child = array("i")
         self.next_sibling = array("i")
@@ -201,74 +257,81 @@ class Tree:
         self.repeats = 0
         self.redirects = 0
         self.revised = 0
-        self._add_node(self.root, _NO_NODE, 0, float(self._heuristic(self.root[None, :])[0]))
+        root_node = self._add_node(self._root_t, _NO_NODE, 0)
+        self.clear[root_node] = float(clearance(self.root[None, :].astype(np.float64))[0])
 
     # --- nodes -------------------------------------------------------------------------
     def __len__(self) -> int:
         return len(self.parent)
 
-    def _add_node(self, q: NDArray[np.int64], parent: int, depth: int, h: float) -> int:
+    def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
         node = len(self.parent)
-        if node == self._cap:
-            self._cap *= 2
-            grown = np.zeros((self._cap, 3), dtype=np.int64)
-            grown[:node] = self.coords[:node]
-            self.coords = grown
-        self.coords[node] = q
+        self.xyz.extend(q)
+        h = self.heuristic(q)
         self.parent.append(parent)
         self.depth.append(depth)
         self.h.append(h)
+        self.clear.append(0.0)
         self.status.append(OPEN)
         self.next_sibling.append(self.first_child[parent] if parent >= 0 else _NO_NODE)
         self.first_child.append(_NO_NODE)
         if parent >= 0:
             self.first_child[parent] = node
-        self.index.insert(int(self.index.keys(q[None, :])[0]), node)
+        self.index.insert(q, node)
         heapq.heappush(self.open, (self.config.step * depth + h, h, node))
         return node
+
+    def coords(self, node: int) -> tuple[int, int, int]:
+        i = 3 * node
+        return self.xyz[i], self.xyz[i + 1], self.xyz[i + 2]
+
+    def coords_array(self, first: int = 0, stop: int | None = None) -> NDArray[np.float64]:
+        """Coordinates of nodes ``first..stop-1`` as a float (n, 3) array (a copy)."""
+        stop = len(self) if stop is None else stop
+        return np.array(self.xyz[3 * first:3 * stop], dtype=np.float64).reshape(-1, 3)
 
     def path_to_root(self, node: int) -> NDArray[np.int64]:
         """Coordinates from ``node`` back to the root, (depth + 1, 3)."""
         chain = []
         while node != _NO_NODE:
-            chain.append(node)
+            chain.append(self.coords(node))
             node = self.parent[node]
-        return self.coords[chain].copy()
+        return np.array(chain, dtype=np.int64).reshape(-1, 3)
 
     # --- rules and heuristic ------------------------------------------------------------
-    def _rules(self, q: NDArray[np.int64]) -> NDArray[np.int64]:
-        """The six rule vectors at q, rounded to whole units: rows +V1, +V2, +V3, −V1, −V2, −V3."""
-        tx, ty, tz = self._target_f if self._fixed_rules is None else self._target_f
-        src = self.root if self.config.triad == "fixed" else q
-        dx, dy, dz = tx - float(src[0]), ty - float(src[1]), tz - float(src[2])
+    def _rules(self, q: tuple[int, int, int]) -> list[tuple[int, int, int]]:
+        """The six rule vectors at q, rounded to whole units: +V1, +V2, +V3, −V1, −V2, −V3."""
+        t = self._target_t
+        dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
         norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if norm == 0.0:
-            e1 = (1.0, 0.0, 0.0)
-        else:
-            e1 = (dx / norm, dy / norm, dz / norm)
+        e1 = (dx / norm, dy / norm, dz / norm) if norm else (1.0, 0.0, 0.0)
         horiz = math.hypot(e1[0], e1[1])
         theta = math.atan2(e1[1], e1[0]) if horiz > 1e-12 else 0.0
         e2 = (-math.sin(theta), math.cos(theta), 0.0)
-        e3 = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+        e3 = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+              e1[0] * e2[1] - e1[1] * e2[0])
         step = self.config.step
         rows = []
         for e in (e1, e2, e3):
             scale = step / max(abs(e[0]), abs(e[1]), abs(e[2]))
-            rows.append([math.floor(c * scale + 0.5) for c in e])
-        v = np.array(rows, dtype=np.int64)
-        return np.concatenate([v, -v])
+            rows.append((math.floor(e[0] * scale + 0.5), math.floor(e[1] * scale + 0.5),
+                         math.floor(e[2] * scale + 0.5)))
+        return rows + [(-a, -b, -c) for a, b, c in rows]
 
-    def _heuristic(self, pts: NDArray[np.int64]) -> NDArray[np.float64]:
-        """h for points (m, 3): K1·|α| (degrees) + K2·(distance to the goal region)."""
+    def heuristic(self, q: tuple[int, int, int]) -> float:
+        """h(q) = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
         cfg = self.config
-        d = np.abs(pts - self.target).max(axis=1).astype(np.float64)
-        h = cfg.k2 * np.maximum(0.0, d - cfg.radius)
-        if cfg.k1 and self._axis_norm > 0:
-            rel = (pts - self.root).astype(np.float64)
-            norms = np.sqrt((rel * rel).sum(axis=1))
-            cos = np.divide(rel @ self._axis, norms * self._axis_norm,
-                            out=np.ones(len(pts)), where=norms > 0)
-            h += cfg.k1 * np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        t = self._target_t
+        d = max(abs(q[0] - t[0]), abs(q[1] - t[1]), abs(q[2] - t[2]))
+        h = cfg.k2 * max(0.0, d - cfg.radius)
+        if cfg.k1 and self._axis_norm:
+            r = self._root_t
+            rel = (q[0] - r[0], q[1] - r[1], q[2] - r[2])
+            norm = math.sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2])
+            if norm:
+                a = self._axis
+                cos = (rel[0] * a[0] + rel[1] * a[1] + rel[2] * a[2]) / (norm * self._axis_norm)
+                h += cfg.k1 * math.degrees(math.acos(min(1.0, max(-1.0, cos))))
         return h
 
     # --- the search loop ----------------------------------------------------------------
@@ -284,65 +347,63 @@ class Tree:
 
     def reaches_target(self, node: int) -> bool:
         """The termination test: close enough to the target, with a free motion to it."""
-        q = self.coords[node]
-        if float(np.abs(q - self.target).max()) >= self.config.radius:
+        q = self.coords(node)
+        t = self._target_t
+        if max(abs(q[0] - t[0]), abs(q[1] - t[1]), abs(q[2] - t[2])) >= self.config.radius:
             return False
-        if np.array_equal(q, self.target):
+        if q == t:
             return True
-        return bool(self.motion_free(q[None, :].astype(np.float64),
-                                     self.target[None, :].astype(np.float64))[0])
+        return bool(self.motion_free(np.array([q], dtype=np.float64),
+                                     np.array([t], dtype=np.float64))[0])
 
     def expand(self, node: int) -> None:
         """Apply the six rules to ``node`` (already CLOSED) and set the pointers."""
         cfg = self.config
-        q = self.coords[node]
+        q = self.coords(node)
+        umax = cfg.units_max
         rules = self._fixed_rules if self._fixed_rules is not None else self._rules(q)
-        succ = q + rules
-        inside = ((succ >= 0) & (succ <= cfg.units_max)).all(axis=1)
-        succ = succ[inside]
-        if len(succ):
-            ok = self.motion_free(np.broadcast_to(q.astype(np.float64), succ.shape), succ.astype(np.float64))
-            succ = succ[ok]
+        succ_t = [(q[0] + a, q[1] + b, q[2] + c) for a, b, c in rules]
+        succ_t = [s for s in succ_t if 0 <= min(s) and max(s) <= umax]
         self.expanded += 1
-        if not len(succ):
+        if not succ_t:
             return
-        self.generated += len(succ)
+        if self.clear[node] <= cfg.step:  # successors not all inside the free ball
+            succ = np.array(succ_t, dtype=np.float64)
+            ok = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64), succ.shape), succ)
+            succ_t = [s for s, good in zip(succ_t, ok.tolist()) if good]
+            if not succ_t:
+                return
+        self.generated += len(succ_t)
         tol = cfg.tolerance
-        keys = self.index.keys(succ)
-        cand = self.index.candidates(keys)
-        dist = np.abs(self.coords[np.maximum(cand, 0)] - succ[:, None, :]).max(axis=2)
-        rank = np.where((cand >= 0) & (dist <= tol), (dist << 32) + cand, np.iinfo(np.int64).max)
-        best = rank.min(axis=1)
-        nearest = np.where(best == np.iinfo(np.int64).max, _NO_NODE, best & 0xFFFFFFFF)
-        near_dist = np.where(nearest >= 0, best >> 32, tol + 1)
-        hs = self._heuristic(succ)
         new_depth = self.depth[node] + 1
-        siblings: list[int] = []
-        for i in range(len(succ)):
-            s = succ[i]
-            m, md = int(nearest[i]), int(near_dist[i])
-            for sib in siblings:  # nodes added by this expansion are not in `cand`
-                sd = int(np.abs(self.coords[sib] - s).max())
-                if sd <= tol and (sd < md or (sd == md and sib < m)):
+        added: list[tuple[int, tuple[int, int, int]]] = []
+        for s, (m, md) in zip(succ_t, self.index.nearest(succ_t)):
+            for sib, o in added:  # nodes added by this expansion are not in the lookup
+                sd = max(abs(o[0] - s[0]), abs(o[1] - s[1]), abs(o[2] - s[2]))
+                if sd <= tol and (m == _NO_NODE or sd < md or (sd == md and sib < m)):
                     m, md = sib, sd
             if m == _NO_NODE:
-                siblings.append(self._add_node(s, node, new_depth, float(hs[i])))
+                added.append((self._add_node(s, node, new_depth), s))
                 continue
             self.repeats += 1
             if new_depth < self.depth[m] and self._free_arc(node, m):
                 self._redirect(m, node, new_depth)
+        if added:  # new nodes have consecutive ids
+            first = added[0][0]
+            clear = self.clearance_of(self.coords_array(first, first + len(added)))
+            for (n, _), c in zip(added, clear.tolist()):
+                self.clear[n] = c
 
     def _free_arc(self, a: int, b: int) -> bool:
-        return bool(self.motion_free(self.coords[a][None, :].astype(np.float64),
-                                     self.coords[b][None, :].astype(np.float64))[0])
+        return bool(self.motion_free(np.array([self.coords(a)], dtype=np.float64),
+                                     np.array([self.coords(b)], dtype=np.float64))[0])
 
     def _redirect(self, m: int, new_parent: int, new_depth: int) -> None:
         """Point ``m`` at ``new_parent`` and revise ``m`` and its descendants' g."""
         self.redirects += 1
         old_parent = self.parent[m]
-        # unlink m from its old parent's children
         prev, c = _NO_NODE, self.first_child[old_parent]
-        while c != m:
+        while c != m:  # unlink m from its old parent's children
             prev, c = c, self.next_sibling[c]
         if prev == _NO_NODE:
             self.first_child[old_parent] = self.next_sibling[m]
@@ -374,9 +435,13 @@ class Tree:
             path_length=length, cost=float(self.config.step * length), wall_time_s=wall_time_s)
 
 
-def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, state_free: StateFree,
+def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, clearance: Clearance,
            motion_free: MotionFree, should_stop: StopCondition | None = None) -> SearchResult:
     """Sequential A* from ``start`` to ``goal`` (integer reference units, (3,)).
+
+    ``clearance`` and ``motion_free`` are the collision model (see :class:`Tree`);
+    ``should_stop`` is polled after every expansion and ends the search with the status it
+    returns (e.g. :func:`deadline`).
 
     Returns a :class:`SearchResult`; never raises for a search outcome (bad parameters raise
     :class:`ConfigError` when the config is built).
@@ -390,14 +455,14 @@ def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, state_fre
             reason = f"{which} must be 3 integer reference units, got {q!r}"
         elif np.any(arr < 0) or np.any(arr > config.units_max):
             reason = f"{which} {arr.astype(int).tolist()} is outside 0..{config.units_max}"
-        elif not bool(state_free(arr[None, :])[0]):
+        elif not float(clearance(arr[None, :])[0]) >= 0:
             reason = f"{which} {arr.astype(int).tolist()} is in collision"
         if reason:
             stats = SearchStats(nodes_generated=0, nodes_expanded=0, nodes_stored=0, repeats=0,
                                 redirects=0, revised_descendants=0, path_length=0, cost=0.0,
                                 wall_time_s=time.perf_counter() - t0)
             return SearchResult(status=bad, path=empty, stats=stats, reason=reason)
-    tree = Tree(start, goal, config, motion_free)
+    tree = Tree(start, goal, config, clearance, motion_free)
     while True:
         node = tree.pop_best()
         if node is None:

@@ -1,37 +1,51 @@
 """Collision as a function of a configuration, and motion validation between two of them.
 
-The planner sees only the two protocols :class:`StateValidator` and :class:`MotionValidator`;
+The planner sees only the :class:`StateValidator` and :class:`MotionValidator` protocols;
 the default state model is the seed's (wrist centre only, :class:`WristCentreModel`). A
-whole-arm model implements the same ``free`` method.
+whole-arm model implements the same two methods.
 
 Configurations here are **reference units** (0–999), real-valued, of the first three
 joints (waist, shoulder, elbow), shape (N, 3).
+
+``clearance`` is what lets the search skip work far from obstacles: it is a Chebyshev
+radius in reference units around a configuration inside which *every* configuration is
+free (negative where the configuration itself collides). The wrist-centre model derives
+it from the wrist centre's distance to the nearest forbidden region and a Lipschitz bound
+of the wrist centre's motion per unit (:func:`ma2k_bus.arm.kinematics.wrist_lipschitz`).
+A model that cannot bound it returns 0 for free configurations.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.arm.kinematics import wrist_centre
+from ma2k_bus.arm.kinematics import has_planar_arm, wrist_centre, wrist_centre_fast, wrist_lipschitz
 from ma2k_bus.arm.model import ArmModel
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.world.geometry import World
 
 #: Default motion-check resolution: samples at most this many reference units apart
 #: (Chebyshev). One unit is 0.27° of a major joint; with the shipped geometry the wrist
-#: centre moves at most about 6 mm between two samples.
+#: centre moves at most 5.9 mm between two samples (``wrist_lipschitz``).
 DEFAULT_MOTION_RESOLUTION = 1.0
+_SCALAR_BATCH = 4  # batches up to this size are computed in plain Python
 
 
 class StateValidator(Protocol):
-    """Tells which configurations are collision-free."""
+    """Tells which configurations are collision-free, and how far from a collision."""
 
     def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:
         """``q_units`` (N, 3) reference units → (N,) True where the configuration is free."""
+        ...
+
+    def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 3) → (N,): a Chebyshev radius (units) of free configurations around each
+        one, ≥ 0 where it is free and < 0 where it collides."""
         ...
 
 
@@ -45,20 +59,84 @@ class MotionValidator(Protocol):
 
 class WristCentreModel:
     """The seed's collision model: a configuration collides when its wrist centre is inside
-    an obstacle or lower than the floor clearance."""
+    an obstacle (boxes are closed) or lower than the floor clearance."""
 
     def __init__(self, arm: ArmModel, world: World) -> None:
         self.arm = arm
         self.world = world
         self._lo = arm.lo[:3]
         self._scale = arm.rad_per_unit[:3]
+        self._fk = wrist_centre_fast if has_planar_arm(arm) else wrist_centre
+        self.mm_per_unit = wrist_lipschitz(arm)
+        self._box_lo = np.array([b.lo for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
+        self._box_hi = np.array([b.hi for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
+        self._scalar = self._make_scalar()
 
     def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
+        """Wrist-centre positions (N, 3) mm of configurations in reference units."""
         q = np.asarray(q_units, dtype=np.float64)[..., :3]
-        return wrist_centre(self.arm, self._lo + q * self._scale)
+        return self._fk(self.arm, self._lo + q * self._scale)
 
     def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:
         return ~self.world.forbidden(self.wrist_centres(q_units))
+
+    def clearance_mm(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Distance (mm) from each wrist centre to the nearest forbidden region; −1 inside."""
+        w = self.wrist_centres(q_units).reshape(-1, 3)
+        above = w[:, 2] - self.world.floor_clearance
+        if self._box_lo.shape[1]:
+            p = w[:, None, :]
+            gap = np.maximum(np.maximum(self._box_lo - p, p - self._box_hi), 0.0)
+            dist = np.sqrt((gap * gap).sum(axis=2))
+            inside = (dist <= 0.0).any(axis=1)
+            nearest = np.minimum(dist.min(axis=1), above)
+        else:
+            inside = np.zeros(len(w), dtype=bool)
+            nearest = above
+        return np.where(inside | (above < 0), -1.0, nearest)
+
+    def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        q = np.asarray(q_units, dtype=np.float64).reshape(-1, 3)
+        if len(q) <= _SCALAR_BATCH and self._scalar is not None:
+            return np.array([self._scalar(row) for row in q.tolist()])
+        mm = self.clearance_mm(q)
+        return np.where(mm < 0, -1.0, mm / self.mm_per_unit)
+
+    def _make_scalar(self) -> Callable[[list[float]], float] | None:
+        """The clearance of one configuration in plain Python: a search expansion adds one
+        or two nodes, and numpy's per-call cost dwarfs the arithmetic at that size."""
+        if not has_planar_arm(self.arm):
+            return None
+        j1, j2, j3 = self.arm.joints[:3]
+        lo1, lo2, lo3 = (float(v) for v in self._lo)
+        s1, s2, s3 = (float(v) for v in self._scale)
+        o1, o2, o3 = j1.offset, j2.offset, j3.offset
+        a2, a3, d1 = j2.a, j3.a, j1.d
+        floor = self.world.floor_clearance
+        boxes = [(b.lo, b.hi) for b in self.world.boxes]
+        per_unit = self.mm_per_unit
+        cos, sin, sqrt = math.cos, math.sin, math.sqrt
+
+        def clearance(q: list[float]) -> float:
+            t1 = lo1 + q[0] * s1 + o1
+            t2 = lo2 + q[1] * s2 + o2
+            t23 = t2 + lo3 + q[2] * s3 + o3
+            r = a2 * cos(t2) + a3 * cos(t23)
+            p = (r * cos(t1), r * sin(t1), d1 + a2 * sin(t2) + a3 * sin(t23))
+            best = p[2] - floor
+            if best < 0:
+                return -1.0
+            for lo, hi in boxes:
+                sq = 0.0
+                for c, l, h in zip(p, lo, hi):
+                    g = l - c if c < l else (c - h if c > h else 0.0)
+                    sq += g * g
+                if sq <= 0.0:
+                    return -1.0
+                if sq < best * best:
+                    best = sqrt(sq)
+            return best / per_unit
+        return clearance
 
 
 class SampledMotionValidator:

@@ -1,0 +1,140 @@
+"""The ``ma2k`` command: a thin layer that parses arguments and calls the library.
+
+Exit status: 0 success, 1 a plan that did not solve (reason on stderr), 2 bad usage or
+configuration (reason on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from ma2k_bus.arm.model import load_arm
+from ma2k_bus.errors import Ma2kError
+from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
+from ma2k_bus.world.scenario import SHIPPED, load_scenario
+
+
+def _add_plan(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan a collision-free continuous-path step")
+    p.add_argument("--scenario", required=True, help=f"a shipped name ({', '.join(SHIPPED)}) or a file")
+    p.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
+    p.add_argument("--heuristic", choices=sorted(HEURISTICS), help="the seed's K1/K2 pairs A, B, C")
+    p.add_argument("--k1", type=float, help="weight of the deviation term (default: scenario's)")
+    p.add_argument("--k2", type=float, help="weight of the distance term (default: scenario's)")
+    p.add_argument("--step", type=int, help="micro-step amplitude, units (default: scenario's)")
+    p.add_argument("--triad", choices=("variable", "fixed"), default="variable")
+    p.add_argument("--repeat-tol", type=int, help="repeat tolerance, units (default: step - 1)")
+    p.add_argument("--max-nodes", type=int, default=1_000_000, help="limit on nodes generated")
+    p.add_argument("--timeout", type=float, help="limit on planning time, seconds")
+    p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--plot", help="draw the seed's figure 6.6 for the plan (PNG/SVG/PDF)")
+
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks")
+    which = p.add_subparsers(dest="which", required=True)
+    s = which.add_parser("sequential", help="scenarios × heuristics A/B/C, and the repeat tolerance")
+    s.add_argument("--json", action="store_true", help="one JSON object per line")
+    s.add_argument("--scenario", action="append", help="limit to these scenarios")
+    s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept")
+    m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
+    m.add_argument("--nodes", type=int, default=1_000_000)
+    m.add_argument("--json", action="store_true")
+    m.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ma2k", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    _add_plan(sub)
+    _add_bench(sub)
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+    return ap
+
+
+def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) -> None:
+    from ma2k_bus.sequence import Sequence, Step, continuous_path_step, park_step, write_sequence
+    assert result.start_units is not None
+    seq = Sequence(steps=(park_step(arm_park),
+                          Step(joints=tuple(int(v) for v in result.start_units)),
+                          continuous_path_step([tuple(int(v) for v in row) for row in result.micro_steps])))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_sequence(path, seq)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    arm = load_arm(args.arm)
+    scenario = load_scenario(args.scenario)
+    k1, k2 = HEURISTICS[args.heuristic] if args.heuristic else (args.k1, args.k2)
+    options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
+                          step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
+                          max_nodes=args.max_nodes, timeout_s=args.timeout)
+    result = plan(scenario, arm=arm, options=options)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    if not result.solved:
+        print(f"ma2k plan: {result.status.value}: {result.reason}", file=sys.stderr)
+        return 1
+    if args.out:
+        _write_sequence(result, arm.park_units, args.out)
+    if args.plot:
+        from ma2k_bus.plot import plot_plan
+        plot_plan(result, scenario, arm, args.plot)
+    if not args.json:
+        s = result.stats
+        print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
+              f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
+              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {s.penetration:.4f}, "
+              f"B = {s.branching_factor:.4f}, {s.wall_time_s * 1000:.1f} ms")
+        for label, value in (("sequence", args.out), ("plot", args.plot)):
+            if value:
+                print(f"  {label}: {value}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from ma2k_bus import bench
+    if args.which == "sequential":
+        rows = bench.sequential(scenarios=tuple(args.scenario or SHIPPED), repeats=args.repeats)
+        if args.json:
+            for row in rows:
+                print(json.dumps(row))
+        else:
+            print(bench.format_sequential(rows))
+        return 0
+    if not args.in_process:  # measure in a fresh process so the peak is the search's alone
+        cmd = [sys.executable, "-m", "ma2k_bus.cli", "bench", "memory", "--in-process",
+               "--nodes", str(args.nodes)] + (["--json"] if args.json else [])
+        return subprocess.run(cmd, check=False).returncode
+    row: dict[str, Any] = bench.memory(nodes=args.nodes)
+    if args.json:
+        print(json.dumps(row))
+    else:
+        for key, value in row.items():
+            print(f"{key:26} {value:.1f}" if isinstance(value, float) else f"{key:26} {value}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        if args.command == "plan":
+            return cmd_plan(args)
+        if args.command == "bench":
+            return cmd_bench(args)
+        for name in SHIPPED:
+            print(f"{name:18} {load_scenario(name).description}")
+        return 0
+    except Ma2kError as exc:
+        print(f"ma2k {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
