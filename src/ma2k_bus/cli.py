@@ -33,6 +33,7 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=float, help="limit on planning time, seconds")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--json-out", help="also write that JSON object to this file")
     p.add_argument("--plot", help="draw the seed's figure 6.6 for the plan (PNG/SVG/PDF)")
 
 
@@ -78,6 +79,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     result = plan(scenario, arm=arm, options=options)
     if args.json:
         print(json.dumps(result.to_json()))
+    if args.json_out:
+        Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json_out).write_text(json.dumps(result.to_json(), indent=1) + "\n")
     if not result.solved:
         print(f"ma2k plan: {result.status.value}: {result.reason}", file=sys.stderr)
         return 1
@@ -92,7 +96,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
               f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
               f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {s.penetration:.4f}, "
               f"B = {s.branching_factor:.4f}, {s.wall_time_s * 1000:.1f} ms")
-        for label, value in (("sequence", args.out), ("plot", args.plot)):
+        for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):
             if value:
                 print(f"  {label}: {value}")
     return 0

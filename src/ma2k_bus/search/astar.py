@@ -191,12 +191,17 @@ class RepeatIndex:
         node id."""
         if self._dense is None:
             return [self._nearest_one(q) for q in points]
-        pts = np.array(points, dtype=np.int64)
-        rows = self._dense[((pts // self.cell + 1) @ self._mult)[:, None] + self._offsets_np]
-        dist = np.abs(self._coords[rows] - pts[:, None, :]).max(axis=2)
+        key = self.key
+        rows = self._dense[np.array([key(q) for q in points])[:, None] + self._offsets_np]
+        gap = self._coords.take(rows, axis=0)  # (m, cells, 3)
+        gap -= np.array(points, dtype=np.int64)[:, None, :]
+        np.abs(gap, out=gap)
+        dist = gap.max(axis=2)
+        dist <<= 32
+        dist |= rows
         tol, miss = self.tolerance, (_NO_NODE, self.tolerance + 1)
         out = []
-        for b in ((dist << 32) | rows).min(axis=1).tolist():
+        for b in dist.min(axis=1).tolist():
             d = b >> 32
             out.append(miss if d > tol else ((b & 0xFFFFFFFF) - 1, d))
         return out
@@ -305,9 +310,8 @@ class Tree:
         dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
         norm = math.sqrt(dx * dx + dy * dy + dz * dz)
         e1 = (dx / norm, dy / norm, dz / norm) if norm else (1.0, 0.0, 0.0)
-        horiz = math.hypot(e1[0], e1[1])
-        theta = math.atan2(e1[1], e1[0]) if horiz > 1e-12 else 0.0
-        e2 = (-math.sin(theta), math.cos(theta), 0.0)
+        horiz = math.hypot(e1[0], e1[1])  # e2 = (-sin θ, cos θ, 0), θ the heading of e1
+        e2 = (-e1[1] / horiz, e1[0] / horiz, 0.0) if horiz > 1e-12 else (0.0, 1.0, 0.0)
         e3 = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
               e1[0] * e2[1] - e1[1] * e2[0])
         step = self.config.step
@@ -367,10 +371,21 @@ class Tree:
         self.expanded += 1
         if not succ_t:
             return
-        if self.clear[node] <= cfg.step:  # successors not all inside the free ball
+        known: dict[tuple[int, int, int], float] = {}  # successors' clearance, when computed
+        own = self.clear[node]
+        if own <= cfg.step:  # the successors are not all inside this node's free ball
             succ = np.array(succ_t, dtype=np.float64)
-            ok = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64), succ.shape), succ)
-            succ_t = [s for s, good in zip(succ_t, ok.tolist()) if good]
+            clear = self.clearance_of(succ).tolist()
+            # a motion is free when the two free balls cover it; sample only the others
+            doubt = [i for i, c in enumerate(clear) if 0 <= c and own + c <= cfg.step]
+            if doubt:
+                sampled = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64),
+                                                           (len(doubt), 3)), succ[doubt]).tolist()
+                for i, good in zip(doubt, sampled):
+                    if not good:
+                        clear[i] = -1.0
+            known = {s: c for s, c in zip(succ_t, clear) if c >= 0}
+            succ_t = [s for s, c in zip(succ_t, clear) if c >= 0]
             if not succ_t:
                 return
         self.generated += len(succ_t)
@@ -388,13 +403,18 @@ class Tree:
             self.repeats += 1
             if new_depth < self.depth[m] and self._free_arc(node, m):
                 self._redirect(m, node, new_depth)
-        if added:  # new nodes have consecutive ids
+        if added and not known:  # new nodes have consecutive ids
             first = added[0][0]
-            clear = self.clearance_of(self.coords_array(first, first + len(added)))
-            for (n, _), c in zip(added, clear.tolist()):
+            for (n, _), c in zip(added, self.clearance_of(self.coords_array(first, first + len(added))).tolist()):
                 self.clear[n] = c
+        elif added:
+            for n, s in added:
+                self.clear[n] = known[s]
 
     def _free_arc(self, a: int, b: int) -> bool:
+        qa, qb = self.coords(a), self.coords(b)
+        if self.clear[a] + self.clear[b] > max(abs(qa[0] - qb[0]), abs(qa[1] - qb[1]), abs(qa[2] - qb[2])):
+            return True  # covered by the two free balls
         return bool(self.motion_free(np.array([self.coords(a)], dtype=np.float64),
                                      np.array([self.coords(b)], dtype=np.float64))[0])
 

@@ -33,7 +33,7 @@ from ma2k_bus.world.geometry import World
 #: (Chebyshev). One unit is 0.27° of a major joint; with the shipped geometry the wrist
 #: centre moves at most 5.9 mm between two samples (``wrist_lipschitz``).
 DEFAULT_MOTION_RESOLUTION = 1.0
-_SCALAR_BATCH = 4  # batches up to this size are computed in plain Python
+_SCALAR_BATCH = 8  # batches up to this size are computed in plain Python
 
 
 class StateValidator(Protocol):

@@ -61,9 +61,9 @@ class World:
         """Which of ``points`` (N, 3) are below the floor clearance or inside a box."""
         p = np.asarray(points, dtype=np.float64)
         bad = p[..., 2] < self.floor_clearance
-        for lo, hi in zip(self._lo, self._hi):
-            bad |= ((p[..., 0] >= lo[0]) & (p[..., 0] <= hi[0]) & (p[..., 1] >= lo[1])
-                    & (p[..., 1] <= hi[1]) & (p[..., 2] >= lo[2]) & (p[..., 2] <= hi[2]))
+        if len(self._lo):
+            q = p[..., None, :]
+            bad |= ((q >= self._lo) & (q <= self._hi)).all(axis=-1).any(axis=-1)
         return bad
 
     def offender(self, point: ArrayLike) -> str | None:
