@@ -44,6 +44,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="one JSON object per line")
     s.add_argument("--scenario", action="append", help="limit to these scenarios")
     s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept")
+    r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
+    r.add_argument("--out", default="docs/BENCHMARKS.md")
+    r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
     m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
     m.add_argument("--nodes", type=int, default=1_000_000)
     m.add_argument("--json", action="store_true")
@@ -111,6 +114,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 print(json.dumps(row))
         else:
             print(bench.format_sequential(rows))
+        return 0
+    if args.which == "report":
+        rows = bench.sequential()
+        proc = subprocess.run([sys.executable, "-m", "ma2k_bus.cli", "bench", "memory", "--in-process",
+                               "--json", "--nodes", str(args.nodes)], check=True,
+                              capture_output=True, text=True)
+        command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
+        text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command)
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+        print(text)
         return 0
     if not args.in_process:  # measure in a fresh process so the peak is the search's alone
         cmd = [sys.executable, "-m", "ma2k_bus.cli", "bench", "memory", "--in-process",
