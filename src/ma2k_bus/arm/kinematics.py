@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.arm.model import JOINT_NAMES, ArmModel
+from ma2k_bus.arm.model import JOINT_NAMES, ArmModel, Joint
 from ma2k_bus.errors import ArmModelError, JointLimitError, UnreachablePose
 
 _TOL = 1e-9
@@ -219,6 +219,28 @@ def _wrap(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
+def _split_wrist_lock(pitch: Joint, roll: Joint, m: NDArray[np.float64], *,
+                      locked_straight: bool) -> tuple[float, float]:
+    """Share the one defined angle between pitch and roll so both are in range if possible.
+
+    With t5 = 0, ``m = Rz(t4 + t6)``; with t5 = π, ``m = Rz(t4) · Ry(π) · Rz(t6)`` and only
+    ``t4 − t6 = atan2(−m10, −m00)`` is defined. Of the splits of that angle (and of it
+    ± 2π) the even one is tried first; failing that, the one that puts pitch at its limit.
+    """
+    sign = 1.0 if locked_straight else -1.0  # t6 = sign · (total − t4)
+    total = (math.atan2(m[1, 0], m[0, 0]) if locked_straight
+             else math.atan2(-m[1, 0], -m[0, 0]))
+    # in joint terms: q4 + sign·q6 = total − o4 − sign·o6
+    target = total - pitch.offset - sign * roll.offset
+    for wrapped in (target, target - 2 * math.pi, target + 2 * math.pi):
+        for q4 in (wrapped / 2, pitch.lo, pitch.hi):
+            q6 = sign * (wrapped - q4)
+            if pitch.lo - 1e-12 <= q4 <= pitch.hi + 1e-12 and roll.lo - 1e-12 <= q6 <= roll.hi + 1e-12:
+                return q4 + pitch.offset, q6 + roll.offset
+    q4 = target / 2
+    return q4 + pitch.offset, sign * (target - q4) + roll.offset
+
+
 def ik_candidates(model: ArmModel, pose: Pose) -> list[IkSolution]:
     """Every solution of the pose regardless of joint limits (angles wrapped to (−π, π]).
 
@@ -259,9 +281,8 @@ def ik_candidates(model: ArmModel, pose: Pose) -> list[IkSolution]:
             if math.sin(t5) > 1e-9:
                 t4 = math.atan2(m[1, 2], m[0, 2])
                 t6 = math.atan2(m[2, 1], -m[2, 0])
-            else:  # gimbal lock: only t4 ± t6 is defined; put it all in t6
-                t4 = 0.0
-                t6 = math.atan2(m[1, 0], m[0, 0]) if m[2, 2] > 0 else math.atan2(-m[1, 0], -m[0, 0])
+            else:  # wrist lock: only t4 + t6 (t5 = 0) or t4 - t6 (t5 = π) is defined
+                t4, t6 = _split_wrist_lock(j[3], j[5], m, locked_straight=m[2, 2] > 0)
             thetas += [t4, t5, t6]
             q = np.array([_wrap(t - jt.offset) for t, jt in zip(thetas, j)])
             solutions.append(IkSolution(q=q, front=front, elbow_up=bool(elbow_up)))

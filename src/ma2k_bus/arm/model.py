@@ -146,7 +146,10 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> ArmModel:
             lo=math.radians(rng[0]), hi=math.radians(rng[1]),
             max_speed=math.radians(_require(row, "max_speed_deg_s", num, where)),
         ))
-    park = data.get("park", {}).get("units", [500, 500, 167, 500, 500, 500])
+    park_table = data.get("park", {})
+    if not isinstance(park_table, dict):
+        raise ArmModelError(f"{source}: [park] must be a table with 'units'")
+    park = park_table.get("units", [500, 500, 167, 500, 500, 500])
     if not isinstance(park, list):
         raise ArmModelError(f"{source}: park.units must be a list of 6 integers")
     return ArmModel(name=str(data.get("name", source)), joints=tuple(joints),

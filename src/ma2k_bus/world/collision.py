@@ -120,7 +120,7 @@ class WristCentreModel:
         def clearance(q: list[float]) -> float:
             t1 = lo1 + q[0] * s1 + o1
             t2 = lo2 + q[1] * s2 + o2
-            t23 = t2 + lo3 + q[2] * s3 + o3
+            t23 = t2 + (lo3 + q[2] * s3) + o3  # the same order of additions as wrist_centre_fast
             r = a2 * cos(t2) + a3 * cos(t23)
             p = (r * cos(t1), r * sin(t1), d1 + a2 * sin(t2) + a3 * sin(t23))
             best = p[2] - floor

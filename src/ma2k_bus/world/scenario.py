@@ -102,7 +102,8 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise ScenarioError(f"{source}: unknown keys {sorted(unknown)}")
-    if data.get("format", 1) != 1:
+    fmt = data.get("format", 1)
+    if isinstance(fmt, bool) or fmt != 1:
         raise ScenarioError(f"{source}: format {data.get('format')!r} is not supported (1 is)")
     boxes = []
     obstacles = data.get("obstacle", [])
