@@ -23,7 +23,7 @@ amplitude); ties go to the older node. Stored nodes are therefore pairwise more 
 tolerance apart, so a grid of cubic cells of side ``tolerance + 1`` holds at most one node
 per cell and a repeat is found by looking at the 27 cells around the successor (one cell
 for tolerance 0, exact repeats only). The grid is a dense numpy array when it is small
-enough (tolerance ≥ 2 with 0–999 units) and a dict otherwise: no scan of the tree, ever.
+enough (tolerance ≥ 3 with 0–999 units) and a dict otherwise: no scan of the tree, ever.
 
 **Graph search.** A* with OPEN as a binary heap ordered by (f, h, node id) — the explicit
 tie-break makes runs deterministic — and lazy deletion. A repeat reached by a shorter
@@ -102,6 +102,12 @@ class SearchConfig:
                 raise ConfigError(f"{name} must be a finite number >= 0, not {v!r}")
         if self.triad not in ("variable", "fixed"):
             raise ConfigError(f"triad must be 'variable' or 'fixed', not {self.triad!r}")
+        if (isinstance(self.units_max, bool) or not isinstance(self.units_max, int)
+                or not 1 <= self.units_max <= 65535):
+            raise ConfigError(f"units_max must be an integer 1..65535, not {self.units_max!r}")
+        if self.goal_radius is not None and (isinstance(self.goal_radius, bool)
+                                             or not isinstance(self.goal_radius, (int, float))):
+            raise ConfigError(f"goal_radius must be a number, not {self.goal_radius!r}")
         tol = self.tolerance
         if isinstance(tol, bool) or not isinstance(tol, int) or not 0 <= tol < self.step:
             raise ConfigError(f"repeat_tolerance must be an integer 0..step-1 ({self.step - 1}), not {tol!r}")
@@ -189,7 +195,7 @@ class RepeatIndex:
         """For each point, the stored node nearest to it within the tolerance and its
         Chebyshev distance, ``(-1, tolerance + 1)`` when there is none; ties go to the lower
         node id."""
-        if self._dense is None:
+        if self._dense is None or not points:
             return [self._nearest_one(q) for q in points]
         key = self.key
         rows = self._dense[np.array([key(q) for q in points])[:, None] + self._offsets_np]
