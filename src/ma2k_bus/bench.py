@@ -15,7 +15,7 @@ from ma2k_bus.arm.model import load_arm
 from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, to_units
 from ma2k_bus.arm.kinematics import Pose, ik_nearest
 from ma2k_bus.search import SearchConfig, search
-from ma2k_bus.world.collision import SampledMotionValidator, WristCentreModel
+from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.geometry import Box, World
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
@@ -88,7 +88,7 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
             shell.append(Box(name=f"shell{axis}{side:+d}", lo=tuple(lo), hi=tuple(hi)))
     world = World(boxes=tuple(shell) + sc.world.boxes, floor_clearance=sc.world.floor_clearance)
     states = WristCentreModel(arm, world)
-    motions = SampledMotionValidator(states)
+    motions = CertifiedMotionValidator(states)
     config = SearchConfig(step=sc.step, k1=1.0, k2=100.0, max_nodes=nodes)
     baseline_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()

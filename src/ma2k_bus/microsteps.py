@@ -6,9 +6,13 @@ micro-steps, the *amplitude*; a planner's micro-steps never exceed it. Rules:
 
 - waist, shoulder and elbow follow the search's path node by node; an arc longer than the
   amplitude (a redirected repeat, or the final gap to the goal that the termination test
-  leaves open) is split into equal parts, rounded to whole units;
+  leaves open) is split into equal parts, rounded to whole units — the very points
+  (:func:`ma2k_bus.search.arc_points`) whose motions the search checked;
 - the wrist joints' total change is spread evenly over all micro-steps (rounded); when it
-  would need increments above the amplitude, every arc is split further;
+  would need increments above the amplitude, more micro-steps are needed: ``refine="split"``
+  splits every arc further (smooth, but the new rounded points were not checked by the
+  search, so the planner checks them), ``refine="hold"`` keeps the arm still at the path's
+  nodes for the extra micro-steps while the wrist goes on (always as safe as the path);
 - the first micro-step is the start configuration and the last is the goal.
 """
 
@@ -20,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
+from ma2k_bus.search.astar import arc_points
 
 
 def _round(x: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -27,17 +32,21 @@ def _round(x: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.floor(x + 0.5).astype(np.int64)
 
 
-def _split(points: NDArray[np.int64], step: int, factor: int) -> NDArray[np.int64]:
-    """Split each arc into ``max(factor, ceil(length / step))`` parts (length: Chebyshev)."""
-    out = [points[:1]]
-    for a, b in zip(points[:-1], points[1:]):
-        parts = max(factor, math.ceil(int(np.abs(b - a).max()) / step))
-        t = np.arange(1, parts + 1, dtype=np.float64)[:, None] / parts
-        out.append(_round(a + (b - a) * t))
-    return np.concatenate(out)
+def _split(points: NDArray[np.int64], step: int, factor: int, refine: str) -> NDArray[np.int64]:
+    """Split each arc into ``max(factor, ceil(length / step))`` parts (length: Chebyshev);
+    with ``refine="hold"`` the parts beyond ``ceil(length / step)`` repeat the arc's end."""
+    out: list[tuple[int, ...]] = [tuple(int(v) for v in points[0])]
+    for a, b in zip(points[:-1].tolist(), points[1:].tolist()):
+        needed = max(1, -(-max(abs(x - y) for x, y in zip(a, b)) // step))
+        if refine == "split":
+            out += arc_points(tuple(a), tuple(b), step, max(factor, needed))
+        else:
+            out += arc_points(tuple(a), tuple(b), step, needed) + [tuple(b)] * max(0, factor - needed)
+    return np.array(out, dtype=np.int64)
 
 
-def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int) -> NDArray[np.int64]:
+def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int, *,
+                refine: str = "split") -> NDArray[np.int64]:
     """The micro-steps (N, 6) of a plan.
 
     ``path`` is the search path (L + 1, 3) of waist/shoulder/elbow references from the start
@@ -49,6 +58,8 @@ def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int) -
     goal = np.asarray(goal, dtype=np.int64).reshape(6)
     if step < 1:
         raise ConfigError(f"step must be at least 1, not {step}")
+    if refine not in ("split", "hold"):
+        raise ConfigError(f"refine must be 'split' or 'hold', not {refine!r}")
     if len(path) == 0 or not np.array_equal(path[0], start[:3]):
         raise ConfigError("the path must begin at the start configuration")
     arm = path if np.array_equal(path[-1], goal[:3]) else np.vstack([path, goal[None, :3]])
@@ -58,7 +69,7 @@ def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int) -
         arm = np.vstack([arm, arm])
     factor = 1
     while True:
-        joints = _split(arm, step, factor)
+        joints = _split(arm, step, factor, refine)
         n = len(joints) - 1
         if n >= needed:
             break

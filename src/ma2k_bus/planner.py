@@ -20,7 +20,7 @@ from ma2k_bus.arm.model import ArmModel, load_arm
 from ma2k_bus.errors import KinematicsError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps
 from ma2k_bus.search import SearchConfig, SearchResult, SearchStats, Status, deadline, search
-from ma2k_bus.world.collision import DEFAULT_MOTION_RESOLUTION, SampledMotionValidator, WristCentreModel
+from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.scenario import Scenario
 
 #: The seed's heuristics for the sequential search (thesis §6.4.2).
@@ -43,7 +43,6 @@ class PlanOptions:
     repeat_tolerance: int | None = None
     max_nodes: int = 1_000_000
     timeout_s: float | None = None
-    motion_resolution: float = DEFAULT_MOTION_RESOLUTION
     current: tuple[int, ...] | None = None
 
 
@@ -135,7 +134,7 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
             return failed(status, f"{label} pose: {exc}", start_u, goal_u)
 
     states = WristCentreModel(arm, scenario.world)
-    motions = SampledMotionValidator(states, options.motion_resolution)
+    motions = CertifiedMotionValidator(states)
     for label, u, status in (("start", start_u, Status.INVALID_START), ("goal", goal_u, Status.INVALID_GOAL)):
         where = scenario.world.offender(states.wrist_centres(u[None, :3].astype(np.float64))[0])
         if where is not None:
@@ -146,14 +145,20 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
                                   motion_free=motions.free, should_stop=stop)
     if not result.solved:
         return failed(result.status, result.reason, start_u, goal_u, result.stats)
-    steps = micro_steps(result.path, start_u, goal_u, config.step)
-    problem = check_micro_steps(steps, start=start_u, goal=goal_u, step=config.step,
-                                units_max=arm.units_max)
-    if problem is None:
-        arm_steps = steps[:, :3].astype(np.float64)
-        free = motions.free(arm_steps[:-1], arm_steps[1:]) if len(steps) > 1 else np.ones(0, bool)
-        if not free.all():
-            problem = f"micro-step {int(np.argmin(free)) + 1} collides after rounding"
+    # The search checked every arc through the points micro_steps puts on it; only the
+    # points a split for the wrist adds are new, so a "split" plan is checked again and
+    # "hold" (the arm waits at the path's nodes) is the fallback.
+    for refine in ("split", "hold"):
+        steps = micro_steps(result.path, start_u, goal_u, config.step, refine=refine)
+        problem = check_micro_steps(steps, start=start_u, goal=goal_u, step=config.step,
+                                    units_max=arm.units_max)
+        if problem is None and refine == "split":
+            arm_steps = steps[:, :3].astype(np.float64)
+            free = motions.free(arm_steps[:-1], arm_steps[1:]) if len(steps) > 1 else np.ones(0, bool)
+            if not free.all():
+                problem = f"micro-step {int(np.argmin(free)) + 1} collides"
+        if problem is None:
+            break
     if problem is not None:  # a defect, not an outcome: say it loudly
         raise AssertionError(f"planner produced invalid micro-steps: {problem}")
     return PlanResult(status=Status.SOLVED, reason="", scenario=scenario.name, config=config,

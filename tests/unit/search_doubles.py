@@ -44,7 +44,8 @@ class BoxWorld:
         dist = np.where(outside > 0, outside, inside)
         return dist.min(axis=1) - HAIR
 
-    def motion_free(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
+    def motion_free(self, a: NDArray[np.float64], b: NDArray[np.float64],
+                    clear_a: object = None, clear_b: object = None) -> NDArray[np.bool_]:
         self.motion_calls += 1
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)

@@ -324,3 +324,41 @@ def test_check_wrong_shape(shape):
     bad = np.zeros(shape, dtype=np.int64)
     msg = check_micro_steps(bad, start=[0] * 6, goal=[0] * 6, step=7)
     assert msg is not None and "shape" in msg and str(shape) in msg
+
+
+# --- the points a long arc is split into, and the "hold" refinement -----------------------
+
+def test_arc_points_split_long_arcs_at_rounded_equal_parts() -> None:
+    from ma2k_bus.search import arc_points
+    assert arc_points((0, 0, 0), (7, 3, 0), 7) == [(7, 3, 0)]
+    assert arc_points((0, 0, 0), (13, 5, -1), 7) == [(7, 3, 0), (13, 5, -1)]  # 6.5→7, 2.5→3, -0.5→0
+    pts = arc_points((10, 10, 10), (31, 0, 10), 7)
+    assert len(pts) == 3 and pts[-1] == (31, 0, 10)
+    assert arc_points((0, 0, 0), (4, 0, 0), 7, parts=4) == [(1, 0, 0), (2, 0, 0), (3, 0, 0), (4, 0, 0)]
+
+
+def test_micro_steps_use_the_arc_points_the_search_checked() -> None:
+    from ma2k_bus.search import arc_points
+    path = np.array([[100, 100, 100], [113, 105, 99]])  # one redirected arc, 13 long
+    start = np.array([100, 100, 100, 500, 500, 500])
+    goal = np.array([113, 105, 99, 500, 500, 500])
+    steps = micro_steps(path, start, goal, 7)
+    assert [tuple(r) for r in steps[1:, :3].tolist()] == arc_points((100, 100, 100), (113, 105, 99), 7)
+
+
+def test_hold_refinement_keeps_the_arm_on_the_path_nodes() -> None:
+    path = np.array([[100, 100, 100], [107, 100, 100]])
+    start = np.array([100, 100, 100, 0, 500, 500])
+    goal = np.array([107, 100, 100, 70, 500, 500])   # the wrist needs 10 micro-steps of 7
+    held = micro_steps(path, start, goal, 7, refine="hold")
+    split = micro_steps(path, start, goal, 7, refine="split")
+    for steps in (held, split):
+        assert check_micro_steps(steps, start=start, goal=goal, step=7) is None
+        assert len(steps) == 11
+    assert {tuple(r) for r in held[:, :3].tolist()} == {(100, 100, 100), (107, 100, 100)}
+    assert len({tuple(r) for r in split[:, :3].tolist()}) > 2
+
+
+def test_refine_must_be_split_or_hold() -> None:
+    with pytest.raises(ConfigError, match="refine"):
+        micro_steps(np.array([[0, 0, 0]]), np.zeros(6, int), np.zeros(6, int), 7, refine="bogus")

@@ -17,7 +17,8 @@ import pytest
 
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.astar import CLOSED, OPEN
-from ma2k_bus.search import (
+from ma2k_bus.search import (  
+    arc_points,
     RepeatIndex,
     SearchConfig,
     SearchResult,
@@ -483,11 +484,11 @@ def reference_bfs(start, goal, world: BoxWorld, rules: list[tuple[int, int, int]
     start + integer combinations of ``rules``; None when there is none."""
     goal = tuple(goal)
 
-    def done(q):
+    def done(q):  # the last gap is travelled through the points the micro-steps will take
         if cheb(q, goal) >= 2 * step:
             return False
-        return q == goal or bool(world.motion_free(np.array([q], float),
-                                                   np.array([goal], float))[0])
+        points = np.array([q] + arc_points(q, goal, step), float)
+        return q == goal or bool(world.motion_free(points[:-1], points[1:]).all())
 
     start = tuple(int(v) for v in start)
     seen = {start: 0}

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from ma2k_bus.arm.kinematics import Pose, ik, ik_nearest, wrist_centre, wrist_lipschitz
 from ma2k_bus.arm.model import ArmModel
 from ma2k_bus.errors import ConfigError, ScenarioError
-from ma2k_bus.world.collision import SampledMotionValidator, WristCentreModel
+from ma2k_bus.world.collision import CertifiedMotionValidator, SampledMotionValidator, WristCentreModel
 from ma2k_bus.world.geometry import DEFAULT_FLOOR_CLEARANCE_MM, Box, World
 from ma2k_bus.world.scenario import SHIPPED, Scenario, load_scenario
 
@@ -593,3 +593,75 @@ def test_format_true_is_rejected(write_toml: WriteToml) -> None:
     data["format"] = True
     with pytest.raises(ScenarioError, match="format"):
         load_scenario(write_toml(data, "bool-format.toml"))
+
+
+# --- CertifiedMotionValidator -------------------------------------------------------------
+
+def _three_obstacles_model(arm: ArmModel) -> WristCentreModel:
+    return WristCentreModel(arm, load_scenario("three-obstacles").world)
+
+
+def test_certified_rejects_a_motion_that_cuts_a_box_edge_between_samples(arm: ArmModel) -> None:
+    # Both ends are free, and sampling every unit finds nothing, yet the straight motion
+    # takes the wrist centre a fraction of a millimetre into the wall near its top edge.
+    model = _three_obstacles_model(arm)
+    a, b = np.array([[617.0, 375.0, 189.0]]), np.array([[624.0, 381.0, 189.0]])
+    assert model.free(np.vstack([a, b])).all()
+    dense = a + (b - a) * np.linspace(0, 1, 2001)[:, None]
+    assert not model.free(dense).all()                      # the edge really is cut
+    assert SampledMotionValidator(model).free(a, b).tolist() == [True]   # missed at 1 unit
+    assert CertifiedMotionValidator(model).free(a, b).tolist() == [False]
+
+
+def test_certified_catches_an_obstacle_thinner_than_the_sample_spacing(arm: ArmModel) -> None:
+    start = units_of(arm, Pose(x=400.0, y=0.0, z=200.0))
+    end = units_of(arm, Pose(x=400.0, y=120.0, z=200.0))
+    world = World(boxes=(Box(name="foil", lo=(-1000.0, 60.0, -1000.0), hi=(1000.0, 60.5, 1000.0)),))
+    model = WristCentreModel(arm, world)
+    assert model.free(np.vstack([start, end])).all()
+    assert SampledMotionValidator(model, resolution=20.0).free(start[None], end[None]).tolist() == [True]
+    assert CertifiedMotionValidator(model).free(start[None], end[None]).tolist() == [False]
+
+
+def test_certified_accepts_free_motions_and_agrees_with_dense_sampling(arm: ArmModel) -> None:
+    model = _three_obstacles_model(arm)
+    rng = np.random.default_rng(7)
+    a = rng.uniform(0, 999, (300, 3))
+    b = np.clip(a + rng.uniform(-7, 7, (300, 3)), 0, 999)
+    certified = CertifiedMotionValidator(model).free(a, b)
+    t = np.linspace(0, 1, 401)
+    dense = np.array([model.free(ai + (bi - ai) * t[:, None]).all() for ai, bi in zip(a, b)])
+    assert certified.any() and (~certified).any()
+    # certified-free motions are free at every dense sample (never too lenient)
+    assert not (certified & ~dense).any()
+    # and it only refuses what dense sampling refuses, or what grazes within ~1e-3 units
+    assert (~certified & dense).sum() <= 2
+
+
+def test_certified_uses_the_clearances_it_is_given() -> None:
+    class Counting(RecordingStates):
+        def __init__(self) -> None:
+            super().__init__()
+            self.points = 0
+
+        def clearance(self, q_units: np.ndarray) -> np.ndarray:
+            self.points += len(q_units)
+            return np.full(len(q_units), 100.0)
+
+    states = Counting()
+    a, b = np.zeros((2, 3)), np.full((2, 3), 5.0)
+    assert CertifiedMotionValidator(states).free(a, b, np.array([100.0, np.nan]),
+                                                 np.array([100.0, 100.0])).tolist() == [True, True]
+    assert states.points == 1  # only the unknown one
+
+
+def test_certified_rejects_a_start_in_collision(model: WristCentreModel, arm: ArmModel) -> None:
+    inside = units_of(arm, Pose(x=250.0, y=0.0, z=200.0))
+    outside = units_of(arm, Pose(x=400.0, y=0.0, z=200.0))
+    assert CertifiedMotionValidator(model).free(inside[None], outside[None]).tolist() == [False]
+
+
+@pytest.mark.parametrize("min_piece", [0.0, -1.0, 1.0, math.nan])
+def test_certified_min_piece_must_be_small_and_positive(model: WristCentreModel, min_piece: float) -> None:
+    with pytest.raises(ConfigError, match="min_piece"):
+        CertifiedMotionValidator(model, min_piece=min_piece)

@@ -60,7 +60,8 @@ from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.outcome import SearchResult, SearchStats, Status
 
 Clearance = Callable[[NDArray[np.float64]], NDArray[np.float64]]
-MotionFree = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]]
+MotionFree = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                       NDArray[np.float64]], NDArray[np.bool_]]
 StopCondition = Callable[[], "Status | None"]
 
 OPEN, CLOSED = 1, 0
@@ -136,6 +137,22 @@ def deadline(seconds: float | None) -> StopCondition | None:
     def stop() -> Status | None:
         return Status.TIME_LIMIT if time.perf_counter() >= end else None
     return stop
+
+
+def arc_points(a: tuple[int, int, int], b: tuple[int, int, int], step: int,
+               parts: int | None = None) -> list[tuple[int, int, int]]:
+    """The integer points an arc a → b is split into so that no increment exceeds ``step``:
+    ``parts = ceil(Chebyshev(a, b) / step)`` equal parts (or ``parts`` if given), each point
+    rounded half up; ``a`` excluded, ``b`` included. The search checks long arcs (redirected
+    repeats, the last gap to the target) through these very points, and the micro-steps
+    are made of them.
+    """
+    d = max(abs(b[0] - a[0]), abs(b[1] - a[1]), abs(b[2] - a[2]))
+    n = parts if parts is not None else max(1, -(-d // step))
+    if n == 1:
+        return [b]
+    return [tuple(math.floor(a[k] + (b[k] - a[k]) * i / n + 0.5) for k in range(3))  # type: ignore[misc]
+            for i in range(1, n)] + [b]
 
 
 class _SparseCells(dict[int, int]):
@@ -236,9 +253,10 @@ class Tree:
 
     ``root`` and ``target`` are integer reference units (3,). ``clearance(q)`` answers for
     configurations (N, 3) a Chebyshev radius of free configurations around each (< 0 where
-    it collides); ``motion_free(a, b)`` answers for motions (N, 3) → (N,) whether each is
-    collision-free, end state included. A node whose clearance exceeds one step has all six
-    successors and their motions free, so they are not checked again.
+    it collides); ``motion_free(a, b, clear_a, clear_b)`` answers for motions (N, 3) → (N,)
+    whether each is collision-free, both ends included, given what is known of the ends'
+    clearances ((N,) arrays, NaN where unknown). A node whose clearance exceeds one step
+    has all six successors and their motions free, so they are not checked again.
     """
 
     def __init__(self, root: ArrayLike, target: ArrayLike, config: SearchConfig,
@@ -253,6 +271,7 @@ class Tree:
         self._axis = tuple(t - r for t, r in zip(self._target_t, self._root_t))
         self._axis_norm = math.sqrt(sum(c * c for c in self._axis))
         self._fixed_rules = self._rules(self._root_t) if config.triad == "fixed" else None
+        self._target_clear: float | None = None
         self.xyz = array("i")
         self.index = RepeatIndex(config.tolerance, config.units_max)
         self.parent = array("i")
@@ -356,15 +375,31 @@ class Tree:
         return None
 
     def reaches_target(self, node: int) -> bool:
-        """The termination test: close enough to the target, with a free motion to it."""
+        """The termination test: close enough to the target, with a free motion to it (the
+        motion the micro-steps will make: :func:`arc_points`)."""
         q = self.coords(node)
         t = self._target_t
         if max(abs(q[0] - t[0]), abs(q[1] - t[1]), abs(q[2] - t[2])) >= self.config.radius:
             return False
         if q == t:
             return True
-        return bool(self.motion_free(np.array([q], dtype=np.float64),
-                                     np.array([t], dtype=np.float64))[0])
+        if self._target_clear is None:
+            self._target_clear = float(self.clearance_of(np.array([t], dtype=np.float64))[0])
+        return self._arc_free(q, t, self.clear[node], self._target_clear)
+
+    def _arc_free(self, qa: tuple[int, int, int], qb: tuple[int, int, int],
+                  clear_a: float, clear_b: float) -> bool:
+        """Whether the motion a → b is free, as the micro-steps will make it: straight when
+        it is at most one step long, else through the rounded points of :func:`arc_points`."""
+        if clear_a + clear_b > max(abs(qa[0] - qb[0]), abs(qa[1] - qb[1]), abs(qa[2] - qb[2])):
+            return True  # covered by the two free balls
+        points = [qa] + arc_points(qa, qb, self.config.step)
+        n = len(points) - 1
+        ca = np.full(n, np.nan)
+        cb = np.full(n, np.nan)
+        ca[0], cb[-1] = clear_a, clear_b
+        pts = np.array(points, dtype=np.float64)
+        return bool(self.motion_free(pts[:-1], pts[1:], ca, cb).all())
 
     def expand(self, node: int) -> None:
         """Apply the six rules to ``node`` (already CLOSED) and set the pointers."""
@@ -385,8 +420,9 @@ class Tree:
             # a motion is free when the two free balls cover it; sample only the others
             doubt = [i for i, c in enumerate(clear) if 0 <= c and own + c <= cfg.step]
             if doubt:
-                sampled = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64),
-                                                           (len(doubt), 3)), succ[doubt]).tolist()
+                sampled = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64), (len(doubt), 3)),
+                                           succ[doubt], np.full(len(doubt), own),
+                                           np.array([clear[i] for i in doubt])).tolist()
                 for i, good in zip(doubt, sampled):
                     if not good:
                         clear[i] = -1.0
@@ -418,11 +454,7 @@ class Tree:
                 self.clear[n] = known[s]
 
     def _free_arc(self, a: int, b: int) -> bool:
-        qa, qb = self.coords(a), self.coords(b)
-        if self.clear[a] + self.clear[b] > max(abs(qa[0] - qb[0]), abs(qa[1] - qb[1]), abs(qa[2] - qb[2])):
-            return True  # covered by the two free balls
-        return bool(self.motion_free(np.array([self.coords(a)], dtype=np.float64),
-                                     np.array([self.coords(b)], dtype=np.float64))[0])
+        return self._arc_free(self.coords(a), self.coords(b), self.clear[a], self.clear[b])
 
     def _redirect(self, m: int, new_parent: int, new_depth: int) -> None:
         """Point ``m`` at ``new_parent`` and revise ``m`` and its descendants' g."""

@@ -52,8 +52,12 @@ class StateValidator(Protocol):
 class MotionValidator(Protocol):
     """Tells which straight C-space motions are collision-free (end points included)."""
 
-    def free(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Motions a[i] → b[i], shapes (N, 3) → (N,) True where the whole motion is free."""
+    def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
+             clear_a: NDArray[np.float64] | None = None,
+             clear_b: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
+        """Motions a[i] → b[i], shapes (N, 3) → (N,) True where the whole motion is free.
+        ``clear_a``/``clear_b`` are the ends' clearances when the caller knows them (NaN
+        where it does not); a validator may use them instead of computing them again."""
         ...
 
 
@@ -142,7 +146,10 @@ class WristCentreModel:
 class SampledMotionValidator:
     """Checks a straight motion by sampling it so that consecutive samples (and the start)
     are at most ``resolution`` reference units apart in every joint. The start state is
-    assumed valid (it is a node the search already holds); the end state is checked."""
+    assumed valid (it is a node the search already holds); the end state is checked.
+
+    A thin obstacle, or an obstacle's edge, can lie between two samples: the planner uses
+    :class:`CertifiedMotionValidator`; this one is the simple reference."""
 
     def __init__(self, states: StateValidator, resolution: float = DEFAULT_MOTION_RESOLUTION) -> None:
         if not resolution > 0 or not math.isfinite(resolution):
@@ -150,7 +157,9 @@ class SampledMotionValidator:
         self.states = states
         self.resolution = float(resolution)
 
-    def free(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
+    def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
+             clear_a: NDArray[np.float64] | None = None,
+             clear_b: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
         if len(a) == 0:
@@ -160,3 +169,62 @@ class SampledMotionValidator:
         t = np.arange(1, n + 1, dtype=np.float64) / n
         pts = a[:, None, :] + delta[:, None, :] * t[None, :, None]
         return self.states.free(pts.reshape(-1, 3)).reshape(len(a), n).all(axis=1)
+
+
+class CertifiedMotionValidator:
+    """Checks straight motions exactly, not just at samples: a motion is free only when the
+    free balls (``StateValidator.clearance``) of points along it cover it.
+
+    Both ends' clearances are computed; an end in collision condemns the motion; if the two
+    balls together reach across (their radii add up to more than the motion's Chebyshev
+    length) the motion is free. Otherwise it is bisected, the midpoint's clearance
+    computed, and each half treated the same way. A piece still uncovered when shorter than
+    ``min_piece`` units is taken as colliding: the motion grazes an obstacle closer than
+    the arithmetic can tell. So no obstacle is jumped, however thin, and no motion is called
+    free for having fallen between two samples. The start of a motion is checked like its
+    end.
+    """
+
+    def __init__(self, states: StateValidator, *, min_piece: float = 1e-3) -> None:
+        if not 0 < min_piece < 1 or not math.isfinite(min_piece):
+            raise ConfigError(f"min_piece must be in (0, 1) units, not {min_piece}")
+        self.states = states
+        self.min_piece = float(min_piece)
+
+    def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
+             clear_a: NDArray[np.float64] | None = None,
+             clear_b: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+        m = len(a)
+        if m == 0:
+            return np.zeros(0, dtype=bool)
+        ends = np.concatenate([np.full(m, np.nan) if clear_a is None else np.asarray(clear_a, float),
+                               np.full(m, np.nan) if clear_b is None else np.asarray(clear_b, float)])
+        unknown = np.isnan(ends)
+        if unknown.any():
+            ends[unknown] = self.states.clearance(np.concatenate([a, b])[unknown])
+        ends = ends.tolist()
+        length = np.abs(b - a).max(axis=1).tolist()
+        ok = [ends[i] >= 0 and ends[m + i] >= 0 for i in range(m)]
+        al, bl = a.tolist(), b.tolist()
+        # pieces still to cover: (motion, lo point, hi point, lo clearance, hi clearance, length)
+        pending = [(i, al[i], bl[i], ends[i], ends[m + i], length[i]) for i in range(m)
+                   if ok[i] and ends[i] + ends[m + i] <= length[i]]
+        while pending:
+            mids = [[0.5 * (lo[k] + hi[k]) for k in range(3)] for _, lo, hi, _, _, _ in pending]
+            c_mid = self.states.clearance(np.array(mids)).tolist()
+            nxt = []
+            for (i, lo, hi, c_lo, c_hi, size), mid, c in zip(pending, mids, c_mid):
+                if not ok[i]:
+                    continue
+                half = 0.5 * size
+                if c < 0 or half < self.min_piece:
+                    ok[i] = False
+                    continue
+                if c_lo + c <= half:
+                    nxt.append((i, lo, mid, c_lo, c, half))
+                if c + c_hi <= half:
+                    nxt.append((i, mid, hi, c, c_hi, half))
+            pending = [p for p in nxt if ok[p[0]]]
+        return np.array(ok, dtype=bool)

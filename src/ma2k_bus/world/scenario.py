@@ -113,6 +113,9 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
         where = f"{source}: obstacle[{i}]"
         if not isinstance(ob, dict):
             raise ScenarioError(f"{where}: must be a table")
+        unknown_ob = set(ob) - {"name", "min", "max"}
+        if unknown_ob:
+            raise ScenarioError(f"{where}: unknown keys {sorted(unknown_ob)} (an obstacle has name, min, max)")
         lo, hi = ob.get("min"), ob.get("max")
         for label, v in (("min", lo), ("max", hi)):
             if (not isinstance(v, list) or len(v) != 3

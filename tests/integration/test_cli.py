@@ -1,0 +1,234 @@
+"""The ``ma2k`` command, run as a real subprocess.
+
+Exit status (cli.py): 0 success, 1 a plan that did not solve (reason on stderr), 2 bad usage
+or configuration (reason on stderr).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from ma2k_bus.arm.model import load_arm
+from ma2k_bus.sequence import read_sequence
+from ma2k_bus.world.scenario import SHIPPED
+
+STATS_KEYS = {"nodes_generated", "nodes_expanded", "path_length", "cost", "penetration",
+              "branching_factor", "wall_time_s"}
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+SCRIPT = Path(sys.executable).with_name("ma2k")
+
+
+def ma2k(*args: str, cwd: Path | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ma2k_bus.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=timeout)
+
+
+def one_json(stdout: str) -> dict:
+    lines = [line for line in stdout.splitlines() if line.strip()]
+    assert len(lines) == 1, stdout
+    return json.loads(lines[0])
+
+
+def one_line(stderr: str) -> str:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+def shipped_text(name: str) -> str:
+    return resources.files("ma2k_bus.world").joinpath("data", f"{name}.toml").read_text()
+
+
+# --- a plan, once ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def plain_json() -> dict:
+    p = ma2k("plan", "--scenario", "one-wall", "--json")
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""
+    return one_json(p.stdout)
+
+
+@pytest.fixture(scope="module")
+def with_files(tmp_path_factory) -> tuple[dict, Path, Path]:
+    d = tmp_path_factory.mktemp("plan")
+    seq, png = d / "tmp" / "x.ma2kseq", d / "tmp" / "x.png"  # tmp/ does not exist yet
+    p = ma2k("plan", "--scenario", "one-wall", "--json", "--out", str(seq), "--plot", str(png))
+    assert p.returncode == 0, p.stderr
+    return one_json(p.stdout), seq, png
+
+
+def test_plan_json(plain_json):
+    d = plain_json
+    assert d["status"] == "solved"
+    assert d["step"] == 7
+    assert d["scenario"] == "one-wall"
+    ms = d["micro_steps"]
+    assert len(ms) >= 2
+    assert all(isinstance(r, list) and len(r) == 6 and all(isinstance(v, int) for v in r) for r in ms)
+    assert all(0 <= v <= 999 for r in ms for v in r)
+    assert all(max(abs(a - b) for a, b in zip(r0, r1)) <= 7 for r0, r1 in zip(ms, ms[1:]))
+    assert ms[0] == d["start"] and ms[-1] == d["goal"]
+    assert STATS_KEYS <= set(d["stats"])
+    assert d["stats"]["nodes_generated"] > 0 and d["stats"]["path_length"] > 0
+
+
+def test_plan_without_json_prints_a_summary():
+    p = ma2k("plan", "--scenario", "one-wall")
+    assert p.returncode == 0, p.stderr
+    assert "one-wall: solved" in p.stdout
+    assert "nodes generated" in p.stdout
+
+
+def test_plan_is_repeatable_across_processes(plain_json, with_files):
+    d, _, _ = with_files
+    assert d["micro_steps"] == plain_json["micro_steps"]
+    assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
+
+
+def test_out_writes_a_sequence(with_files):
+    d, seq_path, _ = with_files
+    assert seq_path.is_file()
+    seq = read_sequence(seq_path)
+    assert len(seq.steps) >= 2
+    park = seq.steps[0]
+    assert park.joints == tuple(load_arm().park_units)
+    assert not park.is_continuous_path
+    last = seq.steps[-1]
+    assert last.is_continuous_path
+    assert [list(m) for m in last.micro_steps] == d["micro_steps"]
+    assert list(last.joints) == d["goal"]
+    # the step before the continuous path brings the arm to its first micro-step
+    assert list(seq.steps[-2].joints) == d["micro_steps"][0]
+
+
+def test_plot_writes_a_png(with_files):
+    _, _, png = with_files
+    data = png.read_bytes()
+    assert len(data) > len(PNG_SIGNATURE)
+    assert data.startswith(PNG_SIGNATURE)
+
+
+def test_heuristic_a():
+    p = ma2k("plan", "--scenario", "one-wall", "--heuristic", "A", "--json")
+    assert p.returncode == 0, p.stderr
+    d = one_json(p.stdout)
+    assert d["status"] == "solved"
+    assert (d["k1"], d["k2"]) == (1.0, 1.0)
+
+
+# --- failures --------------------------------------------------------------------------------
+
+def test_goal_inside_obstacle_exits_1(tmp_path):
+    f = tmp_path / "bucket.toml"
+    f.write_text(shipped_text("one-wall")
+                 + '\n[[obstacle]]\nname = "bucket"\nmin = [0.0, 100.0, 50.0]\nmax = [60.0, 160.0, 150.0]\n')
+    p = ma2k("plan", "--scenario", str(f))
+    assert p.returncode == 1
+    line = one_line(p.stderr)
+    assert "invalid_goal" in line
+    assert "bucket" in line
+
+
+def test_goal_inside_obstacle_with_json_still_prints_the_result(tmp_path):
+    f = tmp_path / "bucket.toml"
+    f.write_text(shipped_text("one-wall")
+                 + '\n[[obstacle]]\nname = "bucket"\nmin = [0.0, 100.0, 50.0]\nmax = [60.0, 160.0, 150.0]\n')
+    p = ma2k("plan", "--scenario", str(f), "--json")
+    assert p.returncode == 1
+    assert "invalid_goal" in one_line(p.stderr)
+    d = one_json(p.stdout)
+    assert d["status"] == "invalid_goal" and d["micro_steps"] == []
+
+
+@pytest.mark.parametrize("text", [
+    "this is = = not toml\n",                                   # TOML syntax error
+    'name = "x"\n[start]\nx = 400.0\ny = 0.0\nz = 100.0\n',     # no [goal]
+    shipped_text("one-wall").replace("step = 7", 'step = "seven"'),
+    "bogus_key = 1\n" + shipped_text("one-wall"),               # unknown top-level key
+    shipped_text("one-wall") + '\n[start2]\nx = 1\n',           # unknown table
+    shipped_text("one-wall").replace("[start]\n", "[start]\nazimth = 3.0\n"),  # unknown pose key
+    pytest.param(shipped_text("one-wall") + '\nmxa = [1.0, 2.0, 3.0]\n',  # lands in [[obstacle]]
+                 id="unknown-obstacle-key"),
+], ids=["syntax", "missing-goal", "bad-step", "unknown-key", "unknown-table", "unknown-pose-key",
+        "unknown-obstacle-key"])
+def test_malformed_scenario_exits_2(tmp_path, text):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    p = ma2k("plan", "--scenario", str(f))
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    line = one_line(p.stderr)
+    assert line.startswith("ma2k plan:")
+    assert p.stdout == ""
+
+
+def test_unknown_scenario_exits_2(tmp_path):
+    p = ma2k("plan", "--scenario", "no-such", cwd=tmp_path)
+    assert p.returncode == 2
+    line = one_line(p.stderr)
+    assert "no-such" in line
+
+
+def test_node_limit_exits_1():
+    p = ma2k("plan", "--scenario", "one-wall", "--max-nodes", "10")
+    assert p.returncode == 1
+    assert "node_limit" in one_line(p.stderr)
+
+
+def test_bad_usage_exits_2():
+    p = ma2k("plan", "--scenario", "one-wall", "--heuristic", "Z")
+    assert p.returncode == 2
+    p = ma2k("plan")
+    assert p.returncode == 2
+
+
+# --- other commands --------------------------------------------------------------------------
+
+def test_scenarios_lists_the_shipped_names():
+    assert SCRIPT.is_file()
+    p = subprocess.run([str(SCRIPT), "scenarios"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    names = [line.split()[0] for line in p.stdout.splitlines() if line.strip()]
+    assert names == list(SHIPPED)
+    assert set(SHIPPED) == {"one-wall", "two-obstacles", "three-obstacles"}
+
+
+def _bench_rows(stdout: str) -> list[dict]:
+    rows = [json.loads(line) for line in stdout.splitlines() if line.strip()]
+    for r in rows:
+        assert {"scenario", "heuristic", "nodes_generated"} <= set(r)
+    return rows
+
+
+def test_bench_sequential_json_rows():
+    """Without one-wall there is no repeat-tolerance study: just the A/B/C rows."""
+    p = ma2k("bench", "sequential", "--json", "--scenario", "two-obstacles", "--repeats", "1")
+    assert p.returncode == 0, p.stderr
+    rows = _bench_rows(p.stdout)
+    assert [(r["scenario"], r["heuristic"]) for r in rows] == [
+        ("two-obstacles", "A"), ("two-obstacles", "B"), ("two-obstacles", "C")]
+    assert all(r["status"] == "solved" and r["nodes_generated"] > 0 for r in rows)
+    assert not any("study" in r for r in rows)
+
+
+def test_bench_sequential_one_wall_with_study():
+    """A/B/C on one-wall, then the repeat-tolerance study (tolerances 6..0, heuristic C).
+    About 17 s: tolerances 1 and 0 drive the search to 100k-300k nodes."""
+    p = ma2k("bench", "sequential", "--json", "--scenario", "one-wall", "--repeats", "1")
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = _bench_rows(p.stdout)
+    main = [r for r in rows if "study" not in r]
+    study = [r for r in rows if r.get("study") == "repeat_tolerance"]
+    assert [r["heuristic"] for r in main] == ["A", "B", "C"]
+    assert all(r["scenario"] == "one-wall" for r in rows)
+    assert sorted(r["repeat_tolerance"] for r in study) == list(range(0, 7))
+    default = next(r for r in study if r["repeat_tolerance"] == 6)  # the default tolerance
+    assert default["status"] == "solved"
+    assert default["nodes_generated"] == main[2]["nodes_generated"]

@@ -1,0 +1,305 @@
+"""The real planner on the shipped scenarios, re-checked independently.
+
+The re-check does not use the package's kinematics or collision code: the wrist centre is
+computed from SPEC §1 (units → angles with lo + u·(hi − lo)/999; W = (r cos q1, r sin q1,
+300 + 250 sin q2 + 250 sin(q2 + q3)), r = 250 cos q2 + 250 cos(q2 + q3)) and the obstacles
+are read straight from the scenario TOML files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ma2k_bus.arm.model import load_arm
+from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
+from ma2k_bus.search import Status
+from ma2k_bus.world.geometry import Box, World
+from ma2k_bus.world.scenario import SHIPPED, Scenario, load_scenario
+
+STEP = 7
+SAMPLES = 20  # per micro-step segment
+POSE_TOL_MM = 3.0
+
+# SPEC §1 joint ranges (degrees) of waist, shoulder, elbow
+RANGES = np.radians(np.array([[-135.0, 135.0], [-45.0, 225.0], [-135.0, 135.0]]))
+
+
+# --- independent model ---------------------------------------------------------------------
+
+def wrist_centres(units: np.ndarray) -> np.ndarray:
+    """(N, >=3) reference units -> (N, 3) wrist centres in mm, SPEC §1 closed form."""
+    u = np.asarray(units, dtype=np.float64)[:, :3]
+    q = RANGES[:, 0] + u * (RANGES[:, 1] - RANGES[:, 0]) / 999.0
+    q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2]
+    r = 250.0 * np.cos(q2) + 250.0 * np.cos(q2 + q3)
+    z = 300.0 + 250.0 * np.sin(q2) + 250.0 * np.sin(q2 + q3)
+    return np.stack([r * np.cos(q1), r * np.sin(q1), z], axis=1)
+
+
+def scenario_file(name: str) -> dict:
+    text = resources.files("ma2k_bus.world").joinpath("data", f"{name}.toml").read_text()
+    return tomllib.loads(text)
+
+
+def forbidden(points: np.ndarray, data: dict) -> np.ndarray:
+    """Which points are inside a box of the scenario file (closed) or below the clearance."""
+    bad = points[:, 2] < float(data.get("floor_clearance_mm", 50.0))
+    for ob in data.get("obstacle", []):
+        lo, hi = np.array(ob["min"], dtype=float), np.array(ob["max"], dtype=float)
+        bad |= np.all((points >= lo) & (points <= hi), axis=1)
+    return bad
+
+
+def dense(steps: np.ndarray, samples: int = SAMPLES) -> np.ndarray:
+    """Every micro-step segment sampled ``samples`` times (end points included), in units."""
+    s = steps[:, :3].astype(np.float64)
+    t = np.linspace(0.0, 1.0, samples + 1)
+    seg = s[:-1, None, :] + (s[1:] - s[:-1])[:, None, :] * t[None, :, None]
+    return seg.reshape(-1, 3)
+
+
+def verify_plan(result: PlanResult, data: dict) -> None:
+    """Independent re-check of a solved plan against the scenario file's contents."""
+    assert result.status is Status.SOLVED, result.reason
+    steps = np.asarray(result.micro_steps)
+    assert steps.ndim == 2 and steps.shape[1] == 6 and len(steps) >= 2
+    assert np.issubdtype(steps.dtype, np.integer)
+    assert steps.min() >= 0 and steps.max() <= 999
+    step = int(data.get("step", STEP))
+    inc = np.abs(np.diff(steps, axis=0)).max(axis=1)
+    assert inc.max() <= step, f"micro-step {int(inc.argmax()) + 1} moves {int(inc.max())} units"
+    assert steps[0].tolist() == result.start_units.tolist()
+    assert steps[-1].tolist() == result.goal_units.tolist()
+    pts = dense(steps)
+    w = wrist_centres(pts)
+    bad = forbidden(w, data)
+    assert not bad.any(), (f"{int(bad.sum())} of {len(w)} samples collide, first at segment "
+                           f"{int(np.argmax(bad)) // (SAMPLES + 1) + 1}: wrist {w[np.argmax(bad)]}")
+    ends = wrist_centres(steps[[0, -1]])
+    for label, got in (("start", ends[0]), ("goal", ends[1])):
+        want = np.array([data[label][k] for k in "xyz"], dtype=float)
+        assert np.linalg.norm(got - want) <= POSE_TOL_MM, (label, got, want)
+
+
+# --- fixtures ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm()
+
+
+@pytest.fixture(scope="module")
+def one_wall() -> Scenario:
+    return load_scenario("one-wall")
+
+
+@pytest.fixture(scope="module")
+def shipped_plans(arm) -> dict[str, PlanResult]:
+    """Each shipped scenario planned once with the default options."""
+    return {name: plan(load_scenario(name), arm=arm) for name in SHIPPED}
+
+
+@pytest.fixture(scope="module")
+def one_wall_plan(shipped_plans) -> PlanResult:
+    return shipped_plans["one-wall"]
+
+
+def with_box(sc: Scenario, box: Box) -> Scenario:
+    return dataclasses.replace(sc, world=World(boxes=sc.world.boxes + (box,),
+                                               floor_clearance=sc.world.floor_clearance))
+
+
+# --- the model itself ----------------------------------------------------------------------
+
+def test_independent_fk_matches_spec_examples():
+    # SPEC §1: the seed's start (400, 0, 100) is q ≈ (0°, 0°, −53.1°)
+    deg = np.array([[0.0, 0.0, -53.13]])
+    u = (np.radians(deg) - RANGES[:, 0]) / (RANGES[:, 1] - RANGES[:, 0]) * 999.0
+    assert np.allclose(wrist_centres(u)[0], [400.0, 0.0, 100.0], atol=0.5)
+    # park pose is somewhere sensible, above the floor
+    assert wrist_centres(np.array([[500, 500, 167]]))[0, 2] > 50
+
+
+def test_independent_fk_agrees_with_the_package(arm):
+    from ma2k_bus.world.collision import WristCentreModel
+    rng = np.random.default_rng(7)
+    u = rng.integers(0, 1000, size=(200, 3))
+    theirs = WristCentreModel(arm, World()).wrist_centres(u.astype(float))
+    assert np.allclose(wrist_centres(u), theirs, atol=1e-6)
+
+
+# --- shipped scenarios ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_scenario_solved_and_free(name, shipped_plans):
+    result = shipped_plans[name]
+    assert result.solved, result.reason
+    assert result.config.step == STEP
+    verify_plan(result, scenario_file(name))
+    # the search path itself starts at the start and is made of arcs near the amplitude
+    path = np.asarray(result.path)
+    assert path[0].tolist() == result.start_units[:3].tolist()
+    assert result.stats.path_length == len(path) - 1
+    assert result.stats.cost == pytest.approx(STEP * result.stats.path_length)
+
+
+def test_shipped_scenarios_get_harder(shipped_plans):
+    nodes = {n: r.stats.nodes_generated for n, r in shipped_plans.items()}
+    assert nodes["one-wall"] < nodes["two-obstacles"] < nodes["three-obstacles"]
+
+
+def test_straight_line_would_collide(one_wall_plan):
+    """SPEC §3: the straight C-space line between start and goal collides (the task is not
+    trivial), so the plan must go around."""
+    s, g = one_wall_plan.start_units, one_wall_plan.goal_units
+    line = dense(np.array([s, g]), samples=200)
+    assert forbidden(wrist_centres(line), scenario_file("one-wall")).any()
+
+
+# --- heuristics ----------------------------------------------------------------------------
+
+def test_seed_heuristics_solve_one_wall(one_wall, arm):
+    nodes = {}
+    data = scenario_file("one-wall")
+    for label, (k1, k2) in HEURISTICS.items():
+        r = plan(one_wall, arm=arm, options=PlanOptions(k1=k1, k2=k2))
+        assert r.solved, (label, r.reason)
+        assert (r.config.k1, r.config.k2) == (k1, k2)
+        verify_plan(r, data)
+        nodes[label] = r.stats.nodes_generated
+    assert set(nodes) == {"A", "B", "C"}
+    assert nodes["C"] < nodes["A"]
+
+
+# --- JSON ----------------------------------------------------------------------------------
+
+STATS_KEYS = {"nodes_generated", "nodes_expanded", "path_length", "cost", "penetration",
+              "branching_factor", "wall_time_s"}
+
+
+def test_to_json(one_wall_plan):
+    d = one_wall_plan.to_json()
+    assert {"status", "step", "micro_steps", "stats"} <= set(d)
+    assert d["status"] == "solved"
+    assert d["step"] == STEP
+    ms = d["micro_steps"]
+    assert isinstance(ms, list) and len(ms) == len(one_wall_plan.micro_steps)
+    assert all(isinstance(row, list) and len(row) == 6 and all(type(v) is int for v in row) for row in ms)
+    assert STATS_KEYS <= set(d["stats"])
+    s = d["stats"]
+    assert s["nodes_generated"] == one_wall_plan.stats.nodes_generated > 0
+    assert s["path_length"] == one_wall_plan.stats.path_length > 0
+    assert s["penetration"] == pytest.approx(s["path_length"] / s["nodes_generated"])
+    b, n, L = s["branching_factor"], s["nodes_generated"], s["path_length"]
+    assert sum(b ** i for i in range(1, L + 1)) == pytest.approx(n, rel=1e-6)
+    assert s["wall_time_s"] > 0
+    back = json.loads(json.dumps(d))
+    assert back == d
+
+
+def test_to_json_of_a_failure(one_wall, arm):
+    r = plan(one_wall, arm=arm, options=PlanOptions(max_nodes=50))
+    d = json.loads(json.dumps(r.to_json()))
+    assert d["status"] == "node_limit"
+    assert d["micro_steps"] == []
+    assert STATS_KEYS <= set(d["stats"])
+
+
+# --- bad inputs give a status --------------------------------------------------------------
+
+def test_goal_inside_obstacle(one_wall, arm):
+    g = one_wall.goal
+    sc = with_box(one_wall, Box(name="crate", lo=(g.x - 10, g.y - 10, g.z - 10),
+                                hi=(g.x + 10, g.y + 10, g.z + 10)))
+    r = plan(sc, arm=arm)
+    assert r.status is Status.INVALID_GOAL
+    assert "crate" in r.reason
+    assert len(r.micro_steps) == 0
+
+
+def test_start_inside_obstacle(one_wall, arm):
+    s = one_wall.start
+    sc = with_box(one_wall, Box(name="pillar", lo=(s.x - 5, s.y - 5, s.z - 5),
+                                hi=(s.x + 5, s.y + 5, s.z + 5)))
+    r = plan(sc, arm=arm)
+    assert r.status is Status.INVALID_START
+    assert "pillar" in r.reason
+
+
+def test_goal_below_floor_clearance(one_wall, arm):
+    sc = dataclasses.replace(one_wall, goal=dataclasses.replace(one_wall.goal, z=20.0))
+    r = plan(sc, arm=arm)
+    assert r.status is Status.INVALID_GOAL
+    assert "floor" in r.reason
+
+
+def test_unreachable_goal(one_wall, arm):
+    sc = dataclasses.replace(one_wall, goal=dataclasses.replace(one_wall.goal, x=2000.0))
+    r = plan(sc, arm=arm)
+    assert r.status is Status.INVALID_GOAL
+    assert "reach" in r.reason
+
+
+def test_unreachable_start(one_wall, arm):
+    sc = dataclasses.replace(one_wall, start=dataclasses.replace(one_wall.start, x=2000.0))
+    r = plan(sc, arm=arm)
+    assert r.status is Status.INVALID_START
+    assert "reach" in r.reason
+
+
+def test_goal_inside_obstacle_from_a_toml_file(tmp_path: Path, arm):
+    text = resources.files("ma2k_bus.world").joinpath("data", "one-wall.toml").read_text()
+    text += '\n[[obstacle]]\nname = "bucket"\nmin = [0.0, 100.0, 50.0]\nmax = [60.0, 160.0, 150.0]\n'
+    f = tmp_path / "bucket.toml"
+    f.write_text(text)
+    r = plan(load_scenario(f), arm=arm)
+    assert r.status is Status.INVALID_GOAL
+    assert "bucket" in r.reason
+
+
+def test_node_limit(one_wall, arm):
+    r = plan(one_wall, arm=arm, options=PlanOptions(max_nodes=50))
+    assert r.status is Status.NODE_LIMIT
+    assert not r.solved
+    assert r.stats.nodes_generated >= 50
+    assert len(r.micro_steps) == 0
+
+
+def test_time_limit(arm):
+    r = plan(load_scenario("three-obstacles"), arm=arm, options=PlanOptions(timeout_s=1e-6))
+    assert r.status is Status.TIME_LIMIT
+    assert len(r.micro_steps) == 0
+
+
+# --- determinism ---------------------------------------------------------------------------
+
+def test_deterministic(one_wall, arm, one_wall_plan):
+    again = plan(one_wall, arm=arm)
+    assert np.array_equal(again.micro_steps, one_wall_plan.micro_steps)
+    assert np.array_equal(again.path, one_wall_plan.path)
+    assert again.stats.nodes_generated == one_wall_plan.stats.nodes_generated
+
+
+# --- repeat tolerance ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("tol", [4, 2])
+def test_smaller_repeat_tolerance_still_gives_a_free_plan(one_wall, arm, tol):
+    """Smaller tolerances make the search longer; redirected arcs (up to step + tol long) are
+    split by micro_steps() at rounded points, which must still be free."""
+    r = plan(one_wall, arm=arm, options=PlanOptions(repeat_tolerance=tol, max_nodes=300_000))
+    assert r.config.tolerance == tol
+    verify_plan(r, scenario_file("one-wall"))
+
+
+def test_shipped_plans_free_when_sampled_very_densely(shipped_plans):
+    for name, result in shipped_plans.items():
+        w = wrist_centres(dense(result.micro_steps, samples=200))
+        bad = forbidden(w, scenario_file(name))
+        assert not bad.any(), f"{name}: wrist centre {w[np.argmax(bad)]} is inside an obstacle"
