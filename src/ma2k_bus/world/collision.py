@@ -99,6 +99,12 @@ class WristCentreModel:
             nearest = above
         return np.where(inside | (above < 0), -1.0, nearest)
 
+    def clearance_point(self, q: list[float]) -> float:
+        """:meth:`clearance` of one configuration ``[w, s, e]`` (units), in plain Python."""
+        if self._scalar is None:
+            return float(self.clearance(np.array([q], dtype=np.float64))[0])
+        return self._scalar(q)
+
     def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
         q = np.asarray(q_units, dtype=np.float64).reshape(-1, 3)
         if len(q) <= _SCALAR_BATCH and self._scalar is not None:
@@ -190,6 +196,10 @@ class CertifiedMotionValidator:
             raise ConfigError(f"min_piece must be in (0, 1) units, not {min_piece}")
         self.states = states
         self.min_piece = float(min_piece)
+        # a model may offer its clearance for one configuration in plain Python: bisection
+        # asks about a point or two at a time, where numpy's per-call cost dominates
+        one = getattr(states, "clearance_point", None)
+        self._one: Callable[[list[float]], float] | None = one if callable(one) else None
 
     def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
              clear_a: NDArray[np.float64] | None = None,
@@ -212,8 +222,12 @@ class CertifiedMotionValidator:
         pending = [(i, al[i], bl[i], ends[i], ends[m + i], length[i]) for i in range(m)
                    if ok[i] and ends[i] + ends[m + i] <= length[i]]
         while pending:
-            mids = [[0.5 * (lo[k] + hi[k]) for k in range(3)] for _, lo, hi, _, _, _ in pending]
-            c_mid = self.states.clearance(np.array(mids)).tolist()
+            mids = [[0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])]
+                    for _, lo, hi, _, _, _ in pending]
+            if self._one is not None and len(mids) <= _SCALAR_BATCH:
+                c_mid = [self._one(mid) for mid in mids]
+            else:
+                c_mid = self.states.clearance(np.array(mids)).tolist()
             nxt = []
             for (i, lo, hi, c_lo, c_hi, size), mid, c in zip(pending, mids, c_mid):
                 if not ok[i]:
