@@ -359,6 +359,9 @@ def write_sequence(path: str | os.PathLike[str], seq: Sequence) -> None:
     text = dumps(seq)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # an ordinary file, not mkstemp's private 0600
         with os.fdopen(fd, "w", encoding="ascii", newline="\n") as f:
             f.write(text)
             f.flush()

@@ -355,3 +355,14 @@ def test_malformed_file(text: str, line: int, message: str) -> None:
     assert info.value.line == line
     assert message in str(info.value)
     assert str(info.value).startswith(f"line {line}: ")
+
+
+def test_written_file_has_ordinary_permissions(tmp_path) -> None:
+    import os
+    import stat
+    from ma2k_bus.sequence import Sequence, park_step, write_sequence
+    path = tmp_path / "p.ma2kseq"
+    write_sequence(path, Sequence(steps=(park_step((500, 500, 167, 500, 500, 500)),)))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
