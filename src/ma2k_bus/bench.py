@@ -60,6 +60,19 @@ def sequential(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 3,
     return rows
 
 
+def _peak_rss_kib() -> int:
+    """This process's peak resident memory, KiB. Linux's VmHWM belongs to the process image
+    (getrusage's ru_maxrss survives exec and would report the launching process's peak)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
 def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     """Peak resident memory per generated node on a search driven to ``nodes`` nodes: the
     one-wall start, and a goal sealed inside a hollow box so that it is unreachable.
@@ -90,12 +103,12 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     states = WristCentreModel(arm, world)
     motions = CertifiedMotionValidator(states)
     config = SearchConfig(step=sc.step, k1=1.0, k2=100.0, max_nodes=nodes)
-    baseline_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    baseline_kib = _peak_rss_kib()
     t0 = time.perf_counter()
     result = search(start_u[:3], goal_u[:3], config=config, clearance=states.clearance,
                     motion_free=motions.free)
     wall = time.perf_counter() - t0
-    peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    peak_kib = _peak_rss_kib()
     s = result.stats
     return {"status": result.status.value, "nodes_generated": s.nodes_generated,
             "nodes_stored": s.nodes_stored, "nodes_expanded": s.nodes_expanded,

@@ -235,14 +235,31 @@ def test_clearance_of_start_is_the_floor_distance(model: WristCentreModel,
     both = np.array([start, goal])
     np.testing.assert_allclose(model.clearance_mm(both), [50.0, 50.0], atol=1e-6)
     lip = wrist_lipschitz(model.arm)
-    np.testing.assert_allclose(model.clearance(both), [50.0 / lip] * 2, atol=1e-6)  # small path
-    np.testing.assert_allclose(model.clearance(np.array([start] * 5)), [50.0 / lip] * 5, atol=1e-6)
+    small = model.clearance(both)                   # the plain-Python path
+    large = model.clearance(np.array([start, goal] * 5))[:2]  # the numpy path
+    np.testing.assert_allclose(small, large, atol=1e-9)
+    # the local bound is never below the global one (distance / Lipschitz constant)
+    assert (small >= 50.0 / lip - 1e-9).all()
+    # nor above what the elbow alone allows: the elbow moves the wrist centre a3 per radian
+    assert (small <= 50.0 / (250.0 * model.arm.rad_per_unit[2])).all()
+
+
+def test_clearance_local_bound_formula(arm: ArmModel, model: WristCentreModel,
+                                       task_units: tuple[np.ndarray, np.ndarray]) -> None:
+    start, _ = task_units
+    w = model.wrist_centres(start[None])[0]
+    r, d = math.hypot(w[0], w[1]), math.hypot(math.hypot(w[0], w[1]), w[2] - 300.0)
+    rpu = arm.rad_per_unit
+    b = r * rpu[0] + d * rpu[1] + 250.0 * rpu[2]
+    grow = wrist_lipschitz(arm) * (rpu[0] + rpu[1])
+    rho = model.clearance(start[None])[0]
+    assert rho * (b + grow * rho) == pytest.approx(50.0, rel=1e-9)
 
 
 def test_clearance_near_the_wall_face(arm: ArmModel, model: WristCentreModel) -> None:
     u = units_of(arm, Pose(x=320.0, y=0.0, z=200.0))  # 20 mm from the wall, 150 above the floor
     assert model.clearance_mm(u[None]) == pytest.approx([20.0], abs=1e-6)
-    assert model.clearance(u[None]) == pytest.approx([20.0 / wrist_lipschitz(arm)], abs=1e-6)
+    assert model.clearance(u[None])[0] >= 20.0 / wrist_lipschitz(arm) - 1e-9
 
 
 def test_clearance_is_minus_one_in_collision(arm: ArmModel, model: WristCentreModel) -> None:

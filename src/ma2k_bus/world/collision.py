@@ -74,6 +74,15 @@ class WristCentreModel:
         self.mm_per_unit = wrist_lipschitz(arm)
         self._box_lo = np.array([b.lo for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
         self._box_hi = np.array([b.hi for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
+        # Local Lipschitz bound (planar arms): the wrist centre moves at most
+        # r·Δt1 + d·Δt2 + a3·Δt3, r its distance from the waist axis and d from the
+        # shoulder, both of which grow by at most mm_per_unit·ρ inside a ball of radius ρ;
+        # so ρ·(b + grow·ρ) <= distance, b = r·rpu1 + d·rpu2 + |a3|·rpu3, is a free radius.
+        self._local: tuple[float, float, float, float, float] | None = None
+        if has_planar_arm(arm):
+            rpu = arm.rad_per_unit
+            self._local = (float(rpu[0]), float(rpu[1]), abs(arm.joints[2].a) * float(rpu[2]),
+                           self.mm_per_unit * float(rpu[0] + rpu[1]), arm.joints[0].d)
         self._scalar = self._make_scalar()
 
     def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
@@ -86,7 +95,9 @@ class WristCentreModel:
 
     def clearance_mm(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (mm) from each wrist centre to the nearest forbidden region; −1 inside."""
-        w = self.wrist_centres(q_units).reshape(-1, 3)
+        return self._clearance_mm(self.wrist_centres(q_units).reshape(-1, 3))
+
+    def _clearance_mm(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
         above = w[:, 2] - self.world.floor_clearance
         if self._box_lo.shape[1]:
             p = w[:, None, :]
@@ -109,8 +120,15 @@ class WristCentreModel:
         q = np.asarray(q_units, dtype=np.float64).reshape(-1, 3)
         if len(q) <= _SCALAR_BATCH and self._scalar is not None:
             return np.array([self._scalar(row) for row in q.tolist()])
-        mm = self.clearance_mm(q)
-        return np.where(mm < 0, -1.0, mm / self.mm_per_unit)
+        w = self.wrist_centres(q).reshape(-1, 3)
+        mm = self._clearance_mm(w)
+        if self._local is None:
+            return np.where(mm < 0, -1.0, mm / self.mm_per_unit)
+        rpu1, rpu2, lever3, grow, d1 = self._local
+        r = np.hypot(w[:, 0], w[:, 1])
+        b = r * rpu1 + np.hypot(r, w[:, 2] - d1) * rpu2 + lever3
+        radius = 2.0 * mm / (b + np.sqrt(b * b + 4.0 * grow * np.maximum(mm, 0.0)))
+        return np.where(mm < 0, -1.0, radius)
 
     def _make_scalar(self) -> Callable[[list[float]], float] | None:
         """The clearance of one configuration in plain Python: a search expansion adds one
@@ -124,8 +142,9 @@ class WristCentreModel:
         a2, a3, d1 = j2.a, j3.a, j1.d
         floor = self.world.floor_clearance
         boxes = [(b.lo, b.hi) for b in self.world.boxes]
-        per_unit = self.mm_per_unit
-        cos, sin, sqrt = math.cos, math.sin, math.sqrt
+        assert self._local is not None
+        rpu1, rpu2, lever3, grow, _ = self._local
+        cos, sin, sqrt, hypot = math.cos, math.sin, math.sqrt, math.hypot
 
         def clearance(q: list[float]) -> float:
             t1 = lo1 + q[0] * s1 + o1
@@ -145,7 +164,8 @@ class WristCentreModel:
                     return -1.0
                 if sq < best * best:
                     best = sqrt(sq)
-            return best / per_unit
+            b = abs(r) * rpu1 + hypot(r, p[2] - d1) * rpu2 + lever3
+            return 2.0 * best / (b + sqrt(b * b + 4.0 * grow * best))
         return clearance
 
 
