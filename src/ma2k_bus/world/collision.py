@@ -141,7 +141,9 @@ class WristCentreModel:
         o1, o2, o3 = j1.offset, j2.offset, j3.offset
         a2, a3, d1 = j2.a, j3.a, j1.d
         floor = self.world.floor_clearance
-        boxes = [(b.lo, b.hi) for b in self.world.boxes]
+        # per box, only the axes it bounds: (axis, lo, hi)
+        boxes = [tuple((k, lo, hi) for k, (lo, hi) in enumerate(zip(b.lo, b.hi))
+                       if not (lo == -math.inf and hi == math.inf)) for b in self.world.boxes]
         assert self._local is not None
         rpu1, rpu2, lever3, grow, _ = self._local
         cos, sin, sqrt, hypot = math.cos, math.sin, math.sqrt, math.hypot
@@ -155,11 +157,14 @@ class WristCentreModel:
             best = p[2] - floor
             if best < 0:
                 return -1.0
-            for lo, hi in boxes:
+            for axes in boxes:
                 sq = 0.0
-                for c, l, h in zip(p, lo, hi):
-                    g = l - c if c < l else (c - h if c > h else 0.0)
-                    sq += g * g
+                for k, l, h in axes:
+                    c = p[k]
+                    if c < l:
+                        sq += (l - c) * (l - c)
+                    elif c > h:
+                        sq += (c - h) * (c - h)
                 if sq <= 0.0:
                     return -1.0
                 if sq < best * best:
