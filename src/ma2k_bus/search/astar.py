@@ -49,7 +49,7 @@ import heapq
 import math
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import product
 
@@ -59,9 +59,12 @@ from numpy.typing import ArrayLike, NDArray
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.outcome import SearchResult, SearchStats, Status
 
-Clearance = Callable[[NDArray[np.float64]], NDArray[np.float64]]
-MotionFree = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
-                       NDArray[np.float64]], NDArray[np.bool_]]
+#: clearance(points): the core passes a plain list of points (tuples of 3 integers).
+Clearance = Callable[[Sequence[Sequence[float]]], NDArray[np.float64]]
+#: motion_free(a, b, clear_a, clear_b): the core passes plain lists (N points of 3
+#: numbers, N clearances with NaN where unknown); it answers an (N,) boolean array.
+MotionFree = Callable[[Sequence[Sequence[float]], Sequence[Sequence[float]], Sequence[float],
+                       Sequence[float]], NDArray[np.bool_]]
 StopCondition = Callable[[], "Status | None"]
 
 OPEN, CLOSED = 1, 0
@@ -253,9 +256,9 @@ class Tree:
 
     ``root`` and ``target`` are integer reference units (3,). ``clearance(q)`` answers for
     configurations (N, 3) a Chebyshev radius of free configurations around each (< 0 where
-    it collides); ``motion_free(a, b, clear_a, clear_b)`` answers for motions (N, 3) → (N,)
-    whether each is collision-free, both ends included, given what is known of the ends'
-    clearances ((N,) arrays, NaN where unknown). A node whose clearance exceeds one step
+    it collides); ``motion_free(a, b, clear_a, clear_b)`` answers for motions a[i] → b[i]
+    (lists of N points) an (N,) array telling whether each is collision-free, both ends
+    included, given what is known of the ends' clearances (lists, NaN where unknown). A node whose clearance exceeds one step
     has all six successors and their motions free, so they are not checked again.
     """
 
@@ -395,11 +398,9 @@ class Tree:
             return True  # covered by the two free balls
         points = [qa] + arc_points(qa, qb, self.config.step)
         n = len(points) - 1
-        ca = np.full(n, np.nan)
-        cb = np.full(n, np.nan)
-        ca[0], cb[-1] = clear_a, clear_b
-        pts = np.array(points, dtype=np.float64)
-        return bool(self.motion_free(pts[:-1], pts[1:], ca, cb).all())
+        ca = [clear_a] + [math.nan] * (n - 1)
+        cb = [math.nan] * (n - 1) + [clear_b]
+        return bool(self.motion_free(points[:-1], points[1:], ca, cb).all())
 
     def expand(self, node: int) -> None:
         """Apply the six rules to ``node`` (already CLOSED) and set the pointers."""
@@ -415,14 +416,12 @@ class Tree:
         known: dict[tuple[int, int, int], float] = {}  # successors' clearance, when computed
         own = self.clear[node]
         if own <= cfg.step:  # the successors are not all inside this node's free ball
-            succ = np.array(succ_t, dtype=np.float64)
-            clear = self.clearance_of(succ).tolist()
+            clear = self.clearance_of(succ_t).tolist()
             # a motion is free when the two free balls cover it; sample only the others
             doubt = [i for i, c in enumerate(clear) if 0 <= c and own + c <= cfg.step]
             if doubt:
-                sampled = self.motion_free(np.broadcast_to(np.array(q, dtype=np.float64), (len(doubt), 3)),
-                                           succ[doubt], np.full(len(doubt), own),
-                                           np.array([clear[i] for i in doubt])).tolist()
+                sampled = self.motion_free([q] * len(doubt), [succ_t[i] for i in doubt],
+                                           [own] * len(doubt), [clear[i] for i in doubt]).tolist()
                 for i, good in zip(doubt, sampled):
                     if not good:
                         clear[i] = -1.0
@@ -445,13 +444,11 @@ class Tree:
             self.repeats += 1
             if new_depth < self.depth[m] and self._free_arc(node, m):
                 self._redirect(m, node, new_depth)
-        if added and not known:  # new nodes have consecutive ids
-            first = added[0][0]
-            for (n, _), c in zip(added, self.clearance_of(self.coords_array(first, first + len(added))).tolist()):
+        if added:
+            values = ([known[s] for _, s in added] if known
+                      else self.clearance_of([s for _, s in added]).tolist())
+            for (n, _), c in zip(added, values):
                 self.clear[n] = c
-        elif added:
-            for n, s in added:
-                self.clear[n] = known[s]
 
     def _free_arc(self, a: int, b: int) -> bool:
         return self._arc_free(self.coords(a), self.coords(b), self.clear[a], self.clear[b])

@@ -117,6 +117,8 @@ class WristCentreModel:
         return self._scalar(q)
 
     def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        if isinstance(q_units, list) and len(q_units) <= _SCALAR_BATCH and self._scalar is not None:
+            return np.array([self._scalar(row) for row in q_units])  # the search's usual call
         q = np.asarray(q_units, dtype=np.float64).reshape(-1, 3)
         if len(q) <= _SCALAR_BATCH and self._scalar is not None:
             return np.array([self._scalar(row) for row in q.tolist()])
@@ -229,30 +231,28 @@ class CertifiedMotionValidator:
     def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
              clear_a: NDArray[np.float64] | None = None,
              clear_b: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
-        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        m = len(a)
+        al, bl = _rows(a), _rows(b)
+        m = len(al)
         if m == 0:
             return np.zeros(0, dtype=bool)
-        ends = np.concatenate([np.full(m, np.nan) if clear_a is None else np.asarray(clear_a, float),
-                               np.full(m, np.nan) if clear_b is None else np.asarray(clear_b, float)])
-        unknown = np.isnan(ends)
-        if unknown.any():
-            ends[unknown] = self.states.clearance(np.concatenate([a, b])[unknown])
-        ends = ends.tolist()
-        length = np.abs(b - a).max(axis=1).tolist()
+        ends = _values(clear_a, m) + _values(clear_b, m)
+        unknown = [k for k, c in enumerate(ends) if c != c]  # NaN: not known
+        if unknown:
+            for k, c in zip(unknown, self._clearances([al[k] if k < m else bl[k - m] for k in unknown])):
+                ends[k] = c
         ok = [ends[i] >= 0 and ends[m + i] >= 0 for i in range(m)]
-        al, bl = a.tolist(), b.tolist()
         # pieces still to cover: (motion, lo point, hi point, lo clearance, hi clearance, length)
-        pending = [(i, al[i], bl[i], ends[i], ends[m + i], length[i]) for i in range(m)
-                   if ok[i] and ends[i] + ends[m + i] <= length[i]]
+        pending = []
+        for i in range(m):
+            if ok[i]:
+                lo, hi = al[i], bl[i]
+                size = max(abs(hi[0] - lo[0]), abs(hi[1] - lo[1]), abs(hi[2] - lo[2]))
+                if ends[i] + ends[m + i] <= size:
+                    pending.append((i, lo, hi, ends[i], ends[m + i], size))
         while pending:
             mids = [[0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])]
                     for _, lo, hi, _, _, _ in pending]
-            if self._one is not None and len(mids) <= _SCALAR_BATCH:
-                c_mid = [self._one(mid) for mid in mids]
-            else:
-                c_mid = self.states.clearance(np.array(mids)).tolist()
+            c_mid = self._clearances(mids)
             nxt = []
             for (i, lo, hi, c_lo, c_hi, size), mid, c in zip(pending, mids, c_mid):
                 if not ok[i]:
@@ -267,3 +267,24 @@ class CertifiedMotionValidator:
                     nxt.append((i, mid, hi, c, c_hi, half))
             pending = [p for p in nxt if ok[p[0]]]
         return np.array(ok, dtype=bool)
+
+    def _clearances(self, points: list[list[float]]) -> list[float]:
+        if self._one is not None and len(points) <= _SCALAR_BATCH:
+            return [self._one(q) for q in points]
+        return self.states.clearance(np.array(points, dtype=np.float64)).tolist()
+
+
+def _rows(points: object) -> list[list[float]]:
+    """(N, 3) points as a list of lists of floats (lists pass through cheaply)."""
+    if isinstance(points, list):
+        return [[float(c) for c in p] for p in points]
+    return np.asarray(points, dtype=np.float64).reshape(-1, 3).tolist()
+
+
+def _values(values: object, m: int) -> list[float]:
+    """(N,) clearances as floats, NaN for None."""
+    if values is None:
+        return [math.nan] * m
+    if isinstance(values, list):
+        return [float(v) for v in values]
+    return np.asarray(values, dtype=np.float64).reshape(m).tolist()
