@@ -94,73 +94,142 @@ def _empty_stats(t0: float) -> SearchStats:
                        wall_time_s=time.perf_counter() - t0)
 
 
-def plan(scenario: Scenario, *, arm: ArmModel | None = None,
-         options: PlanOptions | None = None) -> PlanResult:
-    """Plan the scenario's continuous-path step with the sequential search."""
-    t0 = time.perf_counter()
-    arm = arm or load_arm()
-    options = options or PlanOptions()
-    config = SearchConfig(
+@dataclass(frozen=True, kw_only=True)
+class Task:
+    """A scenario made ready to search: configurations in references, collision model."""
+
+    scenario: Scenario
+    arm: ArmModel
+    config: SearchConfig
+    start_units: NDArray[np.int64]
+    goal_units: NDArray[np.int64]
+    states: WristCentreModel
+    motions: CertifiedMotionValidator
+    t0: float
+
+    def failed(self, status: Status, reason: str, stats: SearchStats | None = None) -> PlanResult:
+        return _failed(self.scenario, self.config, self.t0, status, reason, self.start_units,
+                       self.goal_units, stats)
+
+
+def _failed(scenario: Scenario, config: SearchConfig, t0: float, status: Status, reason: str,
+            start: Any = None, goal: Any = None, stats: SearchStats | None = None) -> PlanResult:
+    return PlanResult(status=status, reason=reason, scenario=scenario.name, config=config,
+                      start_units=start, goal_units=goal, path=np.zeros((0, 3), dtype=np.int64),
+                      micro_steps=np.zeros((0, 6), dtype=np.int64), stats=stats or _empty_stats(t0))
+
+
+def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> SearchConfig:
+    """The search parameters: the options' overrides over the scenario's values."""
+    return SearchConfig(
         step=options.step if options.step is not None else scenario.step,
         k1=options.k1 if options.k1 is not None else scenario.k1,
         k2=options.k2 if options.k2 is not None else scenario.k2,
         triad=options.triad, repeat_tolerance=options.repeat_tolerance,
         max_nodes=options.max_nodes, units_max=arm.units_max)
-    stop = deadline(options.timeout_s)
-    empty = np.zeros((0, 3), dtype=np.int64)
-    no_steps = np.zeros((0, 6), dtype=np.int64)
 
-    def failed(status: Status, reason: str, start: Any = None, goal: Any = None,
-               stats: SearchStats | None = None) -> PlanResult:
-        return PlanResult(status=status, reason=reason, scenario=scenario.name, config=config,
-                          start_units=start, goal_units=goal, path=empty, micro_steps=no_steps,
-                          stats=stats or _empty_stats(t0))
 
+def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
+            options: PlanOptions | None = None) -> Task | PlanResult:
+    """Solve the start and goal poses and build the collision model; a failed
+    :class:`PlanResult` (invalid start or goal) when that is not possible."""
+    t0 = time.perf_counter()
+    arm = arm or load_arm()
+    options = options or PlanOptions()
+    config = search_config(scenario, arm, options)
     current = np.array(options.current if options.current is not None else arm.park_units)
     try:
         arm.check_units(current)
         start_q = ik_nearest(arm, scenario.start, arm.units_to_rad(current)).q
     except KinematicsError as exc:
-        return failed(Status.INVALID_START, f"start pose: {exc}")
+        return _failed(scenario, config, t0, Status.INVALID_START, f"start pose: {exc}")
     try:
         goal_q = ik_nearest(arm, scenario.goal, start_q).q
     except KinematicsError as exc:
-        return failed(Status.INVALID_GOAL, f"goal pose: {exc}")
+        return _failed(scenario, config, t0, Status.INVALID_GOAL, f"goal pose: {exc}")
     start_u, goal_u = to_units(arm, start_q), to_units(arm, goal_q)
+    states = WristCentreModel(arm, scenario.world)
     for label, u, status in (("start", start_u, Status.INVALID_START), ("goal", goal_u, Status.INVALID_GOAL)):
         try:
             arm.check_units(u)
         except KinematicsError as exc:
-            return failed(status, f"{label} pose: {exc}", start_u, goal_u)
-
-    states = WristCentreModel(arm, scenario.world)
-    motions = CertifiedMotionValidator(states)
-    for label, u, status in (("start", start_u, Status.INVALID_START), ("goal", goal_u, Status.INVALID_GOAL)):
+            return _failed(scenario, config, t0, status, f"{label} pose: {exc}", start_u, goal_u)
         where = scenario.world.offender(states.wrist_centres(u[None, :3].astype(np.float64))[0])
         if where is not None:
-            return failed(status, f"{label} wrist centre is inside the forbidden region '{where}'",
-                          start_u, goal_u)
+            return _failed(scenario, config, t0, status,
+                           f"{label} wrist centre is inside the forbidden region '{where}'", start_u, goal_u)
+    return Task(scenario=scenario, arm=arm, config=config, start_units=start_u, goal_units=goal_u,
+                states=states, motions=CertifiedMotionValidator(states), t0=t0)
 
-    result: SearchResult = search(start_u[:3], goal_u[:3], config=config, clearance=states.clearance,
-                                  motion_free=motions.free, should_stop=stop)
-    if not result.solved:
-        return failed(result.status, result.reason, start_u, goal_u, result.stats)
+
+def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
+           extra: dict[str, Any] | None = None) -> PlanResult:
+    """Turn a solved search path into the plan's micro-steps."""
+    start_u, goal_u, config = task.start_units, task.goal_units, task.config
     # The search checked every arc through the points micro_steps puts on it; only the
     # points a split for the wrist adds are new, so a "split" plan is checked again and
     # "hold" (the arm waits at the path's nodes) is the fallback.
     for refine in ("split", "hold"):
-        steps = micro_steps(result.path, start_u, goal_u, config.step, refine=refine)
+        steps = micro_steps(path, start_u, goal_u, config.step, refine=refine)
         problem = check_micro_steps(steps, start=start_u, goal=goal_u, step=config.step,
-                                    units_max=arm.units_max)
+                                    units_max=task.arm.units_max)
         if problem is None and refine == "split":
             arm_steps = steps[:, :3].astype(np.float64)
-            free = motions.free(arm_steps[:-1], arm_steps[1:]) if len(steps) > 1 else np.ones(0, bool)
+            free = task.motions.free(arm_steps[:-1], arm_steps[1:]) if len(steps) > 1 else np.ones(0, bool)
             if not free.all():
                 problem = f"micro-step {int(np.argmin(free)) + 1} collides"
         if problem is None:
             break
     if problem is not None:  # a defect, not an outcome: say it loudly
         raise AssertionError(f"planner produced invalid micro-steps: {problem}")
-    return PlanResult(status=Status.SOLVED, reason="", scenario=scenario.name, config=config,
-                      start_units=start_u, goal_units=goal_u, path=result.path, micro_steps=steps,
-                      stats=replace(result.stats, wall_time_s=time.perf_counter() - t0))
+    return PlanResult(status=Status.SOLVED, reason="", scenario=task.scenario.name, config=config,
+                      start_units=start_u, goal_units=goal_u, path=path, micro_steps=steps,
+                      stats=replace(stats, wall_time_s=time.perf_counter() - task.t0),
+                      extra=dict(extra or {}))
+
+
+def plan(scenario: Scenario, *, arm: ArmModel | None = None,
+         options: PlanOptions | None = None) -> PlanResult:
+    """Plan the scenario's continuous-path step with the sequential search."""
+    task = prepare(scenario, arm=arm, options=options)
+    if isinstance(task, PlanResult):
+        return task
+    options = options or PlanOptions()
+    result: SearchResult = search(task.start_units[:3], task.goal_units[:3], config=task.config,
+                                  clearance=task.states.clearance, motion_free=task.motions.free,
+                                  should_stop=deadline(options.timeout_s))
+    if not result.solved:
+        return task.failed(result.status, result.reason, result.stats)
+    return finish(task, result.path, result.stats)
+
+
+#: The seed's parallel heuristics (thesis §9.4), used with K1 = 1, K2 = 100.
+BI_HEURISTICS: dict[str, tuple[float, float]] = {"A": (1.0, 12.92), "B": (1.0, 100.0), "C": (100.0, 1.0)}
+
+
+def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
+                       options: PlanOptions | None = None, k3: float = 1.0, k4: float = 100.0,
+                       k5: int = 4) -> PlanResult:
+    """Plan with the two searchers in this process, on the lockstep schedule (the reference
+    the distributed run must reproduce). ``stats.extra`` has nodes_x, nodes_y, rounds,
+    batches and batch_nodes."""
+    from ma2k_bus.search.bidirectional import BiConfig, run_lockstep
+    task = prepare(scenario, arm=arm, options=options)
+    if isinstance(task, PlanResult):
+        return task
+    t0 = time.perf_counter()
+    r = run_lockstep(task.start_units[:3], task.goal_units[:3],
+                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
+                     clearance=task.states.clearance, motion_free=task.motions.free)
+    length = max(0, len(r.path) - 1)
+    stats = SearchStats(nodes_generated=r.nodes_x + r.nodes_y, nodes_expanded=r.expanded_x + r.expanded_y,
+                        nodes_stored=0, repeats=0, redirects=0, revised_descendants=0,
+                        path_length=length, cost=float(task.config.step * length),
+                        wall_time_s=time.perf_counter() - t0)
+    extra = {"nodes_x": r.nodes_x, "nodes_y": r.nodes_y, "rounds": r.rounds, "batches": r.batches,
+             "batch_nodes": r.batch_nodes, "k3": k3, "k4": k4, "k5": k5,
+             "meeting_side": r.meeting.side if r.meeting else None,
+             "half_x": len(r.half_x), "half_y": len(r.half_y)}
+    if r.status is not Status.SOLVED:
+        return task.failed(r.status, r.reason, stats)
+    return finish(task, r.path, stats, extra)

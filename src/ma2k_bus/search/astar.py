@@ -293,6 +293,14 @@ class Tree:
         root_node = self._add_node(self._root_t, _NO_NODE, 0)
         self.clear[root_node] = float(clearance(self.root[None, :].astype(np.float64))[0])
 
+    @property
+    def root_t(self) -> tuple[int, int, int]:
+        return self._root_t
+
+    @property
+    def target_t(self) -> tuple[int, int, int]:
+        return self._target_t
+
     # --- nodes -------------------------------------------------------------------------
     def __len__(self) -> int:
         return len(self.parent)

@@ -1,0 +1,384 @@
+"""The seed's parallel bidirectional search (thesis §7–§8) as a pure core.
+
+Two identical production systems grow trees towards each other: X from the start towards
+the goal, Y from the goal towards the start. Each is a :class:`Searcher` — the sequential
+:class:`~ma2k_bus.search.astar.Tree` plus what it knows of the opposite tree. The code is
+the same for both roles; only the root and the target differ.
+
+**What each node knows of the other tree.** Its nearest opposite node (Chebyshev
+distance, and that node's g), found in an :class:`OppositeIndex`; the opposite root is
+known from the start (it is this tree's target, with g = 0). The heuristic is the seed's
+``h = K1·|α| + K2·d(n, goal region) + K3·dist(n, nearest opposite) + K4·g(nearest opposite)``.
+
+**The cycle** (seed §8.3), run by a driver in *rounds* of ``k5`` expansions:
+
+1. take in the opposite side's node batch (:meth:`Searcher.receive`): the new opposite
+   nodes enter the index, every OPEN node's nearest opposite node is brought up to date
+   against them, h is recomputed and OPEN reordered;
+2. up to ``k5`` times: take the best node; if it meets the other tree (an opposite node
+   within ``meet_tolerance`` and a free motion to it) or reaches the target region, stop
+   with a :class:`Meeting`; otherwise expand it;
+3. hand out the nodes generated in this round (:meth:`Searcher.take_batch`), an empty
+   batch if none, because a lockstep receiver waits for it.
+
+A driver decides when batches move. :func:`run_lockstep` is the in-process reference of
+the seed's synchronous mode: in round r each side first takes the other's batch of round
+r − 1, so neither waits for a batch that has not been sent, and the result does not
+depend on timing. The distributed searchers run the same schedule over the bus.
+
+**Ending.** A side that meets stops and announces its meeting (tag 2). In lockstep the
+other side learns it when it takes that round's batch; when both met in the same round,
+X's meeting wins. The half paths are root → meeting node in each tree; the full path is
+X's half followed by Y's half reversed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from array import array
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ma2k_bus.errors import ConfigError
+from ma2k_bus.search.astar import OPEN, Clearance, MotionFree, SearchConfig, Tree
+from ma2k_bus.search.outcome import Status
+
+X, Y = "X", "Y"  # the two roles: from the start, from the goal
+
+_COARSE = 32  # units: side of the opposite index's cells
+_SMALL = 32   # below this many opposite nodes a query looks at all of them
+
+
+@dataclass(frozen=True, kw_only=True)
+class BiConfig:
+    """Parameters of a bidirectional search: the sequential ones plus K3, K4, K5.
+
+    k3: weight of the distance to the nearest opposite node (≥ 0).
+    k4: weight of the nearest opposite node's g (≥ 0).
+    k5: expansions between two exchanges (1..100; seed: 2..5, best 4).
+    meet_tolerance: Chebyshev distance (units) at which a node meets an opposite one;
+        None means the repeat tolerance (step − 1).
+    """
+
+    search: SearchConfig = field(default_factory=SearchConfig)
+    k3: float = 1.0
+    k4: float = 100.0
+    k5: int = 4
+    meet_tolerance: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("k3", "k4"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ConfigError(f"{name} must be a finite number >= 0, not {v!r}")
+        if isinstance(self.k5, bool) or not isinstance(self.k5, int) or not 1 <= self.k5 <= 100:
+            raise ConfigError(f"k5 must be an integer 1..100, not {self.k5!r}")
+        tol = self.meet
+        if isinstance(tol, bool) or not isinstance(tol, int) or not 0 <= tol < 2 * self.search.step:
+            raise ConfigError(f"meet_tolerance must be an integer 0..2*step-1, not {tol!r}")
+
+    @property
+    def meet(self) -> int:
+        return self.search.tolerance if self.meet_tolerance is None else self.meet_tolerance
+
+
+@dataclass(frozen=True)
+class NodeBatch:
+    """The nodes one side generated in one round: coordinates (k, 3) int32 and g (k,)."""
+
+    coords: NDArray[np.int32]
+    g: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.g)
+
+
+@dataclass(frozen=True)
+class Meeting:
+    """Where a side's search ended: its own node, and the opposite node it met (None when it
+    reached the target region itself, in which case ``opposite`` is the target)."""
+
+    side: str
+    own: tuple[int, int, int]
+    opposite: tuple[int, int, int]
+    round: int
+    cost: float  # g of the own node + g of the opposite node
+
+
+class OppositeIndex:
+    """Nearest-node queries (Chebyshev) over the opposite tree's nodes.
+
+    Nodes are bucketed in cubic cells of 32 units. A query ranks the occupied cells by a
+    lower bound of the distance to them and looks inside them in that order until the
+    bound exceeds the best distance found; ties go to the lower id (the older node).
+    """
+
+    def __init__(self) -> None:
+        self._coords = np.zeros((256, 3), dtype=np.int64)
+        self._g = np.zeros(256, dtype=np.float64)
+        self._n = 0
+        self._cells: dict[tuple[int, int, int], list[int]] = {}
+        self._cell_keys: list[tuple[int, int, int]] = []
+        self._cell_lo = np.zeros((0, 3), dtype=np.int64)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def add(self, coords: ArrayLike, g: ArrayLike) -> None:
+        c = np.asarray(coords, dtype=np.int64).reshape(-1, 3)
+        gv = np.asarray(g, dtype=np.float64).reshape(-1)
+        k = len(c)
+        while self._n + k > len(self._g):
+            self._coords = np.concatenate([self._coords, np.zeros_like(self._coords)])
+            self._g = np.concatenate([self._g, np.zeros_like(self._g)])
+        self._coords[self._n:self._n + k] = c
+        self._g[self._n:self._n + k] = gv
+        new_cells = []
+        for i, row in enumerate((c // _COARSE).tolist()):
+            key = (row[0], row[1], row[2])
+            bucket = self._cells.get(key)
+            if bucket is None:
+                self._cells[key] = bucket = []
+                new_cells.append(key)
+            bucket.append(self._n + i)
+        if new_cells:
+            self._cell_keys += new_cells
+            self._cell_lo = np.concatenate([self._cell_lo, np.array(new_cells, dtype=np.int64) * _COARSE])
+        self._n += k
+
+    def coords(self, i: int) -> tuple[int, int, int]:
+        x, y, z = self._coords[i].tolist()
+        return x, y, z
+
+    def g(self, i: int) -> float:
+        return float(self._g[i])
+
+    def nearest(self, q: tuple[int, int, int]) -> tuple[int, int, float]:
+        """(id, Chebyshev distance, g) of the node nearest to ``q``; the index must not be empty."""
+        p = np.array(q, dtype=np.int64)
+        if self._n <= _SMALL:
+            d = np.abs(self._coords[:self._n] - p).max(axis=1)
+            i = int(d.argmin())
+            return i, int(d[i]), float(self._g[i])
+        gap = np.maximum(np.maximum(self._cell_lo - p, p - (self._cell_lo + _COARSE - 1)), 0).max(axis=1)
+        order = np.argsort(gap, kind="stable")
+        best, best_d = -1, math.inf
+        for ci, lb in zip(order.tolist(), gap[order].tolist()):
+            if lb > best_d:
+                break
+            ids = np.array(self._cells[self._cell_keys[ci]], dtype=np.int64)
+            d = np.abs(self._coords[ids] - p).max(axis=1)
+            j = int(d.argmin())
+            dj, idj = int(d[j]), int(ids[j])
+            if dj < best_d or (dj == best_d and idj < best):
+                best, best_d = idj, dj
+        return best, int(best_d), float(self._g[best])
+
+
+class Searcher(Tree):
+    """One side of the bidirectional search (see the module doc). ``role`` is X or Y."""
+
+    def __init__(self, role: str, root: ArrayLike, target: ArrayLike, config: BiConfig,
+                 clearance: Clearance, motion_free: MotionFree) -> None:
+        if role not in (X, Y):
+            raise ConfigError(f"role must be {X!r} or {Y!r}, not {role!r}")
+        self.role = role
+        self.bi = config
+        self.opposite = OppositeIndex()
+        self.opposite.add(np.asarray(target).reshape(1, 3), [0.0])  # the opposite root
+        self.h_base = array("d")
+        self.opp_dist = array("d")
+        self.opp_g = array("d")
+        self._last_opp = (0, 0, 0.0)
+        self._sent = 0          # nodes handed out so far
+        self.round = 0
+        self.meeting: Meeting | None = None
+        self.batches_received = 0
+        self.nodes_received = 0
+        super().__init__(root, target, config.search, clearance, motion_free)
+
+    # --- heuristic with the opposite tree ---------------------------------------------------
+    def heuristic(self, q: tuple[int, int, int]) -> float:
+        base = Tree.heuristic(self, q)
+        oid, od, og = self.opposite.nearest(q)
+        self._last_opp = (oid, od, og)
+        self._pending_base = base
+        return base + self.bi.k3 * od + self.bi.k4 * og
+
+    def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
+        node = super()._add_node(q, parent, depth)
+        self.h_base.append(self._pending_base)
+        self.opp_dist.append(float(self._last_opp[1]))
+        self.opp_g.append(self._last_opp[2])
+        return node
+
+    # --- exchange -------------------------------------------------------------------------
+    def take_batch(self) -> NodeBatch:
+        """The nodes generated since the last batch (possibly none)."""
+        first, self._sent = self._sent, len(self)
+        coords = np.array(self.xyz[3 * first:3 * self._sent], dtype=np.int32).reshape(-1, 3)
+        g = np.array(self.depth[first:self._sent], dtype=np.float64) * self.config.step
+        return NodeBatch(coords, g)
+
+    def receive(self, batch: NodeBatch) -> None:
+        """Add the opposite side's new nodes; update every OPEN node's nearest opposite node
+        against them, recompute h and reorder OPEN."""
+        self.batches_received += 1
+        if not len(batch):
+            return
+        self.nodes_received += len(batch)
+        self.opposite.add(batch.coords, batch.g)
+        status = np.frombuffer(self.status, dtype=np.uint8)
+        open_ids = np.nonzero(status == OPEN)[0]
+        if not len(open_ids):
+            return
+        pts = np.array(self.xyz, dtype=np.int64).reshape(-1, 3)[open_ids]
+        new = batch.coords.astype(np.int64)
+        d = np.abs(pts[:, None, :] - new[None, :, :]).max(axis=2)       # (open, batch)
+        j = d.argmin(axis=1)
+        dj = d[np.arange(len(open_ids)), j].astype(np.float64)
+        cur_d = np.frombuffer(self.opp_dist, dtype=np.float64)[open_ids]
+        better = dj < cur_d  # ties keep the older node
+        if not better.any():
+            return
+        opp_d = np.frombuffer(self.opp_dist, dtype=np.float64)
+        opp_g = np.frombuffer(self.opp_g, dtype=np.float64)
+        ids = open_ids[better]
+        opp_d[ids] = dj[better]
+        opp_g[ids] = batch.g[j[better]]
+        hv = np.frombuffer(self.h, dtype=np.float64)
+        base = np.frombuffer(self.h_base, dtype=np.float64)
+        hv[ids] = base[ids] + self.bi.k3 * opp_d[ids] + self.bi.k4 * opp_g[ids]
+        del status, opp_d, opp_g, hv, base  # release the buffers before the arrays grow again
+        step = self.config.step
+        depth, h = self.depth, self.h
+        self.open = [(step * depth[n] + h[n], h[n], n) for n in open_ids.tolist()]
+        heapq.heapify(self.open)
+
+    # --- one round ------------------------------------------------------------------------
+    def meets(self, node: int) -> tuple[int, int, int] | None:
+        """The opposite node ``node`` meets (within the meeting tolerance, free motion)."""
+        q = self.coords(node)
+        oid, od, _ = self.opposite.nearest(q)
+        if od > self.bi.meet:
+            return None
+        o = self.opposite.coords(oid)
+        if o == q or self._arc_free(q, o, self.clear[node], math.nan):
+            return o
+        return None
+
+    def run_round(self) -> Status | None:
+        """Up to k5 expansions. Returns SOLVED when this side met the other tree (see
+        :attr:`meeting`), NO_PATH when OPEN ran out, NODE_LIMIT at the node limit, else None."""
+        for _ in range(self.bi.k5):
+            node = self.pop_best()
+            if node is None:
+                return Status.NO_PATH
+            met = self.meets(node)
+            if met is None and self.reaches_target(node):
+                met = self._target_t
+            if met is not None:
+                oid, _, og = self.opposite.nearest(met)
+                self.meeting = Meeting(side=self.role, own=self.coords(node), opposite=met,
+                                       round=self.round, cost=self.config.step * self.depth[node] + og)
+                self._meeting_node = node
+                return Status.SOLVED
+            self.expand(node)
+            if self.generated >= self.config.max_nodes:
+                return Status.NODE_LIMIT
+        self.round += 1
+        return None
+
+    def node_at(self, q: tuple[int, int, int]) -> int | None:
+        """The id of the own node at exactly ``q`` (for a meeting named by the other side)."""
+        m, md = self.index.nearest([q])[0]
+        return m if m >= 0 and md == 0 else None
+
+    def half_path(self, q: tuple[int, int, int]) -> NDArray[np.int64]:
+        """Root → own node at ``q``, (k, 3)."""
+        node = self.node_at(q)
+        if node is None:
+            raise ConfigError(f"{self.role}: no node at {q}")
+        return self.path_to_root(node)[::-1].copy()
+
+
+@dataclass(frozen=True, kw_only=True)
+class BiResult:
+    """Outcome of a bidirectional search."""
+
+    status: Status
+    reason: str
+    path: NDArray[np.int64]           # start → goal through the meeting, (L + 1, 3)
+    half_x: NDArray[np.int64]
+    half_y: NDArray[np.int64]
+    meeting: Meeting | None
+    nodes_x: int
+    nodes_y: int
+    expanded_x: int
+    expanded_y: int
+    rounds: int
+    batches: int                      # node batches exchanged (both ways)
+    batch_nodes: int                  # nodes carried in them
+
+
+def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray[np.int64]:
+    """X's half (start → meeting) followed by Y's half reversed (meeting → goal); a
+    meeting point shared by both halves appears once."""
+    tail = half_y[::-1]
+    if len(half_x) and len(tail) and np.array_equal(half_x[-1], tail[0]):
+        tail = tail[1:]
+    return np.vstack([half_x, tail]) if len(tail) else half_x.copy()
+
+
+def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, clearance: Clearance,
+                 motion_free: MotionFree) -> BiResult:
+    """Both searchers in one process on the seed's synchronous schedule (see module doc).
+
+    The reference for the distributed lockstep mode: same requests, same bytes.
+    """
+    sx = Searcher(X, start, goal, config, clearance, motion_free)
+    sy = Searcher(Y, goal, start, config, clearance, motion_free)
+    batches = batch_nodes = 0
+    pending: dict[str, NodeBatch | None] = {X: None, Y: None}
+    outcome: dict[str, Status | None] = {X: None, Y: None}
+    rounds = 0
+    while True:
+        for side, other in ((sx, sy), (sy, sx)):
+            incoming = pending[other.role]
+            if incoming is not None:
+                side.receive(incoming)
+        for side in (sx, sy):
+            outcome[side.role] = side.run_round()
+        for side in (sx, sy):
+            batch = side.take_batch()
+            pending[side.role] = batch
+            batches += 1
+            batch_nodes += len(batch)
+        rounds += 1
+        done = [s for s in (sx, sy) if outcome[s.role] is not None]
+        if done:
+            break
+    winner = next((s for s in (sx, sy) if outcome[s.role] is Status.SOLVED), None)
+    empty = np.zeros((0, 3), dtype=np.int64)
+    common = dict(nodes_x=sx.generated, nodes_y=sy.generated, expanded_x=sx.expanded,
+                  expanded_y=sy.expanded, rounds=rounds, batches=batches, batch_nodes=batch_nodes)
+    if winner is None:
+        status = outcome[X] or outcome[Y] or Status.NO_PATH
+        return BiResult(status=status, reason=f"{status.value} in round {rounds}", path=empty,
+                        half_x=empty, half_y=empty, meeting=None, **common)
+    meeting = winner.meeting
+    assert meeting is not None
+    own_half = winner.half_path(meeting.own)
+    loser = sy if winner is sx else sx
+    if meeting.opposite == loser.root_t:
+        other_half = loser.path_to_root(0)[::-1].copy()
+    else:
+        other_half = loser.half_path(meeting.opposite)
+    # the winner's own node and the loser's named node are joined by the meeting arc
+    half_x, half_y = (own_half, other_half) if winner is sx else (other_half, own_half)
+    path = join_halves(half_x, half_y)
+    return BiResult(status=Status.SOLVED, reason="", path=path, half_x=half_x, half_y=half_y,
+                    meeting=meeting, **common)

@@ -1,0 +1,115 @@
+"""The bidirectional core: opposite index, configuration, the lockstep reference run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ma2k_bus.arm import ik_nearest, load_arm
+from ma2k_bus.errors import ConfigError
+from ma2k_bus.microsteps import micro_steps
+from ma2k_bus.planner import to_units
+from ma2k_bus.search import SearchConfig, Status
+from ma2k_bus.search.bidirectional import (BiConfig, OppositeIndex, Searcher, X, join_halves,
+                                           run_lockstep)
+from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel, load_scenario
+
+
+def task(name: str):
+    arm = load_arm()
+    sc = load_scenario(name)
+    sq = ik_nearest(arm, sc.start, arm.units_to_rad(np.array(arm.park_units))).q
+    gq = ik_nearest(arm, sc.goal, sq).q
+    su, gu = to_units(arm, sq), to_units(arm, gq)
+    states = WristCentreModel(arm, sc.world)
+    return su, gu, states, CertifiedMotionValidator(states)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_opposite_index_agrees_with_brute_force(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pts = rng.integers(0, 1000, (400, 3))
+    g = rng.uniform(0, 500, 400)
+    index = OppositeIndex()
+    for chunk in np.array_split(np.arange(400), 7):
+        index.add(pts[chunk], g[chunk])
+    for q in rng.integers(0, 1000, (200, 3)).tolist():
+        d = np.abs(pts - q).max(axis=1)
+        want = int(np.flatnonzero(d == d.min())[0])  # ties: the older node
+        got, dist, gg = index.nearest(tuple(q))
+        assert (got, dist, gg) == (want, int(d[want]), g[want])
+
+
+def test_opposite_index_small_and_empty_batches() -> None:
+    index = OppositeIndex()
+    index.add(np.array([[10, 10, 10]]), [0.0])
+    index.add(np.zeros((0, 3), dtype=int), [])
+    assert index.nearest((12, 9, 10)) == (0, 2, 0.0)
+    assert len(index) == 1
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(k3=-1.0), "k3"), (dict(k4=float("nan")), "k4"), (dict(k5=0), "k5"),
+    (dict(k5=True), "k5"), (dict(meet_tolerance=14), "meet_tolerance"),
+])
+def test_biconfig_rejects_bad_parameters(kwargs, name) -> None:
+    with pytest.raises(ConfigError, match=name):
+        BiConfig(**kwargs)
+
+
+def test_searcher_rejects_an_unknown_role() -> None:
+    su, gu, states, motions = task("one-wall")
+    with pytest.raises(ConfigError, match="role"):
+        Searcher("Z", su[:3], gu[:3], BiConfig(), states.clearance, motions.free)
+
+
+def test_join_halves_shares_the_meeting_point_once() -> None:
+    hx = np.array([[0, 0, 0], [7, 0, 0]])
+    hy = np.array([[20, 0, 0], [14, 0, 0], [7, 0, 0]])
+    np.testing.assert_array_equal(join_halves(hx, hy), [[0, 0, 0], [7, 0, 0], [14, 0, 0], [20, 0, 0]])
+    hy2 = np.array([[20, 0, 0], [12, 0, 0]])
+    assert len(join_halves(hx, hy2)) == 4
+
+
+@pytest.mark.parametrize("name", ["one-wall", "three-obstacles"])
+def test_lockstep_solves_with_a_free_continuous_path(name: str) -> None:
+    su, gu, states, motions = task(name)
+    cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=100.0, k4=1.0, k5=4)
+    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free)
+    assert r.status is Status.SOLVED
+    assert tuple(r.path[0]) == tuple(su[:3]) and tuple(r.path[-1]) == tuple(gu[:3])
+    np.testing.assert_array_equal(r.half_x[0], su[:3])
+    np.testing.assert_array_equal(r.half_y[0], gu[:3])
+    assert r.nodes_x > 0 and r.nodes_y > 0 and r.batches == 2 * r.rounds
+    steps = micro_steps(r.path, su, gu, 7)
+    assert np.abs(np.diff(steps, axis=0)).max() <= 7
+    arm_steps = steps[:, :3].astype(float)
+    assert motions.free(arm_steps[:-1], arm_steps[1:]).all()
+
+
+def test_lockstep_is_deterministic() -> None:
+    su, gu, states, motions = task("two-obstacles")
+    cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=1.0, k4=100.0, k5=4)
+    runs = [run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance,
+                         motion_free=motions.free) for _ in range(2)]
+    a, b = runs
+    assert (a.nodes_x, a.nodes_y, a.rounds, a.meeting) == (b.nodes_x, b.nodes_y, b.rounds, b.meeting)
+    np.testing.assert_array_equal(a.path, b.path)
+
+
+def test_batches_carry_every_generated_node_once() -> None:
+    su, gu, states, motions = task("one-wall")
+    s = Searcher(X, su[:3], gu[:3], BiConfig(), states.clearance, motions.free)
+    total = len(s.take_batch())           # the root
+    for _ in range(5):
+        s.run_round()
+        total += len(s.take_batch())
+    assert total == len(s)
+    assert len(s.take_batch()) == 0       # nothing new: an empty batch
+
+
+def test_node_limit_ends_the_lockstep_run() -> None:
+    su, gu, states, motions = task("three-obstacles")
+    cfg = BiConfig(search=SearchConfig(max_nodes=200), k5=4)
+    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free)
+    assert r.status is Status.NODE_LIMIT and len(r.path) == 0
