@@ -1,1 +1,11 @@
-"""Reserved for the distributed system (see the project issues); empty for now."""
+"""The wire layer: versioned message types, pure encode/decode, key expressions.
+
+Nothing here imports zenoh: the process modules carry these bytes over the bus.
+"""
+
+from ma2k_bus.proto.messages import (MAX_PAYLOAD, VERSION, Announce, Box, Error, HalfPath, Message,
+                                     NodeBatch, PlanRequest, ProtocolError, Termination, decode,
+                                     encode)
+
+__all__ = ["MAX_PAYLOAD", "VERSION", "Announce", "Box", "Error", "HalfPath", "Message", "NodeBatch",
+           "PlanRequest", "ProtocolError", "Termination", "decode", "encode"]

@@ -1,0 +1,88 @@
+"""Every Zenoh key expression the system uses, built here and nowhere else.
+
+All keys live under a *prefix* (default ``ma2k``; a deployment may choose another so that
+several systems share one router). Per-plan keys carry the session id, so concurrent plans
+on one bus never see each other's messages::
+
+    <prefix>/searcher/<id>                  liveliness token of an up searcher
+    <prefix>/searcher/<id>/request          queryable: a PlanRequest, answered ok or Error
+    <prefix>/searcher/<id>/status           queryable: the searcher's Announce
+    <prefix>/session/<session>/batch/<role> node batches (tag 1) from that role
+    <prefix>/session/<session>/term/<role>  termination (tag 2) from that role
+    <prefix>/session/<session>/half/<role>  half path (tag 0) from that role to the parent
+    <prefix>/session/<session>/ready/<role> liveliness: that role subscribed and waiting
+    <prefix>/session/<session>/parent       liveliness of the parent running the plan
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from ma2k_bus.proto.messages import ROLES, ProtocolError, _check_id
+
+DEFAULT_PREFIX: Final = "ma2k"
+
+
+def _chunk(name: str, value: str) -> str:
+    _check_id(name, value)
+    return value
+
+
+def _prefix(prefix: str) -> str:
+    parts = prefix.split("/")
+    if not all(parts) or not all(p.replace("-", "").replace("_", "").replace(".", "").isalnum() for p in parts):
+        raise ProtocolError(f"key prefix {prefix!r} must be /-separated chunks of [A-Za-z0-9._-]",
+                            field="prefix")
+    return prefix
+
+
+def _role(role: str) -> str:
+    if role not in ROLES:
+        raise ProtocolError(f"role must be X or Y, not {role!r}", field="role")
+    return role
+
+
+def searcher_token(searcher: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{_prefix(prefix)}/searcher/{_chunk('searcher', searcher)}"
+
+
+def searchers(prefix: str = DEFAULT_PREFIX) -> str:
+    """Matches every searcher's liveliness token."""
+    return f"{_prefix(prefix)}/searcher/*"
+
+
+def searcher_request(searcher: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{searcher_token(searcher, prefix)}/request"
+
+
+def searcher_status(searcher: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{searcher_token(searcher, prefix)}/status"
+
+
+def session_root(session: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{_prefix(prefix)}/session/{_chunk('session', session)}"
+
+
+def batch(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{session_root(session, prefix)}/batch/{_role(role)}"
+
+
+def term(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{session_root(session, prefix)}/term/{_role(role)}"
+
+
+def half(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{session_root(session, prefix)}/half/{_role(role)}"
+
+
+def ready(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{session_root(session, prefix)}/ready/{_role(role)}"
+
+
+def parent(session: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{session_root(session, prefix)}/parent"
+
+
+def everything(prefix: str = DEFAULT_PREFIX) -> str:
+    """Matches every key of the system (what a recorder subscribes to)."""
+    return f"{_prefix(prefix)}/**"

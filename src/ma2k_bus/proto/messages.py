@@ -1,0 +1,415 @@
+"""Every message on the bus: frozen dataclasses, pure encode/decode over msgpack.
+
+Wire form (version 1): a msgpack map ``{"v": 1, "k": KIND, ...fields}`` packed with
+``use_bin_type=True``; arrays travel as raw little-endian bytes with their shape implied
+by the field (coordinates are int32 triples, costs float64). Decoding is strict: a payload
+larger than :data:`MAX_PAYLOAD`, not a map, with an unknown version or kind, a missing or
+extra field, a wrong type, or a value out of range raises :class:`ProtocolError` naming
+the field; nothing is guessed. PVM's tags survive as kinds: 0 = half path (searchers →
+parent), 1 = node batch, 2 = termination.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Final, Union
+
+import msgpack
+import numpy as np
+from numpy.typing import NDArray
+
+from ma2k_bus.errors import Ma2kError
+
+VERSION: Final = 1
+MAX_PAYLOAD: Final = 16 * 1024 * 1024       # bytes
+MAX_NODES: Final = 1_000_000                  # nodes in one batch or half path
+MAX_TEXT: Final = 4096                        # characters of a free-text field
+MAX_ID: Final = 64                            # characters of a session or searcher id
+UNITS_MAX: Final = 65535
+ROLES: Final = ("X", "Y")
+MODES: Final = ("lockstep", "free")
+
+
+class ProtocolError(Ma2kError, ValueError):
+    """A message that cannot be decoded or encoded; ``field`` names the culprit."""
+
+    def __init__(self, message: str, *, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+# --- field checks -------------------------------------------------------------------------
+
+def _check_id(name: str, value: Any) -> str:
+    if not isinstance(value, str) or not 1 <= len(value) <= MAX_ID or not all(
+            c.isalnum() or c in "-_." for c in value):
+        raise ProtocolError(f"{name} must be 1..{MAX_ID} characters of [A-Za-z0-9._-], not {value!r}",
+                            field=name)
+    return value
+
+
+def _check_int(name: str, value: Any, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ProtocolError(f"{name} must be an integer {lo}..{hi}, not {value!r}", field=name)
+    return value
+
+
+def _check_float(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not lo <= value <= hi:
+        raise ProtocolError(f"{name} must be a finite number in [{lo}, {hi}], not {value!r}", field=name)
+    return float(value)
+
+
+def _check_text(name: str, value: Any) -> str:
+    if not isinstance(value, str) or len(value) > MAX_TEXT:
+        raise ProtocolError(f"{name} must be text of at most {MAX_TEXT} characters", field=name)
+    return value
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ProtocolError(f"{name} must be one of {', '.join(choices)}, not {value!r}", field=name)
+    return value
+
+
+def _check_point(name: str, value: Any) -> tuple[int, int, int]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise ProtocolError(f"{name} must be 3 integers", field=name)
+    return tuple(_check_int(name, v, 0, UNITS_MAX) for v in value)  # type: ignore[return-value]
+
+
+def _points(name: str, value: Any) -> NDArray[np.int32]:
+    """(k, 3) int32 from bytes (decode) or an array (construct)."""
+    if isinstance(value, (bytes, bytearray)):
+        if len(value) % 12:
+            raise ProtocolError(f"{name}: {len(value)} bytes is not a whole number of int32 triples",
+                                field=name)
+        arr = np.frombuffer(bytes(value), dtype="<i4").reshape(-1, 3)
+    else:
+        arr = np.asarray(value)
+        if arr.size == 0:
+            arr = arr.reshape(0, 3)
+        if arr.ndim != 2 or arr.shape[1] != 3 or not np.issubdtype(arr.dtype, np.integer):
+            raise ProtocolError(f"{name} must be (k, 3) integers", field=name)
+    if len(arr) > MAX_NODES:
+        raise ProtocolError(f"{name}: {len(arr)} nodes, more than {MAX_NODES}", field=name)
+    if len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
+        raise ProtocolError(f"{name}: coordinates outside 0..{UNITS_MAX}", field=name)
+    out = np.ascontiguousarray(arr, dtype="<i4")
+    out.flags.writeable = False
+    return out
+
+
+def _floats(name: str, value: Any, count: int) -> NDArray[np.float64]:
+    if isinstance(value, (bytes, bytearray)):
+        if len(value) != 8 * count:
+            raise ProtocolError(f"{name}: {len(value)} bytes for {count} float64 values", field=name)
+        arr = np.frombuffer(bytes(value), dtype="<f8")
+    else:
+        arr = np.asarray(value, dtype=np.float64).reshape(-1)
+        if len(arr) != count:
+            raise ProtocolError(f"{name}: {len(arr)} values for {count} nodes", field=name)
+    if len(arr) and not np.all(np.isfinite(arr)) or (len(arr) and arr.min() < 0):
+        raise ProtocolError(f"{name}: values must be finite and >= 0", field=name)
+    out = np.ascontiguousarray(arr, dtype="<f8")
+    out.flags.writeable = False
+    return out
+
+
+# --- messages -----------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class Box:
+    """An obstacle on the wire: closed box, bounds may be ±inf (encoded as None)."""
+
+    name: str
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanRequest:
+    """Parent → searcher (a query on its request key): plan this, as this role."""
+
+    session: str
+    role: str                         # "X" from the start, "Y" from the goal
+    peer: str                         # the other searcher's id
+    start: tuple[int, int, int]       # waist/shoulder/elbow references
+    goal: tuple[int, int, int]
+    step: int
+    k1: float
+    k2: float
+    k3: float
+    k4: float
+    k5: int
+    repeat_tolerance: int
+    mode: str                         # "lockstep" or "free"
+    max_nodes: int
+    timeout_s: float
+    floor_clearance: float
+    boxes: tuple[Box, ...]
+    arm: str                          # the arm model, as TOML text ("" = the shipped model)
+
+    def __post_init__(self) -> None:
+        _check_id("session", self.session)
+        _check_choice("role", self.role, ROLES)
+        _check_id("peer", self.peer)
+        _check_point("start", self.start)
+        _check_point("goal", self.goal)
+        _check_int("step", self.step, 1, 99)
+        for k in ("k1", "k2", "k3", "k4"):
+            _check_float(k, getattr(self, k), 0.0, 1e9)
+        _check_int("k5", self.k5, 1, 100)
+        _check_int("repeat_tolerance", self.repeat_tolerance, 0, self.step - 1)
+        _check_choice("mode", self.mode, MODES)
+        _check_int("max_nodes", self.max_nodes, 1, 100_000_000)
+        _check_float("timeout_s", self.timeout_s, 0.001, 86400.0)
+        _check_float("floor_clearance", self.floor_clearance)
+        if (not isinstance(self.boxes, tuple) or len(self.boxes) > 1000
+                or not all(isinstance(b, Box) for b in self.boxes)):
+            raise ProtocolError("boxes must be a tuple of at most 1000 boxes", field="boxes")
+        if not isinstance(self.arm, str) or len(self.arm) > 65536:
+            raise ProtocolError("arm model text is larger than 64 KiB", field="arm")
+
+
+@dataclass(frozen=True, kw_only=True)
+class NodeBatch:
+    """Tag 1, searcher → searcher: the nodes generated in one round.
+
+    ``seq`` counts the sender's batches from 0 with no gaps; ``expansions`` is the sender's
+    count so far; ``frontier_lo``/``frontier_hi`` bound its OPEN nodes; ``final`` marks the
+    sender's last batch (it met the other tree or stopped)."""
+
+    session: str
+    role: str
+    seq: int
+    expansions: int
+    coords: NDArray[np.int32]
+    g: NDArray[np.float64]
+    frontier_lo: tuple[int, int, int]
+    frontier_hi: tuple[int, int, int]
+    final: bool = False
+
+    def __post_init__(self) -> None:
+        _check_id("session", self.session)
+        _check_choice("role", self.role, ROLES)
+        _check_int("seq", self.seq, 0, 2**31 - 1)
+        _check_int("expansions", self.expansions, 0, 2**31 - 1)
+        object.__setattr__(self, "coords", _points("coords", self.coords))
+        object.__setattr__(self, "g", _floats("g", self.g, len(self.coords)))
+        _check_point("frontier_lo", self.frontier_lo)
+        _check_point("frontier_hi", self.frontier_hi)
+        if not isinstance(self.final, bool):
+            raise ProtocolError("final must be a boolean", field="final")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, NodeBatch) and _same(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Termination:
+    """Tag 2, searcher → searcher: the sender met the receiver's tree at ``theirs`` (a node
+    of the receiver's tree) from its own node ``own``, in round ``round``."""
+
+    session: str
+    role: str
+    own: tuple[int, int, int]
+    theirs: tuple[int, int, int]
+    round: int
+    cost: float
+
+    def __post_init__(self) -> None:
+        _check_id("session", self.session)
+        _check_choice("role", self.role, ROLES)
+        _check_point("own", self.own)
+        _check_point("theirs", self.theirs)
+        _check_int("round", self.round, 0, 2**31 - 1)
+        _check_float("cost", self.cost, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class HalfPath:
+    """Tag 0, searcher → parent: the searcher's outcome and its half path (root → meeting
+    node of its own tree; empty unless ``status`` is "solved")."""
+
+    session: str
+    role: str
+    status: str
+    reason: str
+    path: NDArray[np.int32]
+    meeting_own: tuple[int, int, int] | None
+    meeting_theirs: tuple[int, int, int] | None
+    meeting_side: str | None
+    nodes_generated: int
+    nodes_expanded: int
+    rounds: int
+    batches_sent: int
+    bytes_sent: int
+    wall_time_s: float
+
+    def __post_init__(self) -> None:
+        _check_id("session", self.session)
+        _check_choice("role", self.role, ROLES)
+        _check_text("status", self.status)
+        _check_text("reason", self.reason)
+        object.__setattr__(self, "path", _points("path", self.path))
+        for name in ("meeting_own", "meeting_theirs"):
+            if getattr(self, name) is not None:
+                _check_point(name, getattr(self, name))
+        if self.meeting_side is not None:
+            _check_choice("meeting_side", self.meeting_side, ROLES)
+        for name in ("nodes_generated", "nodes_expanded", "rounds", "batches_sent", "bytes_sent"):
+            _check_int(name, getattr(self, name), 0, 2**62)
+        _check_float("wall_time_s", self.wall_time_s, 0.0)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, HalfPath) and _same(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Error:
+    """Any process → whoever asked: a request was refused; ``parameter`` names the culprit."""
+
+    session: str
+    code: str
+    message: str
+    parameter: str = ""
+
+    def __post_init__(self) -> None:
+        _check_text("session", self.session)
+        _check_id("code", self.code)
+        _check_text("message", self.message)
+        _check_text("parameter", self.parameter)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Announce:
+    """A searcher's status, answered on its status key: who it is and whether it is free."""
+
+    searcher: str
+    state: str          # "idle" or "busy"
+    session: str        # the session it serves, "" when idle
+    plans_served: int
+    dropped: int        # messages dropped as malformed, of the wrong version or session
+
+    def __post_init__(self) -> None:
+        _check_id("searcher", self.searcher)
+        _check_choice("state", self.state, ("idle", "busy"))
+        _check_text("session", self.session)
+        _check_int("plans_served", self.plans_served, 0, 2**62)
+        _check_int("dropped", self.dropped, 0, 2**62)
+
+
+Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, Error, Announce]
+
+_KINDS: dict[str, type] = {"request": PlanRequest, "batch": NodeBatch, "term": Termination,
+                           "half": HalfPath, "error": Error, "announce": Announce}
+_KIND_OF = {cls: kind for kind, cls in _KINDS.items()}
+
+
+def _same(a: Any, b: Any) -> bool:
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            if not (isinstance(y, np.ndarray) and x.shape == y.shape and np.array_equal(x, y)):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def _wire(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tobytes()
+    if isinstance(value, Box):
+        return {"name": value.name,
+                "lo": [None if math.isinf(v) else v for v in value.lo],
+                "hi": [None if math.isinf(v) else v for v in value.hi]}
+    if isinstance(value, tuple):
+        return [_wire(v) for v in value]
+    return value
+
+
+def encode(message: Message) -> bytes:
+    """The wire bytes of ``message``."""
+    kind = _KIND_OF.get(type(message))
+    if kind is None:
+        raise ProtocolError(f"not a message: {type(message).__name__}")
+    body: dict[str, Any] = {"v": VERSION, "k": kind}
+    for f in fields(message):
+        body[f.name] = _wire(getattr(message, f.name))
+    data = msgpack.packb(body, use_bin_type=True)
+    if len(data) > MAX_PAYLOAD:
+        raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
+    return data
+
+
+def _box(value: Any, i: int) -> Box:
+    where = f"boxes[{i}]"
+    if not isinstance(value, dict) or set(value) != {"name", "lo", "hi"}:
+        raise ProtocolError(f"{where} must be a map with name, lo, hi", field="boxes")
+    bounds = []
+    for key, inf in (("lo", -math.inf), ("hi", math.inf)):
+        raw = value[key]
+        if not isinstance(raw, list) or len(raw) != 3:
+            raise ProtocolError(f"{where}.{key} must be 3 numbers or nil", field="boxes")
+        bounds.append(tuple(inf if v is None else _check_float(f"{where}.{key}", v) for v in raw))
+    name = _check_text(f"{where}.name", value["name"])
+    if not all(lo < hi for lo, hi in zip(*bounds)):
+        raise ProtocolError(f"{where} is empty", field="boxes")
+    return Box(name=name, lo=bounds[0], hi=bounds[1])  # type: ignore[arg-type]
+
+
+def decode(data: bytes) -> Message:
+    """The message in ``data``; :class:`ProtocolError` for anything malformed."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise ProtocolError("payload must be bytes")
+    if len(data) > MAX_PAYLOAD:
+        raise ProtocolError(f"payload of {len(data)} bytes is larger than {MAX_PAYLOAD}")
+    try:
+        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True,
+                               max_bin_len=MAX_PAYLOAD, max_str_len=MAX_PAYLOAD)
+    except Exception as exc:  # msgpack raises several unrelated types for bad input
+        raise ProtocolError(f"not msgpack: {exc}") from None
+    if not isinstance(body, dict):
+        raise ProtocolError("payload is not a map")
+    version = body.pop("v", None)
+    if version != VERSION or isinstance(version, bool):
+        raise ProtocolError(f"version {version!r} is not supported (this is version {VERSION})",
+                            field="v")
+    kind = body.pop("k", None)
+    cls = _KINDS.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        raise ProtocolError(f"unknown message kind {kind!r}", field="k")
+    names = {f.name for f in fields(cls)}
+    missing = {n for n in names if n not in body}
+    if missing or set(body) - names:
+        raise ProtocolError(f"{kind}: missing {sorted(missing)} / unexpected {sorted(set(body) - names)}",
+                            field=sorted(missing | (set(body) - names))[0])
+    if cls is PlanRequest:
+        boxes = body["boxes"]
+        if not isinstance(boxes, list):
+            raise ProtocolError("boxes must be a list", field="boxes")
+        body["boxes"] = tuple(_box(b, i) for i, b in enumerate(boxes))
+        for key in ("start", "goal"):
+            body[key] = _check_point(key, body[key])
+        if not isinstance(body["arm"], str):
+            raise ProtocolError("arm must be text", field="arm")
+    for key in ("frontier_lo", "frontier_hi", "own", "theirs", "meeting_own", "meeting_theirs"):
+        if key in body and body[key] is not None:
+            body[key] = _check_point(key, body[key])
+    for key in ("coords", "path", "g"):
+        if key in body and not isinstance(body[key], (bytes, bytearray)):
+            raise ProtocolError(f"{key} must be bytes", field=key)
+    try:
+        return cls(**body)  # type: ignore[no-any-return]
+    except ProtocolError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ProtocolError(f"{kind}: {exc}") from None

@@ -1,0 +1,36 @@
+"""One sample of every message kind, the same ones the golden files pin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ma2k_bus.proto import Announce, Box, Error, HalfPath, NodeBatch, PlanRequest, Termination
+
+
+def samples() -> dict[str, object]:
+    return {
+        "request": PlanRequest(
+            session="s-0001", role="X", peer="searcher-b", start=(500, 167, 303), goal=(787, 184, 45),
+            step=7, k1=1.0, k2=100.0, k3=1.0, k4=100.0, k5=4, repeat_tolerance=6, mode="lockstep",
+            max_nodes=1_000_000, timeout_s=60.0, floor_clearance=50.0,
+            boxes=(Box(name="wall", lo=(200.0, -math.inf, -math.inf), hi=(300.0, math.inf, 400.0)),),
+            arm=""),
+        "batch": NodeBatch(session="s-0001", role="Y", seq=3, expansions=16,
+                           coords=np.array([[787, 184, 45], [780, 186, 49]]), g=[0.0, 7.0],
+                           frontier_lo=(780, 184, 45), frontier_hi=(787, 186, 49), final=False),
+        "batch-empty": NodeBatch(session="s-0001", role="X", seq=0, expansions=0,
+                                 coords=np.zeros((0, 3), dtype=np.int32), g=[],
+                                 frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0), final=True),
+        "term": Termination(session="s-0001", role="X", own=(640, 350, 230), theirs=(643, 352, 229),
+                            round=41, cost=560.0),
+        "half": HalfPath(session="s-0001", role="X", status="solved", reason="",
+                         path=np.array([[500, 167, 303], [507, 167, 297]]),
+                         meeting_own=(507, 167, 297), meeting_theirs=(510, 168, 295),
+                         meeting_side="X", nodes_generated=12, nodes_expanded=2, rounds=1,
+                         batches_sent=1, bytes_sent=139, wall_time_s=0.25),
+        "error": Error(session="s-0001", code="bad-request", message="k5 must be an integer 1..100",
+                       parameter="k5"),
+        "announce": Announce(searcher="searcher-a", state="idle", session="", plans_served=2, dropped=0),
+    }

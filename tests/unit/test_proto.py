@@ -1,0 +1,142 @@
+"""The wire layer: golden bytes per version, round trips, strict decoding, keys."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import msgpack
+import numpy as np
+import pytest
+
+from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
+                            encode, keys)
+from proto_samples import samples
+
+GOLDEN = json.loads((Path(__file__).parents[1] / "data" / "proto_v1_golden.json").read_text())
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN))
+def test_encoding_matches_the_golden_bytes_of_version_1(kind: str) -> None:
+    assert encode(samples()[kind]).hex() == GOLDEN[kind]
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN))
+def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
+    assert decode(bytes.fromhex(GOLDEN[kind])) == samples()[kind]
+
+
+def test_infinite_box_bounds_survive_the_wire() -> None:
+    req = decode(encode(samples()["request"]))
+    assert isinstance(req, PlanRequest)
+    assert req.boxes[0].lo[1] == -math.inf and req.boxes[0].hi[2] == 400.0
+
+
+def _body(kind: str) -> dict:
+    return msgpack.unpackb(bytes.fromhex(GOLDEN[kind]), raw=False)
+
+
+def _bad(body: dict) -> bytes:
+    return msgpack.packb(body, use_bin_type=True)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(v=2), "v"),
+    (lambda b: b.update(v=True), "v"),
+    (lambda b: b.pop("v"), "v"),
+    (lambda b: b.update(k="nope"), "k"),
+    (lambda b: b.pop("seq"), "seq"),
+    (lambda b: b.update(extra=1), "extra"),
+    (lambda b: b.update(seq=-1), "seq"),
+    (lambda b: b.update(seq=1.5), "seq"),
+    (lambda b: b.update(role="Z"), "role"),
+    (lambda b: b.update(session="a/b"), "session"),
+    (lambda b: b.update(session=""), "session"),
+    (lambda b: b.update(coords=b"\x00" * 13), "coords"),
+    (lambda b: b.update(coords=[1, 2, 3]), "coords"),
+    (lambda b: b.update(g=b"\x00" * 8), "g"),
+    (lambda b: b.update(coords=np.array([[70000, 0, 0], [1, 1, 1]], "<i4").tobytes()), "coords"),
+    (lambda b: b.update(g=np.array([1.0, float("nan")]).tobytes()), "g"),
+    (lambda b: b.update(frontier_lo=[1, 2]), "frontier_lo"),
+    (lambda b: b.update(final="yes"), "final"),
+])
+def test_malformed_batches_are_refused_naming_the_field(mutate, field: str) -> None:
+    body = _body("batch")
+    mutate(body)
+    with pytest.raises(ProtocolError) as info:
+        decode(_bad(body))
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(k5=0), "k5"),
+    (lambda b: b.update(step=100), "step"),
+    (lambda b: b.update(k2=float("inf")), "k2"),
+    (lambda b: b.update(mode="turbo"), "mode"),
+    (lambda b: b.update(repeat_tolerance=7), "repeat_tolerance"),
+    (lambda b: b.update(start=[1, 2, -3]), "start"),
+    (lambda b: b.update(boxes=[{"name": "w", "lo": [1, 2, 3], "hi": [0, 5, 5]}]), "boxes"),
+    (lambda b: b.update(boxes=[{"name": "w", "lo": [1, 2], "hi": [3, 4, 5]}]), "boxes"),
+    (lambda b: b.update(boxes="wall"), "boxes"),
+    (lambda b: b.update(arm=5), "arm"),
+    (lambda b: b.update(timeout_s=0), "timeout_s"),
+])
+def test_malformed_requests_are_refused_naming_the_parameter(mutate, field: str) -> None:
+    body = _body("request")
+    mutate(body)
+    with pytest.raises(ProtocolError) as info:
+        decode(_bad(body))
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize("payload", [b"", b"\xc1", b"\x93\x01\x02\x03", b"\xa3abc", bytes(range(256)),
+                                     msgpack.packb({1: 2})])
+def test_garbage_is_refused(payload: bytes) -> None:
+    with pytest.raises(ProtocolError):
+        decode(payload)
+
+
+def test_oversized_payload_is_refused_before_unpacking() -> None:
+    with pytest.raises(ProtocolError, match="larger"):
+        decode(b"\x00" * (MAX_PAYLOAD + 1))
+
+
+def test_construction_validates_too() -> None:
+    with pytest.raises(ProtocolError) as info:
+        Termination(session="s", role="X", own=(1, 2, 3), theirs=(1, 2, 3), round=0, cost=-1.0)
+    assert info.value.field == "cost"
+    with pytest.raises(ProtocolError):
+        NodeBatch(session="s", role="X", seq=0, expansions=0, coords=np.zeros((2, 3), int), g=[1.0],
+                  frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0))
+
+
+def test_batch_arrays_are_read_only_little_endian() -> None:
+    b = decode(bytes.fromhex(GOLDEN["batch"]))
+    assert isinstance(b, NodeBatch)
+    assert b.coords.dtype == np.dtype("<i4") and not b.coords.flags.writeable
+    assert b.coords.tolist() == [[787, 184, 45], [780, 186, 49]]
+
+
+def test_keys_carry_the_session_and_are_valid_zenoh_keys() -> None:
+    import zenoh
+    k = keys.batch("s-0001", "X")
+    assert k == "ma2k/session/s-0001/batch/X"
+    for key in (k, keys.term("s-0001", "Y"), keys.half("s-0001", "X"), keys.ready("s-0001", "Y"),
+                keys.parent("s-0001"), keys.searcher_token("a"), keys.searcher_request("a"),
+                keys.searcher_status("a"), keys.searchers(), keys.everything()):
+        zenoh.KeyExpr(key)
+    assert keys.batch("s1", "X", prefix="lab/arm1") == "lab/arm1/session/s1/batch/X"
+
+
+@pytest.mark.parametrize("bad", ["a*b", "a/b", "", "$x", "x" * 65])
+def test_keys_refuse_chunks_that_would_escape_their_place(bad: str) -> None:
+    with pytest.raises(ProtocolError):
+        keys.batch(bad, "X")
+
+
+def test_keys_refuse_bad_prefix_and_role() -> None:
+    with pytest.raises(ProtocolError):
+        keys.batch("s", "X", prefix="a//b")
+    with pytest.raises(ProtocolError):
+        keys.batch("s", "Q")
