@@ -35,6 +35,18 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
     p.add_argument("--plot", help="draw the seed's figure 6.6 for the plan (PNG/SVG/PDF)")
+    b = p.add_argument_group("bidirectional search")
+    b.add_argument("--bidirectional", action="store_true",
+                   help="both searchers in this process, lockstep (the distributed run's reference)")
+    b.add_argument("--distributed", action="store_true", help="two searcher processes over Zenoh")
+    b.add_argument("--spawn", action="store_true",
+                   help="with --distributed: run an embedded router and two searchers, then stop them")
+    b.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
+    b.add_argument("--k3", type=float, default=1.0, help="weight of the distance to the other tree")
+    b.add_argument("--k4", type=float, default=100.0, help="weight of the other tree's g")
+    b.add_argument("--k5", type=int, default=4, help="expansions between exchanges")
+    b.add_argument("--find-timeout", type=float, default=10.0, help="seconds to wait for searchers")
+    _add_bus(p)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
@@ -53,12 +65,31 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
 
 
+def _add_bus(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("bus")
+    g.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
+    g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
+    g.add_argument("--config", help="a Zenoh json5 configuration file")
+    g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
+
+
+def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True) -> Any:
+    from ma2k_bus.bus import DEFAULT_ENDPOINT, BusOptions
+    connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
+    return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ma2k", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     _add_plan(sub)
     _add_bench(sub)
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
+    srch.add_argument("--id", help="searcher id (default: a random one)")
+    _add_bus(srch)
+    rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
+    _add_bus(rt)
     return ap
 
 
@@ -79,7 +110,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout)
-    result = plan(scenario, arm=arm, options=options)
+    if args.distributed:
+        from ma2k_bus.parent.run import DistributedOptions, plan_distributed
+        dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
+                                  bus=_bus_options(args), spawn=args.spawn,
+                                  find_timeout_s=args.find_timeout, prefix=args.prefix,
+                                  timeout_s=args.timeout or 60.0)
+        result = plan_distributed(scenario, options=options, distributed=dist)
+    elif args.bidirectional:
+        from ma2k_bus.planner import plan_bidirectional
+        result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
+    else:
+        result = plan(scenario, arm=arm, options=options)
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
@@ -139,6 +181,45 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _until_signalled() -> None:
+    """Block until SIGINT or SIGTERM."""
+    import signal
+    import threading
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    while not stop.wait(0.5):
+        pass
+
+
+def cmd_searcher(args: argparse.Namespace) -> int:
+    import logging
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.searcher.service import SearcherService
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    bus = open_session(_bus_options(args))
+    try:
+        with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
+            logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)
+            _until_signalled()
+    finally:
+        bus.close()
+    return 0
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from ma2k_bus.bus import DEFAULT_ENDPOINT, open_session
+    if not args.listen and not args.config:
+        args.listen = [DEFAULT_ENDPOINT]
+    bus = open_session(_bus_options(args, mode="router", default_connect=False))
+    print(f"ma2k router listening on {', '.join(args.listen or ['(from the config)'])}", flush=True)
+    try:
+        _until_signalled()
+    finally:
+        bus.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
@@ -146,6 +227,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_plan(args)
         if args.command == "bench":
             return cmd_bench(args)
+        if args.command == "searcher":
+            return cmd_searcher(args)
+        if args.command == "router":
+            return cmd_router(args)
         for name in SHIPPED:
             print(f"{name:18} {load_scenario(name).description}")
         return 0

@@ -59,7 +59,8 @@ def _bad(body: dict) -> bytes:
     (lambda b: b.update(coords=np.array([[70000, 0, 0], [1, 1, 1]], "<i4").tobytes()), "coords"),
     (lambda b: b.update(g=np.array([1.0, float("nan")]).tobytes()), "g"),
     (lambda b: b.update(frontier_lo=[1, 2]), "frontier_lo"),
-    (lambda b: b.update(final="yes"), "final"),
+    (lambda b: b.update(status="done"), "status"),
+    (lambda b: b.update(status=True), "status"),
 ])
 def test_malformed_batches_are_refused_naming_the_field(mutate, field: str) -> None:
     body = _body("batch")

@@ -29,6 +29,7 @@ MAX_ID: Final = 64                            # characters of a session or searc
 UNITS_MAX: Final = 65535
 ROLES: Final = ("X", "Y")
 MODES: Final = ("lockstep", "free")
+BATCH_STATUSES: Final = ("", "solved", "stopped", "no_path", "node_limit", "time_limit", "aborted")
 
 
 class ProtocolError(Ma2kError, ValueError):
@@ -179,8 +180,10 @@ class NodeBatch:
     """Tag 1, searcher → searcher: the nodes generated in one round.
 
     ``seq`` counts the sender's batches from 0 with no gaps; ``expansions`` is the sender's
-    count so far; ``frontier_lo``/``frontier_hi`` bound its OPEN nodes; ``final`` marks the
-    sender's last batch (it met the other tree or stopped)."""
+    count so far; ``frontier_lo``/``frontier_hi`` bound its OPEN nodes. ``status`` is empty
+    while the sender searches on; in its last batch it says how the sender ended
+    ("solved": it met the other tree and sent a Termination first; "stopped": the other side
+    ended first; or "no_path", "node_limit", "time_limit", "aborted")."""
 
     session: str
     role: str
@@ -190,7 +193,11 @@ class NodeBatch:
     g: NDArray[np.float64]
     frontier_lo: tuple[int, int, int]
     frontier_hi: tuple[int, int, int]
-    final: bool = False
+    status: str = ""
+
+    @property
+    def final(self) -> bool:
+        return self.status != ""
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -201,8 +208,7 @@ class NodeBatch:
         object.__setattr__(self, "g", _floats("g", self.g, len(self.coords)))
         _check_point("frontier_lo", self.frontier_lo)
         _check_point("frontier_hi", self.frontier_hi)
-        if not isinstance(self.final, bool):
-            raise ProtocolError("final must be a boolean", field="final")
+        _check_choice("status", self.status, BATCH_STATUSES)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, NodeBatch) and _same(self, other)

@@ -1,0 +1,190 @@
+"""The seam to Eclipse Zenoh: sessions, the embedded router, and inboxes of decoded messages.
+
+Only this module and the process modules (``searcher``, ``parent``) import zenoh. Every
+process is a *client* of one router (two peers that only share a router exchange nothing
+on these machines, docs/BUS.md), multicast scouting is off, and a session waits for its
+router instead of failing when started first.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from ma2k_bus.errors import ConfigError
+from ma2k_bus.proto import Message, ProtocolError, decode
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BusOptions:
+    """How a process joins the bus.
+
+    connect: endpoints to connect to (a router), e.g. ``tcp/127.0.0.1:7447``.
+    listen: endpoints to listen on (the router listens; clients need none).
+    config_file: a Zenoh json5 configuration; the options above are applied over it.
+    mode: "client" (every process but the router) or "router".
+    lease_s: link lease; a frozen peer is noticed after about this long.
+    """
+
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    mode: str = "client"
+    lease_s: float = 3.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("client", "router", "peer"):
+            raise ConfigError(f"bus mode must be client, router or peer, not {self.mode!r}")
+        if not self.lease_s > 0:
+            raise ConfigError("lease must be positive")
+
+
+def zenoh_config(options: BusOptions) -> zenoh.Config:
+    """The Zenoh configuration for ``options``."""
+    if options.config_file:
+        path = Path(options.config_file)
+        if not path.is_file():
+            raise ConfigError(f"Zenoh configuration {path} is not a readable file")
+        try:
+            config = zenoh.Config.from_file(str(path))
+        except Exception as exc:  # zenoh reports a bad file with its own error type
+            raise ConfigError(f"Zenoh configuration {path}: {exc}") from exc
+    else:
+        config = zenoh.Config()
+    settings: dict[str, Any] = {
+        "mode": options.mode,
+        "scouting/multicast/enabled": False,
+        "connect/timeout_ms": -1,
+        "connect/exit_on_failure": False,
+        "connect/retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2},
+        "transport/link/tx/lease": int(options.lease_s * 1000),
+    }
+    if options.connect:
+        settings["connect/endpoints"] = list(options.connect)
+    if options.listen:
+        settings["listen/endpoints"] = list(options.listen)
+    settings.update(options.extra)
+    for key, value in settings.items():
+        try:
+            config.insert_json5(key, json.dumps(value))
+        except Exception as exc:
+            raise ConfigError(f"Zenoh configuration {key} = {value!r}: {exc}") from exc
+    return config
+
+
+def open_session(options: BusOptions) -> zenoh.Session:
+    """Open a Zenoh session; :class:`ConfigError` when the configuration is refused."""
+    try:
+        return zenoh.open(zenoh_config(options))
+    except ConfigError:
+        raise
+    except Exception as exc:
+        raise ConfigError(f"cannot open a Zenoh session: {exc}") from exc
+
+
+def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
+    """A TCP endpoint on a port that is free right now (for an embedded router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return f"tcp/{host}:{s.getsockname()[1]}"
+
+
+def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """A reliable publisher that blocks rather than drops under congestion: node batches,
+    terminations and results must never be lost silently."""
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+                                     reliability=zenoh.Reliability.RELIABLE)
+
+
+class Inbox:
+    """A subscriber whose samples are decoded into messages and queued in arrival order.
+
+    Undecodable samples, and those ``accept`` refuses, are counted in :attr:`dropped` and
+    logged through ``on_drop``; the process goes on.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, *,
+                 accept: Callable[[Message], str | None] = lambda m: None,
+                 on_drop: Callable[[str, str], None] = lambda key, why: None) -> None:
+        self.queue: queue.Queue[Message] = queue.Queue()
+        self.dropped = 0
+        self._accept = accept
+        self._on_drop = on_drop
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = decode(sample.payload.to_bytes())
+            why = self._accept(msg)
+        except ProtocolError as exc:
+            why = str(exc)
+        if why is not None:
+            with self._lock:
+                self.dropped += 1
+            self._on_drop(key, why)
+            return
+        self.queue.put(msg)
+
+    def get(self, timeout: float) -> Message | None:
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def poll(self) -> Message | None:
+        try:
+            return self.queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class Presence:
+    """Tracks liveliness tokens under a key expression: who is up right now."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self._alive: set[str] = set()
+        self._cond = threading.Condition()
+        self._sub = session.liveliness().declare_subscriber(key, self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._alive.add(str(sample.key_expr))
+            else:
+                self._alive.discard(str(sample.key_expr))
+            self._cond.notify_all()
+
+    def alive(self) -> set[str]:
+        with self._cond:
+            return set(self._alive)
+
+    def wait(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
+        """Wait until ``predicate(alive)`` holds; False on timeout."""
+        end = time.monotonic() + timeout
+        with self._cond:
+            while not predicate(self._alive):
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def close(self) -> None:
+        self._sub.undeclare()

@@ -1,0 +1,206 @@
+"""The parent process: find two searchers, hand them the plan, join their half paths.
+
+``plan_distributed`` is what ``ma2k plan --distributed`` calls. With ``spawn`` it also
+runs an embedded router (a router-mode session of its own on a free loopback port) and
+two searcher subprocesses connected to it, and stops them afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
+from ma2k_bus.errors import Ma2kError
+from ma2k_bus.planner import PlanOptions, PlanResult, Task, finish, prepare
+from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
+from ma2k_bus.search import SearchStats, Status
+from ma2k_bus.search.bidirectional import join_halves
+from ma2k_bus.world.scenario import Scenario
+
+
+class BusError(Ma2kError):
+    """The distributed plan could not run: no searchers, a searcher lost, a refusal."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class DistributedOptions:
+    """k3, k4, k5: the bidirectional heuristic (seed: K3 = 1, K4 = 100, K5 = 4, its B).
+    mode: "lockstep" (repeatable) or "free" (poll, never wait).
+    find_timeout_s: how long to wait for two idle searchers on the bus.
+    spawn: start an embedded router and two searcher subprocesses.
+    """
+
+    k3: float = 1.0
+    k4: float = 100.0
+    k5: int = 4
+    mode: str = "lockstep"
+    bus: BusOptions = BusOptions(connect=("tcp/127.0.0.1:7447",))
+    find_timeout_s: float = 10.0
+    spawn: bool = False
+    prefix: str = keys.DEFAULT_PREFIX
+    timeout_s: float = 60.0
+
+
+def _requests(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, str]) -> dict[str, PlanRequest]:
+    world = task.scenario.world
+    boxes = tuple(Box(name=b.name, lo=b.lo, hi=b.hi) for b in world.boxes)
+    cfg = task.config
+    common: dict[str, Any] = dict(
+        session=session, start=tuple(int(v) for v in task.start_units[:3]),
+        goal=tuple(int(v) for v in task.goal_units[:3]), step=cfg.step, k1=cfg.k1, k2=cfg.k2,
+        k3=opts.k3, k4=opts.k4, k5=opts.k5, repeat_tolerance=cfg.tolerance, mode=opts.mode,
+        max_nodes=cfg.max_nodes, timeout_s=opts.timeout_s, floor_clearance=world.floor_clearance,
+        boxes=boxes, arm="")
+    return {"X": PlanRequest(role="X", peer=ids[1], **common),
+            "Y": PlanRequest(role="Y", peer=ids[0], **common)}
+
+
+def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
+    replies = list(bus.get(key, payload=payload, timeout=timeout))
+    if not replies:
+        raise BusError(f"no answer from {key} within {timeout:g} s")
+    reply = replies[0]
+    if reply.ok is not None:
+        msg = decode(reply.ok.payload.to_bytes())
+        if not isinstance(msg, Announce):
+            raise BusError(f"{key} answered with {type(msg).__name__}")
+        return msg
+    try:
+        err = decode(reply.err.payload.to_bytes())
+    except ProtocolError as exc:
+        raise BusError(f"{key} refused with an unreadable error: {exc}") from None
+    if isinstance(err, Error):
+        what = f" (parameter {err.parameter})" if err.parameter else ""
+        raise BusError(f"{key} refused: {err.code}: {err.message}{what}")
+    raise BusError(f"{key} refused")
+
+
+def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Presence) -> tuple[str, str]:
+    """Two idle searchers, in id order; :class:`BusError` when there are not two within the
+    find timeout."""
+    prefix_len = len(keys.searchers(opts.prefix)) - 1
+    end = time.monotonic() + opts.find_timeout_s
+    while True:
+        ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
+        idle = []
+        for sid in ids:
+            try:
+                if _ask(bus, keys.searcher_status(sid, opts.prefix), b"", 2.0).state == "idle":
+                    idle.append(sid)
+            except (BusError, ProtocolError):
+                continue
+            if len(idle) == 2:
+                return idle[0], idle[1]
+        left = end - time.monotonic()
+        if left <= 0:
+            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within "
+                           f"{opts.find_timeout_s:g} s (searchers up: {', '.join(ids) or 'none'})")
+        presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
+
+
+class Spawned:
+    """An embedded router and two searcher subprocesses, stopped on close."""
+
+    def __init__(self, prefix: str) -> None:
+        self.endpoint = free_tcp_endpoint()
+        self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
+        self.procs = []
+        for _ in range(2):
+            sid = f"spawned-{uuid.uuid4().hex[:8]}"
+            cmd = [sys.executable, "-m", "ma2k_bus.cli", "searcher", "--id", sid,
+                   "--connect", self.endpoint, "--prefix", prefix]
+            self.procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL))
+
+    def close(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        self.router.close()
+
+
+def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
+                     distributed: DistributedOptions | None = None) -> PlanResult:
+    """Plan with two searcher processes over Zenoh. Raises :class:`BusError` when the bus
+    cannot run the plan (no searchers, a searcher lost or refusing)."""
+    opts = distributed or DistributedOptions()
+    task = prepare(scenario, options=options)
+    if isinstance(task, PlanResult):
+        return task
+    spawned = Spawned(opts.prefix) if opts.spawn else None
+    bus_opts = BusOptions(connect=(spawned.endpoint,)) if spawned else opts.bus
+    try:
+        bus = open_session(bus_opts)
+        try:
+            return _run(bus, task, opts)
+        finally:
+            bus.close()
+    finally:
+        if spawned:
+            spawned.close()
+
+
+def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult:
+    t0 = time.perf_counter()
+    presence = Presence(bus, keys.searchers(opts.prefix))
+    try:
+        ids = find_searchers(bus, opts, presence)
+        session = uuid.uuid4().hex[:12]
+        token = bus.liveliness().declare_token(keys.parent(session, opts.prefix))
+        halves = Inbox(bus, f"{keys.session_root(session, opts.prefix)}/half/*",
+                       accept=lambda m: None if getattr(m, "session", None) == session else "other session")
+        try:
+            requests = _requests(task, opts, session, ids)
+            for sid, role in zip(ids, ("X", "Y")):
+                _ask(bus, keys.searcher_request(sid, opts.prefix), encode(requests[role]), 5.0)
+            got: dict[str, HalfPath] = {}
+            tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
+            end = time.monotonic() + opts.timeout_s + 15.0
+            while len(got) < 2:
+                msg = halves.get(0.05)
+                if isinstance(msg, HalfPath):
+                    got[msg.role] = msg
+                    continue
+                lost = [sid for key, sid in tokens.items() if key not in presence.alive()]
+                if lost:
+                    raise BusError(f"searcher {lost[0]} was lost mid-plan")
+                if time.monotonic() > end:
+                    raise BusError("the searchers did not report within the time limit")
+        finally:
+            halves.close()
+            token.undeclare()
+    finally:
+        presence.close()
+    hx, hy = got["X"], got["Y"]
+    extra = {"nodes_x": hx.nodes_generated, "nodes_y": hy.nodes_generated, "rounds": max(hx.rounds, hy.rounds),
+             "messages": hx.batches_sent + hy.batches_sent, "bytes": hx.bytes_sent + hy.bytes_sent,
+             "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode,
+             "meeting_side": hx.meeting_side, "searchers": list(ids),
+             "half_x": len(hx.path), "half_y": len(hy.path)}
+    stats = SearchStats(nodes_generated=hx.nodes_generated + hy.nodes_generated,
+                        nodes_expanded=hx.nodes_expanded + hy.nodes_expanded, nodes_stored=0,
+                        repeats=0, redirects=0, revised_descendants=0, path_length=0, cost=0.0,
+                        wall_time_s=time.perf_counter() - t0)
+    if hx.status != "solved" or hy.status != "solved":
+        bad = hx if hx.status != "solved" else hy
+        status = Status(bad.status) if bad.status in {s.value for s in Status} else Status.ABORTED
+        return task.failed(status, f"{bad.role}: {bad.reason}", stats)
+    path = join_halves(hx.path.astype(np.int64), hy.path.astype(np.int64))
+    length = len(path) - 1
+    stats = SearchStats(**{**stats.__dict__, "path_length": length, "cost": float(task.config.step * length)})
+    return finish(task, path, stats, extra)

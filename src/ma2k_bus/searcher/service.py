@@ -1,0 +1,357 @@
+"""``ma2k searcher``: a long-running searcher process on the bus.
+
+It announces itself with a liveliness token, answers its status, and takes plan requests
+on a queryable (each accepted or refused with an :class:`~ma2k_bus.proto.Error` naming
+the parameter). A plan runs in a worker thread: the role's
+:class:`~ma2k_bus.search.bidirectional.Searcher` exchanging node batches with the peer
+searcher, then the half path to the parent. It serves plan after plan.
+
+The exchange protocol (docs/DISTRIBUTED.md):
+
+- before the first batch each side declares its session *ready* token and waits for the
+  peer's, so no batch is published before its subscriber exists;
+- round r: (lockstep) wait for the peer's batch r − 1 — (free) take whatever batches
+  have arrived — re-evaluate OPEN, run up to K5 expansions, publish batch r;
+- a side that ends publishes a Termination (if it met the other tree) and then its last
+  batch with its status; on the peer's last batch a side stops, publishes its own last
+  batch, and both agree on the meeting (X's when both met in the same round);
+- each sends its half path (root → its node of the meeting) to the parent.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from ma2k_bus.arm.model import arm_from_dict, load_arm
+from ma2k_bus.bus import Inbox, Presence, publisher
+from ma2k_bus.errors import Ma2kError
+from ma2k_bus.proto import (Announce, Error, HalfPath, Message, NodeBatch, PlanRequest, ProtocolError,
+                            Termination, decode, encode, keys)
+from ma2k_bus.search import SearchConfig, Status
+from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y
+from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
+from ma2k_bus.world.geometry import Box, World
+
+log = logging.getLogger("ma2k.searcher")
+
+#: How long a side waits for the peer's last batch and termination once it has ended.
+ENDGAME_S = 10.0
+_SLICE_S = 0.05
+
+
+class PeerLost(Exception):
+    """The peer searcher or the parent disappeared, or the plan's deadline passed."""
+
+
+@dataclass
+class _Outcome:
+    status: str
+    reason: str
+    meeting: Meeting | None
+
+
+def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotionValidator]:
+    if req.arm:
+        import tomllib
+        arm = arm_from_dict(tomllib.loads(req.arm), source="request.arm")
+    else:
+        arm = load_arm()
+    world = World(boxes=tuple(Box(name=b.name, lo=b.lo, hi=b.hi) for b in req.boxes),
+                  floor_clearance=req.floor_clearance)
+    states = WristCentreModel(arm, world)
+    return states, CertifiedMotionValidator(states)
+
+
+class PlanRun:
+    """One plan, one role, on one bus session (the worker thread's body)."""
+
+    def __init__(self, bus: zenoh.Session, req: PlanRequest, prefix: str,
+                 on_drop: Any) -> None:
+        self.bus, self.req, self.prefix = bus, req, prefix
+        self.role = req.role
+        self.peer_role = Y if req.role == X else X
+        self.t0 = time.perf_counter()
+        self.deadline = time.monotonic() + req.timeout_s
+        s = req.session
+        accept = self._accept
+        self.batches = Inbox(bus, keys.batch(s, self.peer_role, prefix), accept=accept, on_drop=on_drop)
+        self.terms = Inbox(bus, keys.term(s, self.peer_role, prefix), accept=accept, on_drop=on_drop)
+        self.pub_batch = publisher(bus, keys.batch(s, self.role, prefix))
+        self.pub_term = publisher(bus, keys.term(s, self.role, prefix))
+        self.pub_half = publisher(bus, keys.half(s, self.role, prefix))
+        self.presence = Presence(bus, f"{keys.session_root(s, prefix)}/**")
+        self.ready_token = bus.liveliness().declare_token(keys.ready(s, self.role, prefix))
+        self.peer_ready = keys.ready(s, self.peer_role, prefix)
+        self.parent_key = keys.parent(s, prefix)
+        self.batches_sent = 0
+        self.bytes_sent = 0
+        self.seq = 0
+        self.expect = 0
+
+    def _accept(self, msg: Message) -> str | None:
+        if getattr(msg, "session", None) != self.req.session:
+            return "message for another session"
+        if getattr(msg, "role", None) != self.peer_role:
+            return "message from the wrong role"
+        return None
+
+    def close(self) -> None:
+        for thing in (self.batches, self.terms, self.presence):
+            thing.close()
+        for pub in (self.pub_batch, self.pub_term, self.pub_half):
+            pub.undeclare()
+        self.ready_token.undeclare()
+
+    # --- waiting with eyes open ---------------------------------------------------------
+    def _check_alive(self, *, peer: bool = True) -> None:
+        alive = self.presence.alive()
+        if self.parent_key not in alive:
+            raise PeerLost("the parent disappeared")
+        if peer and self.peer_ready not in alive:
+            raise PeerLost(f"searcher {self.peer_role} disappeared")
+        if time.monotonic() > self.deadline:
+            raise PeerLost("the plan's time limit passed")
+
+    def _next_batch(self, *, wait: bool) -> NodeBatch | None:
+        """The peer's next batch in sequence; with ``wait`` block for it."""
+        while True:
+            msg = self.batches.get(_SLICE_S) if wait else self.batches.poll()
+            if msg is None:
+                if not wait:
+                    return None
+                self._check_alive()
+                continue
+            assert isinstance(msg, NodeBatch)
+            if msg.seq != self.expect:
+                raise PeerLost(f"batch sequence gap: expected {self.expect}, got {msg.seq}")
+            self.expect += 1
+            return msg
+
+    def _publish(self, pub: zenoh.Publisher, msg: Message) -> None:
+        data = encode(msg)
+        pub.put(data)
+        self.bytes_sent += len(data)
+
+    def _send_batch(self, core: Searcher, status: str = "") -> None:
+        batch = core.take_batch()
+        open_pts = np.array(core.xyz, dtype=np.int64).reshape(-1, 3)[
+            np.frombuffer(core.status, dtype=np.uint8) == 1]
+        lo = tuple(int(v) for v in open_pts.min(axis=0)) if len(open_pts) else (0, 0, 0)
+        hi = tuple(int(v) for v in open_pts.max(axis=0)) if len(open_pts) else (0, 0, 0)
+        self._publish(self.pub_batch, NodeBatch(
+            session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
+            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status))  # type: ignore[arg-type]
+        self.seq += 1
+        self.batches_sent += 1
+
+    # --- the plan -----------------------------------------------------------------------
+    def run(self) -> None:
+        req = self.req
+        core: Searcher | None = None
+        try:
+            states, motions = _collision_model(req)
+            cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
+                                               repeat_tolerance=req.repeat_tolerance,
+                                               max_nodes=req.max_nodes),
+                           k3=req.k3, k4=req.k4, k5=req.k5)
+            root, target = (req.start, req.goal) if self.role == X else (req.goal, req.start)
+            core = Searcher(self.role, root, target, cfg, states.clearance, motions.free)
+            if not self.presence.wait(lambda alive: self.peer_ready in alive and self.parent_key in alive,
+                                      timeout=max(0.0, self.deadline - time.monotonic())):
+                raise PeerLost(f"searcher {self.peer_role} never became ready")
+            outcome = self._search(core)
+        except PeerLost as exc:
+            outcome = _Outcome("aborted", str(exc), None)
+        except Ma2kError as exc:
+            outcome = _Outcome("aborted", f"bad plan: {exc}", None)
+        self._report(core, outcome)
+
+    def _search(self, core: Searcher) -> _Outcome:
+        lockstep = self.req.mode == "lockstep"
+        mine: Status | None = None
+        peer_last: NodeBatch | None = None
+        while True:
+            if self.seq >= 1:  # take in what the peer sent
+                while True:
+                    batch = self._next_batch(wait=lockstep)
+                    if batch is None:
+                        break
+                    core.receive(_core_batch(batch))
+                    if batch.final:
+                        peer_last = batch
+                        break
+                    if lockstep:
+                        break
+                if peer_last is not None:
+                    break
+            self._check_alive()
+            mine = core.run_round()
+            if mine is Status.SOLVED:
+                m = core.meeting
+                assert m is not None
+                self._publish(self.pub_term, Termination(session=self.req.session, role=self.role,
+                                                         own=m.own, theirs=m.opposite, round=m.round,
+                                                         cost=m.cost))
+            self._send_batch(core, mine.value if mine is not None else "")
+            if mine is not None:
+                break
+        if mine is None:  # the peer ended first: say we stopped, with what we have
+            self._send_batch(core, "stopped")
+        while peer_last is None:  # wait for the peer's last batch
+            batch = self._next_batch(wait=True)
+            assert batch is not None
+            if batch.final:
+                peer_last = batch
+        theirs = None
+        if peer_last.status == "solved":
+            end = time.monotonic() + ENDGAME_S
+            while theirs is None:
+                msg = self.terms.get(_SLICE_S)
+                if msg is not None:
+                    theirs = msg
+                elif time.monotonic() > end:
+                    raise PeerLost("the peer said it met our tree but sent no termination")
+        return self._agree(core, mine, theirs, peer_last.status)
+
+    def _agree(self, core: Searcher, mine: Status | None, theirs: Message | None,
+               peer_status: str) -> _Outcome:
+        own = core.meeting if mine is Status.SOLVED else None
+        other = None
+        if isinstance(theirs, Termination):
+            other = Meeting(side=self.peer_role, own=theirs.own, opposite=theirs.theirs,
+                            round=theirs.round, cost=theirs.cost)
+        if own and other:
+            winner = own if self.role == X else other
+        else:
+            winner = own or other
+        if winner is not None:
+            return _Outcome("solved", "", winner)
+        status = mine.value if mine is not None else peer_status
+        return _Outcome(status, f"{status} (X and Y searched without meeting)", None)
+
+    def _report(self, core: Searcher | None, outcome: _Outcome) -> None:
+        path = np.zeros((0, 3), dtype=np.int32)
+        m = outcome.meeting
+        status, reason = outcome.status, outcome.reason
+        if m is not None and core is not None:
+            node = m.own if m.side == self.role else m.opposite
+            try:
+                path = core.half_path(node).astype(np.int32)
+            except Ma2kError as exc:
+                status, reason = "aborted", f"the meeting node is not in this tree: {exc}"
+        msg = HalfPath(session=self.req.session, role=self.role, status=status, reason=reason, path=path,
+                       meeting_own=m.own if m else None, meeting_theirs=m.opposite if m else None,
+                       meeting_side=m.side if m else None,
+                       nodes_generated=core.generated if core else 0,
+                       nodes_expanded=core.expanded if core else 0,
+                       rounds=core.round if core else 0, batches_sent=self.batches_sent,
+                       bytes_sent=self.bytes_sent, wall_time_s=time.perf_counter() - self.t0)
+        try:
+            self._publish(self.pub_half, msg)
+        except Exception as exc:  # the bus may be going away with the parent
+            log.warning("could not send the half path: %s", exc)
+
+
+def _core_batch(batch: NodeBatch):  # type: ignore[no-untyped-def]
+    from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
+    return CoreBatch(batch.coords, batch.g)
+
+
+class SearcherService:
+    """The searcher process's body: token, status and request queryables, worker thread."""
+
+    def __init__(self, bus: zenoh.Session, *, searcher_id: str | None = None,
+                 prefix: str = keys.DEFAULT_PREFIX) -> None:
+        self.bus = bus
+        self.id = searcher_id or f"searcher-{uuid.uuid4().hex[:8]}"
+        self.prefix = prefix
+        self._lock = threading.Lock()
+        self._worker: threading.Thread | None = None
+        self.session = ""
+        self.plans_served = 0
+        self.dropped = 0
+        self._closed = False
+        self._status_q = bus.declare_queryable(keys.searcher_status(self.id, prefix), self._on_status)
+        self._request_q = bus.declare_queryable(keys.searcher_request(self.id, prefix), self._on_request)
+        # declared last: once the token is seen, the queryables answer
+        self._token = bus.liveliness().declare_token(keys.searcher_token(self.id, prefix))
+
+    def _drop(self, key: str, why: str) -> None:
+        with self._lock:
+            self.dropped += 1
+        log.warning("dropped a message on %s: %s", key, why)
+
+    def announce(self) -> Announce:
+        with self._lock:
+            busy = self._worker is not None and self._worker.is_alive()
+            return Announce(searcher=self.id, state="busy" if busy else "idle",
+                            session=self.session if busy else "", plans_served=self.plans_served,
+                            dropped=self.dropped)
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        query.reply(query.key_expr, encode(self.announce()))
+
+    def _refuse(self, query: zenoh.Query, session: str, code: str, message: str, parameter: str = "") -> None:
+        query.reply_err(encode(Error(session=session, code=code, message=message, parameter=parameter)))
+
+    def _on_request(self, query: zenoh.Query) -> None:
+        try:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            req = decode(payload)
+        except ProtocolError as exc:
+            self._drop(str(query.key_expr), str(exc))
+            return self._refuse(query, "", "bad-request", str(exc), exc.field or "")
+        if not isinstance(req, PlanRequest):
+            self._drop(str(query.key_expr), f"not a plan request: {type(req).__name__}")
+            return self._refuse(query, "", "bad-request", "expected a plan request")
+        try:
+            _collision_model(req)
+        except Ma2kError as exc:
+            return self._refuse(query, req.session, "bad-request", str(exc), "arm")
+        with self._lock:
+            if self._closed:
+                return self._refuse(query, req.session, "closing", "the searcher is stopping")
+            if self._worker is not None and self._worker.is_alive():
+                return self._refuse(query, req.session, "busy", f"serving session {self.session}")
+            run = PlanRun(self.bus, req, self.prefix, self._drop)
+            self.session = req.session
+            self._worker = threading.Thread(target=self._serve, args=(run,), name=f"plan-{req.session}",
+                                            daemon=True)
+            self._worker.start()
+        query.reply(query.key_expr, encode(self.announce()))
+
+    def _serve(self, run: PlanRun) -> None:
+        try:
+            run.run()
+        except Exception:  # a defect: log it, keep serving
+            log.exception("plan %s failed", run.req.session)
+        finally:
+            run.close()
+            with self._lock:
+                self.plans_served += 1
+
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            worker = self._worker
+        self._token.undeclare()
+        self._request_q.undeclare()
+        self._status_q.undeclare()
+        if worker is not None:
+            worker.join(timeout=5.0)
+
+    def __enter__(self) -> SearcherService:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
