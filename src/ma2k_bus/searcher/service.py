@@ -91,6 +91,9 @@ class PlanRun:
         self.ready_token = bus.liveliness().declare_token(keys.ready(s, self.role, prefix))
         self.peer_ready = keys.ready(s, self.peer_role, prefix)
         self.parent_key = keys.parent(s, prefix)
+        # the parent's token may reach us a moment after its request did
+        self._parent_grace = time.monotonic() + 5.0
+        self._parent_seen = False
         self.batches_sent = 0
         self.bytes_sent = 0
         self.seq = 0
@@ -113,7 +116,9 @@ class PlanRun:
     # --- waiting with eyes open ---------------------------------------------------------
     def _check_alive(self, *, peer: bool = True) -> None:
         alive = self.presence.alive()
-        if self.parent_key not in alive:
+        if self.parent_key in alive:
+            self._parent_seen = True
+        elif self._parent_seen or time.monotonic() > self._parent_grace:
             raise PeerLost("the parent disappeared")
         if peer and self.peer_ready not in alive:
             raise PeerLost(f"searcher {self.peer_role} disappeared")
@@ -164,9 +169,9 @@ class PlanRun:
                            k3=req.k3, k4=req.k4, k5=req.k5)
             root, target = (req.start, req.goal) if self.role == X else (req.goal, req.start)
             core = Searcher(self.role, root, target, cfg, states.clearance, motions.free)
-            if not self.presence.wait(lambda alive: self.peer_ready in alive and self.parent_key in alive,
-                                      timeout=max(0.0, self.deadline - time.monotonic())):
-                raise PeerLost(f"searcher {self.peer_role} never became ready")
+            # wait for the peer's ready token; give up with the parent or at the deadline
+            while not self.presence.wait(lambda alive: self.peer_ready in alive, timeout=_SLICE_S):
+                self._check_alive(peer=False)
             outcome = self._search(core)
         except PeerLost as exc:
             outcome = _Outcome("aborted", str(exc), None)

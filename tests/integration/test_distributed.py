@@ -1,0 +1,173 @@
+"""The distributed search for real: a router, two searcher processes, the parent, on loopback.
+
+Processes are the real console entry point (``python -m ma2k_bus.cli``); readiness is
+waited for through liveliness tokens, never a sleep.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import msgpack
+import numpy as np
+import pytest
+
+from ma2k_bus.bus import BusOptions, Presence, free_tcp_endpoint, open_session
+from ma2k_bus.parent.run import BusError, DistributedOptions, plan_distributed
+from ma2k_bus.planner import PlanOptions, plan_bidirectional
+from ma2k_bus.proto import Announce, Error, decode, encode, keys
+from ma2k_bus.world import load_scenario
+
+CLI = [sys.executable, "-m", "ma2k_bus.cli"]
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(CLI + list(args), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class Bus:
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self.endpoint = free_tcp_endpoint()
+        self.router = start("router", "--listen", self.endpoint)
+        self.session = open_session(BusOptions(connect=(self.endpoint,)))
+        self.presence = Presence(self.session, keys.searchers(prefix))
+        self.searchers: dict[str, subprocess.Popen] = {}
+
+    def add_searcher(self, sid: str) -> None:
+        self.searchers[sid] = start("searcher", "--id", sid, "--connect", self.endpoint, "--prefix", self.prefix)
+        token = keys.searcher_token(sid, self.prefix)
+        assert self.presence.wait(lambda alive: token in alive, timeout=30), f"{sid} never came up"
+
+    def options(self, **kw) -> DistributedOptions:
+        return DistributedOptions(bus=BusOptions(connect=(self.endpoint,)), prefix=self.prefix,
+                                  find_timeout_s=kw.pop("find_timeout_s", 10.0), **kw)
+
+    def status(self, sid: str) -> Announce:
+        replies = list(self.session.get(keys.searcher_status(sid, self.prefix), timeout=5))
+        msg = decode(replies[0].ok.payload.to_bytes())
+        assert isinstance(msg, Announce)
+        return msg
+
+    def close(self) -> None:
+        for p in self.searchers.values():
+            stop(p)
+        self.presence.close()
+        self.session.close()
+        stop(self.router)
+
+
+@pytest.fixture(scope="module")
+def bus() -> Iterator[Bus]:
+    b = Bus("t1")
+    b.add_searcher("sa")
+    b.add_searcher("sb")
+    yield b
+    b.close()
+
+
+def test_lockstep_over_the_bus_reproduces_the_in_process_run(bus: Bus) -> None:
+    sc = load_scenario("one-wall")
+    reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4)
+    for _ in range(2):  # the same searchers serve plan after plan
+        got = plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4, mode="lockstep"))
+        assert got.solved, got.reason
+        np.testing.assert_array_equal(got.micro_steps, reference.micro_steps)
+        assert (got.extra["nodes_x"], got.extra["nodes_y"]) == (reference.extra["nodes_x"],
+                                                               reference.extra["nodes_y"])
+        assert got.extra["messages"] > 0 and got.extra["bytes"] > 0
+    assert bus.status("sa").plans_served >= 2 and bus.status("sa").state == "idle"
+
+
+def test_free_running_solves_with_a_valid_plan(bus: Bus) -> None:
+    sc = load_scenario("three-obstacles")
+    got = plan_distributed(sc, distributed=bus.options(k3=100.0, k4=1.0, mode="free"))
+    assert got.solved, got.reason
+    steps = got.micro_steps
+    assert np.abs(np.diff(steps, axis=0)).max() <= 7
+    assert tuple(steps[0]) == tuple(got.start_units) and tuple(steps[-1]) == tuple(got.goal_units)
+
+
+def test_a_bad_request_is_refused_naming_the_parameter_and_the_searcher_goes_on(bus: Bus) -> None:
+    key = keys.searcher_request("sb", bus.prefix)
+    before = bus.status("sb").dropped
+    replies = list(bus.session.get(key, payload=b"\x93garbage", timeout=5))
+    err = decode(replies[0].err.payload.to_bytes())
+    assert isinstance(err, Error) and err.code == "bad-request"
+    # a well-formed request with an out-of-range K5, built by hand
+    good = msgpack.unpackb(encode(_request_sample()), raw=False)
+    good["k5"] = 0
+    replies = list(bus.session.get(key, payload=msgpack.packb(good, use_bin_type=True), timeout=5))
+    err = decode(replies[0].err.payload.to_bytes())
+    assert isinstance(err, Error) and err.parameter == "k5"
+    # garbage on a session's batch key reaches no one and harms no one
+    bus.session.put(keys.batch("nosuch", "X", bus.prefix), b"\xff\xfe")
+    assert bus.status("sb").dropped >= before + 2
+    got = plan_distributed(load_scenario("one-wall"), distributed=bus.options())
+    assert got.solved
+
+
+def _request_sample():
+    from proto_samples import samples
+    return samples()["request"]
+
+
+def test_no_searchers_is_a_clear_error_within_the_find_timeout() -> None:
+    b = Bus("t-empty")
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(BusError, match="idle searcher"):
+            plan_distributed(load_scenario("one-wall"), distributed=b.options(find_timeout_s=1.0))
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        b.close()
+
+
+def test_a_searcher_lost_mid_plan_is_reported_promptly() -> None:
+    b = Bus("t-lost")
+    try:
+        b.add_searcher("la")
+        b.add_searcher("lb")
+        import threading
+        outcome: dict[str, object] = {}
+
+        def run() -> None:
+            try:  # a long plan: heuristic A on three-obstacles, tiny K5 so rounds are many
+                outcome["result"] = plan_distributed(
+                    load_scenario("three-obstacles"), options=PlanOptions(k1=1.0, k2=1.0),
+                    distributed=b.options(k3=0.0, k4=0.0, k5=1))
+            except BusError as exc:
+                outcome["error"] = exc
+        t = threading.Thread(target=run)
+        t.start()
+        # wait until the plan is running on "la", then kill it without warning
+        deadline = time.monotonic() + 20
+        while b.status("la").state != "busy":
+            assert time.monotonic() < deadline, "the plan never started"
+        b.searchers["la"].kill()
+        killed = time.monotonic()
+        t.join(timeout=30)
+        assert not t.is_alive()
+        assert "error" in outcome and "lost" in str(outcome["error"])
+        assert time.monotonic() - killed < 10.0
+        # the survivor notices its peer is gone and becomes idle again
+        deadline = time.monotonic() + 20
+        while b.status("lb").state != "idle":
+            assert time.monotonic() < deadline, "the surviving searcher stayed busy"
+    finally:
+        b.close()
