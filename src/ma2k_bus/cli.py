@@ -46,6 +46,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--k4", type=float, default=100.0, help="weight of the other tree's g")
     b.add_argument("--k5", type=int, default=4, help="expansions between exchanges")
     b.add_argument("--find-timeout", type=float, default=10.0, help="seconds to wait for searchers")
+    b.add_argument("--no-speedup", action="store_true",
+                   help="skip the sequential run that the speedup in the stats is measured against")
     _add_bus(p)
 
 
@@ -122,6 +124,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
         result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
     else:
         result = plan(scenario, arm=arm, options=options)
+    if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
+        from ma2k_bus.planner import bidirectional_extra
+        sequential = plan(scenario, arm=arm, options=options)
+        if sequential.solved:
+            result.extra.update(bidirectional_extra(
+                nodes_x=result.extra["nodes_x"], nodes_y=result.extra["nodes_y"],
+                half_x=0, half_y=0, sequential_nodes=sequential.stats.nodes_generated)
+                | {k: result.extra[k] for k in ("parallelisation_computational",
+                                                 "parallelisation_longitudinal")})
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
@@ -141,6 +152,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
               f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
               f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {s.penetration:.4f}, "
               f"B = {s.branching_factor:.4f}, {s.wall_time_s * 1000:.1f} ms")
+        if "nodes_x" in result.extra:
+            e = result.extra
+            speed = f", speedup {e['speedup']:.2f}" if "speedup" in e else ""
+            print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}{speed}, "
+                  f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""))
         for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):
             if value:
                 print(f"  {label}: {value}")

@@ -188,6 +188,24 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
                       extra=dict(extra or {}))
 
 
+def bidirectional_extra(*, nodes_x: int, nodes_y: int, half_x: int, half_y: int,
+                        sequential_nodes: int | None = None) -> dict[str, Any]:
+    """The bidirectional statistics: nodes per side, the two parallelisation factors and,
+    given the sequential search's node count on the same task, the speedup
+    ``T_sequential / max(nodes_x, nodes_y)`` (the time of a parallel run goes with the
+    larger side). ``half_x``/``half_y`` are the half paths' node counts."""
+    from ma2k_bus.search.outcome import parallelisation_factors
+    computational, longitudinal = parallelisation_factors(nodes_x, nodes_y, max(0, half_x - 1),
+                                                          max(0, half_y - 1))
+    out: dict[str, Any] = {"nodes_x": nodes_x, "nodes_y": nodes_y,
+                           "parallelisation_computational": computational,
+                           "parallelisation_longitudinal": longitudinal}
+    if sequential_nodes is not None:
+        out["sequential_nodes"] = sequential_nodes
+        out["speedup"] = sequential_nodes / max(1, nodes_x, nodes_y)
+    return out
+
+
 def plan(scenario: Scenario, *, arm: ArmModel | None = None,
          options: PlanOptions | None = None) -> PlanResult:
     """Plan the scenario's continuous-path step with the sequential search."""
@@ -226,10 +244,10 @@ def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
                         nodes_stored=0, repeats=0, redirects=0, revised_descendants=0,
                         path_length=length, cost=float(task.config.step * length),
                         wall_time_s=time.perf_counter() - t0)
-    extra = {"nodes_x": r.nodes_x, "nodes_y": r.nodes_y, "rounds": r.rounds, "batches": r.batches,
-             "batch_nodes": r.batch_nodes, "k3": k3, "k4": k4, "k5": k5,
-             "meeting_side": r.meeting.side if r.meeting else None,
-             "half_x": len(r.half_x), "half_y": len(r.half_y)}
+    extra = {**bidirectional_extra(nodes_x=r.nodes_x, nodes_y=r.nodes_y, half_x=len(r.half_x),
+                                   half_y=len(r.half_y)),
+             "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
+             "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None}
     if r.status is not Status.SOLVED:
         return task.failed(r.status, r.reason, stats)
     return finish(task, r.path, stats, extra)

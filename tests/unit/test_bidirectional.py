@@ -113,3 +113,12 @@ def test_node_limit_ends_the_lockstep_run() -> None:
     cfg = BiConfig(search=SearchConfig(max_nodes=200), k5=4)
     r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free)
     assert r.status is Status.NODE_LIMIT and len(r.path) == 0
+
+
+def test_parallelisation_factors() -> None:
+    from ma2k_bus.search.outcome import parallelisation_factors
+    assert parallelisation_factors(100, 100, 40, 40) == (1.0, 1.0)
+    assert parallelisation_factors(200, 0, 80, 0) == (0.5, 0.0)
+    c, l = parallelisation_factors(300, 100, 60, 20)
+    assert c == pytest.approx(400 / 600) and l == pytest.approx(0.5)
+    assert parallelisation_factors(0, 0, 0, 0) == (None, None)

@@ -21,7 +21,7 @@ import zenoh
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
 from ma2k_bus.errors import Ma2kError
-from ma2k_bus.planner import PlanOptions, PlanResult, Task, finish, prepare
+from ma2k_bus.planner import PlanOptions, PlanResult, Task, bidirectional_extra, finish, prepare
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
 from ma2k_bus.search import SearchStats, Status
 from ma2k_bus.search.bidirectional import join_halves
@@ -187,11 +187,12 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
     finally:
         presence.close()
     hx, hy = got["X"], got["Y"]
-    extra = {"nodes_x": hx.nodes_generated, "nodes_y": hy.nodes_generated, "rounds": max(hx.rounds, hy.rounds),
+    extra = {**bidirectional_extra(nodes_x=hx.nodes_generated, nodes_y=hy.nodes_generated,
+                                   half_x=len(hx.path), half_y=len(hy.path)),
+             "rounds": max(hx.rounds, hy.rounds),
              "messages": hx.batches_sent + hy.batches_sent, "bytes": hx.bytes_sent + hy.bytes_sent,
              "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode,
-             "meeting_side": hx.meeting_side, "searchers": list(ids),
-             "half_x": len(hx.path), "half_y": len(hy.path)}
+             "meeting_side": hx.meeting_side, "searchers": list(ids)}
     stats = SearchStats(nodes_generated=hx.nodes_generated + hy.nodes_generated,
                         nodes_expanded=hx.nodes_expanded + hy.nodes_expanded, nodes_stored=0,
                         repeats=0, redirects=0, revised_descendants=0, path_length=0, cost=0.0,

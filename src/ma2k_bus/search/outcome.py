@@ -104,3 +104,23 @@ class SearchResult:
     @property
     def solved(self) -> bool:
         return self.status is Status.SOLVED
+
+
+def parallelisation_factors(nodes_x: int, nodes_y: int, length_x: int,
+                            length_y: int) -> tuple[float | None, float | None]:
+    """The two parallelisation factors of a bidirectional run (after thesis §8.5, whose
+    formulas were lost; the definitions are this project's, docs/DISTRIBUTED.md).
+
+    - computational: ``(nodes_x + nodes_y) / (2 · max(nodes_x, nodes_y))`` — the two
+      processes' parallel efficiency: 1 when each side did half the work, ½ when one side
+      did it all (the run takes as long as its busier side);
+    - longitudinal: ``2 · min(L_x, L_y) / (L_x + L_y)`` with L the arcs each side
+      contributed to the path: 1 when each built half of it, 0 when one built it all.
+
+    None where undefined (no nodes, no path).
+    """
+    computational = ((nodes_x + nodes_y) / (2.0 * max(nodes_x, nodes_y))
+                     if max(nodes_x, nodes_y) > 0 else None)
+    total = length_x + length_y
+    longitudinal = 2.0 * min(length_x, length_y) / total if total > 0 else None
+    return computational, longitudinal
