@@ -92,6 +92,18 @@ def parser() -> argparse.ArgumentParser:
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
+    rec = sub.add_parser("record", help="record every sample on the key space to an MCAP file")
+    rec.add_argument("--out", required=True, help="the .mcap file to write")
+    rec.add_argument("--session", help="record only this plan session")
+    rec.add_argument("--duration", type=float, help="stop after this many seconds (default: on a signal)")
+    _add_bus(rec)
+    rep = sub.add_parser("replay", help="publish a recording's samples again")
+    rep.add_argument("file")
+    pace = rep.add_mutually_exclusive_group()
+    pace.add_argument("--speed", type=float, default=1.0, help="pacing factor (2 = twice as fast)")
+    pace.add_argument("--fast", action="store_true", help="as fast as possible")
+    rep.add_argument("--keys", help="replay only samples whose key matches this key expression")
+    _add_bus(rep)
     return ap
 
 
@@ -236,6 +248,39 @@ def cmd_router(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    import threading
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.record import Recorder, session_keys
+    bus = open_session(_bus_options(args))
+    try:
+        rec = Recorder(bus, args.out, key_expr=session_keys(args.session, args.prefix))
+        print(f"ma2k record: recording {session_keys(args.session, args.prefix)} to {args.out}", flush=True)
+        try:
+            if args.duration is not None:
+                threading.Event().wait(args.duration)
+            else:
+                _until_signalled()
+        finally:
+            rec.close()
+        print(f"ma2k record: {rec.count} samples", flush=True)
+    finally:
+        bus.close()
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.record import replay
+    bus = open_session(_bus_options(args))
+    try:
+        n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
+    finally:
+        bus.close()
+    print(f"ma2k replay: {n} samples published", flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
@@ -247,6 +292,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_searcher(args)
         if args.command == "router":
             return cmd_router(args)
+        if args.command == "record":
+            return cmd_record(args)
+        if args.command == "replay":
+            return cmd_replay(args)
         for name in SHIPPED:
             print(f"{name:18} {load_scenario(name).description}")
         return 0

@@ -166,6 +166,8 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
                        accept=lambda m: None if getattr(m, "session", None) == session else "other session")
         try:
             requests = _requests(task, opts, session, ids)
+            for role, req in requests.items():  # for recorders: the query itself is not a sample
+                bus.put(keys.request(session, role, opts.prefix), encode(req))
             for sid, role in zip(ids, ("X", "Y")):
                 _ask(bus, keys.searcher_request(sid, opts.prefix), encode(requests[role]), 5.0)
             got: dict[str, HalfPath] = {}

@@ -10,6 +10,7 @@ on one bus never see each other's messages::
     <prefix>/session/<session>/batch/<role> node batches (tag 1) from that role
     <prefix>/session/<session>/term/<role>  termination (tag 2) from that role
     <prefix>/session/<session>/half/<role>  half path (tag 0) from that role to the parent
+    <prefix>/session/<session>/request/<role> the PlanRequest sent to that role (for recorders)
     <prefix>/session/<session>/ready/<role> liveliness: that role subscribed and waiting
     <prefix>/session/<session>/parent       liveliness of the parent running the plan
 """
@@ -73,6 +74,11 @@ def term(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
 
 def half(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
     return f"{session_root(session, prefix)}/half/{_role(role)}"
+
+
+def request(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Where the parent also publishes each role's request, for recorders and replays."""
+    return f"{session_root(session, prefix)}/request/{_role(role)}"
 
 
 def ready(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:

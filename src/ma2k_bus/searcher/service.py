@@ -70,6 +70,16 @@ def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotio
     return states, CertifiedMotionValidator(states)
 
 
+def searcher_for(req: PlanRequest) -> Searcher:
+    """The search core a request asks for (its role, its parameters, its world)."""
+    states, motions = _collision_model(req)
+    cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
+                                       repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes),
+                   k3=req.k3, k4=req.k4, k5=req.k5)
+    root, target = (req.start, req.goal) if req.role == X else (req.goal, req.start)
+    return Searcher(req.role, root, target, cfg, states.clearance, motions.free)
+
+
 class PlanRun:
     """One plan, one role, on one bus session (the worker thread's body)."""
 
@@ -162,13 +172,7 @@ class PlanRun:
         req = self.req
         core: Searcher | None = None
         try:
-            states, motions = _collision_model(req)
-            cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
-                                               repeat_tolerance=req.repeat_tolerance,
-                                               max_nodes=req.max_nodes),
-                           k3=req.k3, k4=req.k4, k5=req.k5)
-            root, target = (req.start, req.goal) if self.role == X else (req.goal, req.start)
-            core = Searcher(self.role, root, target, cfg, states.clearance, motions.free)
+            core = searcher_for(req)
             # wait for the peer's ready token; give up with the parent or at the deadline
             while not self.presence.wait(lambda alive: self.peer_ready in alive, timeout=_SLICE_S):
                 self._check_alive(peer=False)
