@@ -152,7 +152,8 @@ def machine() -> str:
             f"Python {platform.python_version()}, numpy {np.__version__}")
 
 
-def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str) -> str:
+def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str,
+           distributed_rows: list[dict[str, Any]] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -185,6 +186,24 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
         out.append(f"| {r['repeat_tolerance']} | {r['status']} | {r['nodes_generated']} | "
                    f"{r['nodes_expanded']} | {r.get('nodes_stored', '–')} | {r['path_length']} | "
                    f"{r['wall_time_s'] * 1000:.1f} |")
+    if distributed_rows:
+        out += ["", "## Bidirectional search: in one process and as two processes over Zenoh", "",
+                "The seed's parallel heuristics A (K3 = 1, K4 = 12.92), B (1, 100), C (100, 1), with "
+                "K1 = 1, K2 = 100, K5 = 4. Speedup = sequential T with heuristic C on the same "
+                "scenario / max(nodes_x, nodes_y); the seed's column is its larger side's nodes. "
+                "F_c, F_l: the computational and longitudinal parallelisation factors "
+                "(docs/DISTRIBUTED.md). Time: request to micro-steps, searchers already running "
+                "(warm); the sequential plan's time beside it. Lockstep runs give the same nodes "
+                "in one process and over the bus; free-running ones vary from run to run.", "",
+                "| scenario | h | mode | placement | status | nodes_x | nodes_y | speedup | seed | L | F_c | F_l | batches | time (ms) | sequential (ms) |",
+                "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in distributed_rows:
+            out.append(f"| {r['scenario']} | {r['heuristic']} | {r['mode']} | {r['placement']} | "
+                       f"{r['status']} | {fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | "
+                       f"{fmt(r['speedup'], '.2f')} | {fmt(r['seed_nodes'], 'd')} | {r['path_length']} | "
+                       f"{fmt(r['parallelisation_computational'], '.2f')} | "
+                       f"{fmt(r['parallelisation_longitudinal'], '.2f')} | {fmt(r['messages'], 'd')} | "
+                       f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} |")
     m = memory_row
     out += ["", "## Memory", "",
             f"A search driven to a node limit of {m['nodes_generated']} generated nodes "
@@ -195,3 +214,86 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
             f"generated node** ({m['bytes_per_stored_node']:.0f} per stored node), "
             f"{m['nodes_per_second']:.0f} nodes/s.", ""]
     return "\n".join(out)
+
+
+#: The seed's parallel results (thesis §9.4): nodes of the larger side, heuristics A/B/C.
+SEED_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
+                 "two-obstacles": {"A": 1908, "B": 809, "C": 2677},
+                 "three-obstacles": {"A": 2483, "B": 1643, "C": 3489}}
+
+
+def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...] = ("A", "B", "C"),
+                modes: tuple[str, ...] = ("lockstep", "free"), processes: bool = True,
+                repeats: int = 1) -> list[dict[str, Any]]:
+    """The seed's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100,
+    K5 = 4) in-process (lockstep) and as two searcher processes over Zenoh on loopback
+    (lockstep and free-running; the searchers are started once and stay warm). Speedup is
+    against the sequential search with heuristic C on the same scenario."""
+    from ma2k_bus.parent.run import DistributedOptions, Spawned, plan_distributed
+    from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
+    from ma2k_bus.bus import BusOptions
+    arm = load_arm()
+    rows: list[dict[str, Any]] = []
+    spawned = Spawned("bench") if processes else None
+    try:
+        for name in scenarios:
+            sc = load_scenario(name)
+            seq = min((plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0)) for _ in range(3)),
+                      key=lambda r: r.stats.wall_time_s)
+            seq_ms = seq.stats.wall_time_s * 1000
+
+            def row(label: str, mode: str, placement: str, r: Any, wall: float) -> dict[str, Any]:
+                e = r.extra
+                biggest = max(e.get("nodes_x", 0), e.get("nodes_y", 0))
+                return {"scenario": name, "heuristic": label, "mode": mode, "placement": placement,
+                        "status": r.status.value, "nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
+                        "speedup": seq.stats.nodes_generated / biggest if biggest else None,
+                        "path_length": r.stats.path_length, "micro_steps": len(r.micro_steps),
+                        "parallelisation_computational": e.get("parallelisation_computational"),
+                        "parallelisation_longitudinal": e.get("parallelisation_longitudinal"),
+                        "messages": e.get("messages"), "bytes": e.get("bytes"),
+                        "wall_time_s": wall, "sequential_nodes": seq.stats.nodes_generated,
+                        "sequential_ms": seq_ms, "seed_nodes": SEED_PARALLEL.get(name, {}).get(label)}
+            for label in heuristics:
+                k3, k4 = BI_HEURISTICS[label]
+                opts = PlanOptions(k1=1.0, k2=100.0)
+                best = None
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4)
+                    wall = time.perf_counter() - t0
+                    best = (r, wall) if best is None or wall < best[1] else best
+                assert best is not None
+                rows.append(row(label, "lockstep", "in-process", *best))
+                if spawned is None:
+                    continue
+                for mode in modes:
+                    dist = DistributedOptions(k3=k3, k4=k4, k5=4, mode=mode, prefix="bench",
+                                              bus=BusOptions(connect=(spawned.endpoint,)))
+                    best = None
+                    for _ in range(repeats):
+                        t0 = time.perf_counter()
+                        r = plan_distributed(sc, options=opts, distributed=dist)
+                        wall = time.perf_counter() - t0
+                        best = (r, wall) if best is None or wall < best[1] else best
+                    assert best is not None
+                    rows.append(row(label, mode, "2 processes, loopback", *best))
+    finally:
+        if spawned is not None:
+            spawned.close()
+    return rows
+
+
+def format_distributed(rows: list[dict[str, Any]]) -> str:
+    head = (f"{'scenario':16} {'h':1} {'mode':8} {'placement':22} {'status':8} {'nodes_x':>7} {'nodes_y':>7} "
+            f"{'speedup':>7} {'seed':>5} {'L':>4} {'F_c':>5} {'F_l':>5} {'msgs':>5} {'ms':>7} {'seq ms':>7}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['mode']:8} {r['placement']:22} {r['status'][:8]:8} "
+                     f"{f(r['nodes_x'], 'd'):>7} {f(r['nodes_y'], 'd'):>7} {f(r['speedup'], '.2f'):>7} "
+                     f"{f(r['seed_nodes'], 'd'):>5} {r['path_length']:>4} "
+                     f"{f(r['parallelisation_computational'], '.2f'):>5} "
+                     f"{f(r['parallelisation_longitudinal'], '.2f'):>5} {f(r['messages'], 'd'):>5} "
+                     f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f}")
+    return "\n".join(lines)

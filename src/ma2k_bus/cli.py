@@ -58,6 +58,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="one JSON object per line")
     s.add_argument("--scenario", action="append", help="limit to these scenarios")
     s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept")
+    d = which.add_parser("distributed", help="the parallel experiment: scenarios × A/B/C × mode × placement")
+    d.add_argument("--json", action="store_true", help="one JSON object per line")
+    d.add_argument("--scenario", action="append", help="limit to these scenarios")
+    d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
+    d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept")
     r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
     r.add_argument("--out", default="docs/BENCHMARKS.md")
     r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
@@ -185,13 +190,23 @@ def cmd_bench(args: argparse.Namespace) -> int:
         else:
             print(bench.format_sequential(rows))
         return 0
+    if args.which == "distributed":
+        rows = bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
+                                 processes=not args.in_process_only, repeats=args.repeats)
+        if args.json:
+            for row in rows:
+                print(json.dumps(row))
+        else:
+            print(bench.format_distributed(rows))
+        return 0
     if args.which == "report":
         rows = bench.sequential()
         proc = subprocess.run([sys.executable, "-m", "ma2k_bus.cli", "bench", "memory", "--in-process",
                                "--json", "--nodes", str(args.nodes)], check=True,
                               capture_output=True, text=True)
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
-        text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command)
+        text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
+                            distributed_rows=bench.distributed(repeats=2))
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)
