@@ -171,3 +171,34 @@ def test_a_searcher_lost_mid_plan_is_reported_promptly() -> None:
             assert time.monotonic() < deadline, "the surviving searcher stayed busy"
     finally:
         b.close()
+
+
+def test_garbage_on_a_running_sessions_keys_is_dropped_and_counted(bus: Bus) -> None:
+    import threading
+
+    from ma2k_bus.proto import NodeBatch
+    sc = load_scenario("two-obstacles")
+    reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4)
+    before = {sid: bus.status(sid).dropped for sid in ("sa", "sb")}
+    result: dict[str, object] = {}
+    t = threading.Thread(target=lambda: result.update(
+        r=plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4))))
+    t.start()
+    deadline = time.monotonic() + 20
+    while (st := bus.status("sa")).state != "busy":
+        assert time.monotonic() < deadline
+    session = st.session
+    foreign = NodeBatch(session="someone-else", role="X", seq=0, expansions=0,
+                        coords=np.zeros((0, 3), dtype=np.int32), g=[], frontier_lo=(0, 0, 0),
+                        frontier_hi=(0, 0, 0))
+    wrong_version = msgpack.packb({"v": 99, "k": "batch"}, use_bin_type=True)
+    for role in ("X", "Y"):
+        for payload in (b"\x00\x01garbage", wrong_version, encode(foreign)):
+            bus.session.put(keys.batch(session, role, bus.prefix), payload)
+            bus.session.put(keys.term(session, role, bus.prefix), payload)
+    t.join(timeout=60)
+    r = result["r"]
+    assert r.solved  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(r.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
+    after = {sid: bus.status(sid).dropped for sid in ("sa", "sb")}
+    assert sum(after.values()) - sum(before.values()) >= 6
