@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ma2k_bus.proto import Announce, Box, Error, HalfPath, NodeBatch, PlanRequest, Termination
+from ma2k_bus.proto import Announce, Box, Error, HalfPath, NodeBatch, PlanRequest, PlanResult, Termination
 
 
 def samples() -> dict[str, object]:
@@ -30,6 +30,10 @@ def samples() -> dict[str, object]:
                          meeting_own=(507, 167, 297), meeting_theirs=(510, 168, 295),
                          meeting_side="X", nodes_generated=12, nodes_expanded=2, rounds=1,
                          batches_sent=1, bytes_sent=139, wall_time_s=0.25),
+        "result": PlanResult(session="s-0001", status="solved", reason="",
+                             micro_steps=np.array([[500, 167, 303, 295, 250, 500],
+                                                   [507, 167, 297, 296, 252, 505]]),
+                             nodes_x=12, nodes_y=10, wall_time_s=0.5),
         "error": Error(session="s-0001", code="bad-request", message="k5 must be an integer 1..100",
                        parameter="k5"),
         "announce": Announce(searcher="searcher-a", state="idle", session="", plans_served=2, dropped=0),

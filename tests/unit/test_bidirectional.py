@@ -122,3 +122,25 @@ def test_parallelisation_factors() -> None:
     c, l = parallelisation_factors(300, 100, 60, 20)
     assert c == pytest.approx(400 / 600) and l == pytest.approx(0.5)
     assert parallelisation_factors(0, 0, 0, 0) == (None, None)
+
+
+def test_each_node_knows_its_nearest_opposite_node() -> None:
+    su, gu, states, motions = task("one-wall")
+    cfg = BiConfig(k3=1.0, k4=1.0, k5=4)
+    sx = Searcher(X, su[:3], gu[:3], cfg, states.clearance, motions.free)
+    from ma2k_bus.search.bidirectional import Y
+    sy = Searcher(Y, gu[:3], su[:3], cfg, states.clearance, motions.free)
+    for _ in range(6):
+        sx.run_round()
+        sy.run_round()
+        bx, by = sx.take_batch(), sy.take_batch()
+        sx.receive(by)
+        sy.receive(bx)
+    opp = np.array(sy.xyz).reshape(-1, 3)
+    status = np.frombuffer(sx.status, dtype=np.uint8)
+    for node in np.flatnonzero(status == 1)[:50].tolist():  # OPEN nodes are kept up to date
+        coords, dist, g = sx.nearest_opposite(node)
+        q = np.array(sx.coords(node))
+        d = np.abs(opp - q).max(axis=1)
+        assert dist == d.min()
+        assert coords in {tuple(r) for r in opp[d == d.min()].tolist()} | {tuple(gu[:3])}

@@ -23,6 +23,7 @@ from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_se
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.planner import PlanOptions, PlanResult, Task, bidirectional_extra, finish, prepare
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
+from ma2k_bus.proto import PlanResult as ResultMessage
 from ma2k_bus.search import SearchStats, Status
 from ma2k_bus.search.bidirectional import join_halves
 from ma2k_bus.world.scenario import Scenario
@@ -156,11 +157,21 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
 
 
 def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult:
+    session = uuid.uuid4().hex[:12]
+    result = _plan(bus, task, opts, session)
+    e = result.extra
+    bus.put(keys.result(session, opts.prefix), encode(ResultMessage(
+        session=session, status=result.status.value, reason=result.reason[:4096],
+        micro_steps=result.micro_steps, nodes_x=int(e.get("nodes_x", 0)), nodes_y=int(e.get("nodes_y", 0)),
+        wall_time_s=result.stats.wall_time_s)))
+    return result
+
+
+def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str) -> PlanResult:
     t0 = time.perf_counter()
     presence = Presence(bus, keys.searchers(opts.prefix))
     try:
         ids = find_searchers(bus, opts, presence)
-        session = uuid.uuid4().hex[:12]
         token = bus.liveliness().declare_token(keys.parent(session, opts.prefix))
         halves = Inbox(bus, f"{keys.session_root(session, opts.prefix)}/half/*",
                        accept=lambda m: None if getattr(m, "session", None) == session else "other session")

@@ -12,6 +12,7 @@ on one bus never see each other's messages::
     <prefix>/session/<session>/half/<role>  half path (tag 0) from that role to the parent
     <prefix>/session/<session>/request/<role> the PlanRequest sent to that role (for recorders)
     <prefix>/session/<session>/ready/<role> liveliness: that role subscribed and waiting
+    <prefix>/session/<session>/result       the PlanResult, from the parent
     <prefix>/session/<session>/parent       liveliness of the parent running the plan
 """
 
@@ -79,6 +80,11 @@ def half(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
 def request(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:
     """Where the parent also publishes each role's request, for recorders and replays."""
     return f"{session_root(session, prefix)}/request/{_role(role)}"
+
+
+def result(session: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Where the parent publishes the plan's result."""
+    return f"{session_root(session, prefix)}/result"
 
 
 def ready(session: str, role: str, prefix: str = DEFAULT_PREFIX) -> str:

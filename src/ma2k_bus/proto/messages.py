@@ -103,6 +103,28 @@ def _points(name: str, value: Any) -> NDArray[np.int32]:
     return out
 
 
+def _steps(name: str, value: Any) -> NDArray[np.int32]:
+    """(N, 6) int32 micro-steps from bytes (decode) or an array (construct)."""
+    if isinstance(value, (bytes, bytearray)):
+        if len(value) % 24:
+            raise ProtocolError(f"{name}: {len(value)} bytes is not a whole number of 6-int32 rows",
+                                field=name)
+        arr = np.frombuffer(bytes(value), dtype="<i4").reshape(-1, 6)
+    else:
+        arr = np.asarray(value)
+        if arr.size == 0:
+            arr = arr.reshape(0, 6)
+        if arr.ndim != 2 or arr.shape[1] != 6 or not np.issubdtype(arr.dtype, np.integer):
+            raise ProtocolError(f"{name} must be (N, 6) integers", field=name)
+    if len(arr) > MAX_NODES:
+        raise ProtocolError(f"{name}: {len(arr)} rows, more than {MAX_NODES}", field=name)
+    if len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
+        raise ProtocolError(f"{name}: references outside 0..{UNITS_MAX}", field=name)
+    out = np.ascontiguousarray(arr, dtype="<i4")
+    out.flags.writeable = False
+    return out
+
+
 def _floats(name: str, value: Any, count: int) -> NDArray[np.float64]:
     if isinstance(value, (bytes, bytearray)):
         if len(value) != 8 * count:
@@ -279,6 +301,34 @@ class HalfPath:
 
 
 @dataclass(frozen=True, kw_only=True)
+class PlanResult:
+    """Parent → whoever listens (robot daemon, recorders): the plan's outcome and its
+    micro-steps ((N, 6) int32 references; empty unless ``status`` is "solved")."""
+
+    session: str
+    status: str
+    reason: str
+    micro_steps: NDArray[np.int32]
+    nodes_x: int
+    nodes_y: int
+    wall_time_s: float
+
+    def __post_init__(self) -> None:
+        _check_id("session", self.session)
+        _check_text("status", self.status)
+        _check_text("reason", self.reason)
+        object.__setattr__(self, "micro_steps", _steps("micro_steps", self.micro_steps))
+        _check_int("nodes_x", self.nodes_x, 0, 2**62)
+        _check_int("nodes_y", self.nodes_y, 0, 2**62)
+        _check_float("wall_time_s", self.wall_time_s, 0.0)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, PlanResult) and _same(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, kw_only=True)
 class Error:
     """Any process → whoever asked: a request was refused; ``parameter`` names the culprit."""
 
@@ -312,10 +362,10 @@ class Announce:
         _check_int("dropped", self.dropped, 0, 2**62)
 
 
-Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, Error, Announce]
+Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, PlanResult, Error, Announce]
 
 _KINDS: dict[str, type] = {"request": PlanRequest, "batch": NodeBatch, "term": Termination,
-                           "half": HalfPath, "error": Error, "announce": Announce}
+                           "half": HalfPath, "result": PlanResult, "error": Error, "announce": Announce}
 _KIND_OF = {cls: kind for kind, cls in _KINDS.items()}
 
 
@@ -410,7 +460,7 @@ def decode(data: bytes) -> Message:
     for key in ("frontier_lo", "frontier_hi", "own", "theirs", "meeting_own", "meeting_theirs"):
         if key in body and body[key] is not None:
             body[key] = _check_point(key, body[key])
-    for key in ("coords", "path", "g"):
+    for key in ("coords", "path", "g", "micro_steps"):
         if key in body and not isinstance(body[key], (bytes, bytearray)):
             raise ProtocolError(f"{key} must be bytes", field=key)
     try:

@@ -190,6 +190,7 @@ class Searcher(Tree):
         self.opposite = OppositeIndex()
         self.opposite.add(np.asarray(target).reshape(1, 3), [0.0])  # the opposite root
         self.h_base = array("d")
+        self.opp_id = array("i")    # the nearest opposite node, an id of ``self.opposite``
         self.opp_dist = array("d")
         self.opp_g = array("d")
         self._last_opp = (0, 0, 0.0)
@@ -211,6 +212,7 @@ class Searcher(Tree):
     def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
         node = super()._add_node(q, parent, depth)
         self.h_base.append(self._pending_base)
+        self.opp_id.append(self._last_opp[0])
         self.opp_dist.append(float(self._last_opp[1]))
         self.opp_g.append(self._last_opp[2])
         return node
@@ -230,6 +232,7 @@ class Searcher(Tree):
         if not len(batch):
             return
         self.nodes_received += len(batch)
+        first_id = len(self.opposite)
         self.opposite.add(batch.coords, batch.g)
         status = np.frombuffer(self.status, dtype=np.uint8)
         open_ids = np.nonzero(status == OPEN)[0]
@@ -246,19 +249,26 @@ class Searcher(Tree):
             return
         opp_d = np.frombuffer(self.opp_dist, dtype=np.float64)
         opp_g = np.frombuffer(self.opp_g, dtype=np.float64)
+        opp_i = np.frombuffer(self.opp_id, dtype=np.int32)
         ids = open_ids[better]
+        opp_i[ids] = first_id + j[better]
         opp_d[ids] = dj[better]
         opp_g[ids] = batch.g[j[better]]
         hv = np.frombuffer(self.h, dtype=np.float64)
         base = np.frombuffer(self.h_base, dtype=np.float64)
         hv[ids] = base[ids] + self.bi.k3 * opp_d[ids] + self.bi.k4 * opp_g[ids]
-        del status, opp_d, opp_g, hv, base  # release the buffers before the arrays grow again
+        del status, opp_d, opp_g, opp_i, hv, base  # release the buffers before the arrays grow again
         step = self.config.step
         depth, h = self.depth, self.h
         self.open = [(step * depth[n] + h[n], h[n], n) for n in open_ids.tolist()]
         heapq.heapify(self.open)
 
     # --- one round ------------------------------------------------------------------------
+    def nearest_opposite(self, node: int) -> tuple[tuple[int, int, int], float, float]:
+        """What ``node`` knows of the other tree: its nearest opposite node's coordinates,
+        their Chebyshev distance and that node's g (as of the last batch received)."""
+        return self.opposite.coords(self.opp_id[node]), self.opp_dist[node], self.opp_g[node]
+
     def meets(self, node: int) -> tuple[int, int, int] | None:
         """The opposite node ``node`` meets (within the meeting tolerance, free motion)."""
         q = self.coords(node)
