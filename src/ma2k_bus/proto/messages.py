@@ -81,48 +81,37 @@ def _check_point(name: str, value: Any) -> tuple[int, int, int]:
     return tuple(_check_int(name, v, 0, UNITS_MAX) for v in value)  # type: ignore[return-value]
 
 
-def _points(name: str, value: Any) -> NDArray[np.int32]:
-    """(k, 3) int32 from bytes (decode) or an array (construct)."""
+def _int_rows(name: str, value: Any, width: int) -> NDArray[np.int32]:
+    """(k, width) little-endian int32 rows of references, from bytes (decode) or an array
+    (construct); read-only."""
     if isinstance(value, (bytes, bytearray)):
-        if len(value) % 12:
-            raise ProtocolError(f"{name}: {len(value)} bytes is not a whole number of int32 triples",
+        if len(value) % (4 * width):
+            raise ProtocolError(f"{name}: {len(value)} bytes is not a whole number of {width}-int32 rows",
                                 field=name)
-        arr = np.frombuffer(bytes(value), dtype="<i4").reshape(-1, 3)
+        arr = np.frombuffer(bytes(value), dtype="<i4").reshape(-1, width)
     else:
         arr = np.asarray(value)
         if arr.size == 0:
-            arr = arr.reshape(0, 3)
-        if arr.ndim != 2 or arr.shape[1] != 3 or not np.issubdtype(arr.dtype, np.integer):
-            raise ProtocolError(f"{name} must be (k, 3) integers", field=name)
-    if len(arr) > MAX_NODES:
-        raise ProtocolError(f"{name}: {len(arr)} nodes, more than {MAX_NODES}", field=name)
-    if len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
-        raise ProtocolError(f"{name}: coordinates outside 0..{UNITS_MAX}", field=name)
-    out = np.ascontiguousarray(arr, dtype="<i4")
-    out.flags.writeable = False
-    return out
-
-
-def _steps(name: str, value: Any) -> NDArray[np.int32]:
-    """(N, 6) int32 micro-steps from bytes (decode) or an array (construct)."""
-    if isinstance(value, (bytes, bytearray)):
-        if len(value) % 24:
-            raise ProtocolError(f"{name}: {len(value)} bytes is not a whole number of 6-int32 rows",
-                                field=name)
-        arr = np.frombuffer(bytes(value), dtype="<i4").reshape(-1, 6)
-    else:
-        arr = np.asarray(value)
-        if arr.size == 0:
-            arr = arr.reshape(0, 6)
-        if arr.ndim != 2 or arr.shape[1] != 6 or not np.issubdtype(arr.dtype, np.integer):
-            raise ProtocolError(f"{name} must be (N, 6) integers", field=name)
+            arr = arr.reshape(0, width)
+        if arr.ndim != 2 or arr.shape[1] != width or not np.issubdtype(arr.dtype, np.integer):
+            raise ProtocolError(f"{name} must be (k, {width}) integers", field=name)
     if len(arr) > MAX_NODES:
         raise ProtocolError(f"{name}: {len(arr)} rows, more than {MAX_NODES}", field=name)
     if len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
-        raise ProtocolError(f"{name}: references outside 0..{UNITS_MAX}", field=name)
+        raise ProtocolError(f"{name}: values outside 0..{UNITS_MAX}", field=name)
     out = np.ascontiguousarray(arr, dtype="<i4")
     out.flags.writeable = False
     return out
+
+
+def _points(name: str, value: Any) -> NDArray[np.int32]:
+    """C-space points (k, 3)."""
+    return _int_rows(name, value, 3)
+
+
+def _steps(name: str, value: Any) -> NDArray[np.int32]:
+    """Micro-steps (N, 6)."""
+    return _int_rows(name, value, 6)
 
 
 def _floats(name: str, value: Any, count: int) -> NDArray[np.float64]:

@@ -193,7 +193,8 @@ class Searcher(Tree):
         self.opp_id = array("i")    # the nearest opposite node, an id of ``self.opposite``
         self.opp_dist = array("d")
         self.opp_g = array("d")
-        self._last_opp = (0, 0, 0.0)
+        self._last_opp = (0, 0, 0.0)  # what heuristic() found, for _add_node to store
+        self._pending_base = 0.0
         self._sent = 0          # nodes handed out so far
         self.round = 0
         self.meeting: Meeting | None = None
