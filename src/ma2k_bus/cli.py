@@ -94,6 +94,7 @@ def parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="list the shipped scenarios")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
+    srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
@@ -239,7 +240,7 @@ def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
     from ma2k_bus.bus import open_session
     from ma2k_bus.searcher.service import SearcherService
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     bus = open_session(_bus_options(args))
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:

@@ -119,7 +119,7 @@ class Spawned:
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             cmd = [sys.executable, "-m", "ma2k_bus.cli", "searcher", "--id", sid,
-                   "--connect", self.endpoint, "--prefix", prefix]
+                   "--connect", self.endpoint, "--prefix", prefix, "--log-level", "WARNING"]
             self.procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL))
 
     def close(self) -> None:

@@ -191,7 +191,8 @@ class NodeBatch:
     """Tag 1, searcher → searcher: the nodes generated in one round.
 
     ``seq`` counts the sender's batches from 0 with no gaps; ``expansions`` is the sender's
-    count so far; ``frontier_lo``/``frontier_hi`` bound its OPEN nodes. ``status`` is empty
+    count so far; ``frontier_lo``/``frontier_hi`` bound the sender's tree so far (every node
+    it has sent). ``status`` is empty
     while the sender searches on; in its last batch it says how the sender ended
     ("solved": it met the other tree and sent a Termination first; "stopped": the other side
     ended first; or "no_path", "node_limit", "time_limit", "aborted")."""

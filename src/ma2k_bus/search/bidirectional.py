@@ -239,8 +239,9 @@ class Searcher(Tree):
         open_ids = np.nonzero(status == OPEN)[0]
         if not len(open_ids):
             return
-        pts = np.array(self.xyz, dtype=np.int64).reshape(-1, 3)[open_ids]
-        new = batch.coords.astype(np.int64)
+        # int16 holds 0..999 and their differences: a quarter of int64's memory traffic
+        pts = np.frombuffer(self.xyz, dtype=np.int32).reshape(-1, 3)[open_ids].astype(np.int16)
+        new = batch.coords.astype(np.int16)
         d = np.abs(pts[:, None, :] - new[None, :, :]).max(axis=2)       # (open, batch)
         j = d.argmin(axis=1)
         dj = d[np.arange(len(open_ids)), j].astype(np.float64)

@@ -108,6 +108,8 @@ class PlanRun:
         self.bytes_sent = 0
         self.seq = 0
         self.expect = 0
+        self._lo: np.ndarray | None = None
+        self._hi: np.ndarray | None = None
 
     def _accept(self, msg: Message) -> str | None:
         if getattr(msg, "session", None) != self.req.session:
@@ -157,10 +159,12 @@ class PlanRun:
 
     def _send_batch(self, core: Searcher, status: str = "") -> None:
         batch = core.take_batch()
-        open_pts = np.array(core.xyz, dtype=np.int64).reshape(-1, 3)[
-            np.frombuffer(core.status, dtype=np.uint8) == 1]
-        lo = tuple(int(v) for v in open_pts.min(axis=0)) if len(open_pts) else (0, 0, 0)
-        hi = tuple(int(v) for v in open_pts.max(axis=0)) if len(open_pts) else (0, 0, 0)
+        if len(batch):  # the bounds of the tree so far, kept up to date batch by batch
+            lo, hi = batch.coords.min(axis=0), batch.coords.max(axis=0)
+            self._lo = np.minimum(self._lo, lo) if self._lo is not None else lo
+            self._hi = np.maximum(self._hi, hi) if self._hi is not None else hi
+        lo = tuple(int(v) for v in self._lo) if self._lo is not None else (0, 0, 0)
+        hi = tuple(int(v) for v in self._hi) if self._hi is not None else (0, 0, 0)
         self._publish(self.pub_batch, NodeBatch(
             session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
             coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status))  # type: ignore[arg-type]
