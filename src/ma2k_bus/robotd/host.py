@@ -1,0 +1,281 @@
+"""The host's control library over a :class:`ControllerLink`, in the seed's layers.
+
+- :class:`Io8255` (the seed's IO8255): latches, shared RAM, waiting for the controller to
+  release the RAM, handing it back (clearing bit 7 of latch B). Every RAM access goes
+  through :meth:`Io8255.ram`, which keeps the access protocol.
+- :class:`IoRobot` (IOROBOT): references, jog increments, gripper, process outputs,
+  reading references, errors, positions and motor powers; :meth:`IoRobot.events` (REVENT)
+  reads both latches into one :class:`Events` record.
+- :class:`Robot` (ROBOT): init, park, a point-to-point step interpolated at its RATE, a
+  continuous-path step (micro-steps at a fixed interval), a whole sequence.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from ma2k_bus.errors import Ma2kError, SequenceError
+from ma2k_bus.robotd.controller import (D_GAINS, DEFAULT_GAINS, ERRORS, I_GAINS, LATCH_A, LATCH_B,
+                                        P_GAINS, POSITIONS, POWERS, REFS, SHARED_FLAG, TICK_S,
+                                        Clock, ControllerLink)
+from ma2k_bus.sequence import Sequence as Program
+from ma2k_bus.sequence import Step
+
+UNITS_MAX = 999
+ARRIVED = 3            # units: a joint within this of its reference has arrived
+MAX_SPEED_UNITS = (166.0, 166.0, 166.0, 499.0, 499.0, 499.0)  # 45°/s and 90°/s in units
+
+
+class ControllerError(Ma2kError):
+    """The controller did not answer as the protocol says (no release, no arrival)."""
+
+
+@dataclass(frozen=True)
+class Events:
+    """Both latches read at once (the seed's REVENT)."""
+
+    inputs: tuple[bool, bool, bool, bool]
+    key: int
+    motors_on: bool
+    gripper_closed: bool
+    run_switch: bool
+    shared_flag: bool
+
+
+class Io8255:
+    """The lowest layer: the link's latches and RAM, with the access protocol kept."""
+
+    def __init__(self, link: ControllerLink, *, release_timeout_s: float = 0.5) -> None:
+        self.link = link
+        self.release_timeout_s = release_timeout_s
+        self._latch_b_out = 0  # what the host last asked of latch B (motors, gripper)
+
+    def read_latch_a(self) -> int:
+        return self.link.read_latch(LATCH_A)
+
+    def read_latch_b(self) -> int:
+        return self.link.read_latch(LATCH_B)
+
+    def write_latch_a(self, value: int) -> None:
+        self.link.write_latch(LATCH_A, value)
+
+    def write_latch_b(self, value: int) -> None:
+        self._latch_b_out = value & 0x7F
+        self.link.write_latch(LATCH_B, value)
+
+    def wait_release(self) -> None:
+        if not self.link.wait_release(self.release_timeout_s):
+            raise ControllerError(f"the controller held the shared RAM for more than "
+                                  f"{self.release_timeout_s:g} s")
+
+    def clear_bit7(self) -> None:
+        """Hand the shared RAM back to the controller."""
+        self.link.write_latch(LATCH_B, self._latch_b_out & ~SHARED_FLAG)
+
+    @contextmanager
+    def ram(self) -> Iterator[ControllerLink]:
+        """Wait for the RAM, use it, hand it back: ``with io.ram() as r: r.read_ram(...)``."""
+        self.wait_release()
+        try:
+            yield self.link
+        finally:
+            self.clear_bit7()
+
+
+def _six(name: str, values: Sequence[int], lo: int = 0, hi: int = UNITS_MAX) -> tuple[int, ...]:
+    out = tuple(int(v) for v in values)
+    if len(out) != 6 or any(not lo <= v <= hi for v in out):
+        raise ValueError(f"{name} must be 6 integers in {lo}..{hi}, not {list(values)}")
+    return out
+
+
+class IoRobot:
+    """The I/O layer: what the host reads and writes, one protocol-abiding access each."""
+
+    def __init__(self, io: Io8255) -> None:
+        self.io = io
+
+    def put_references(self, refs: Sequence[int]) -> None:
+        data = struct.pack("<6H", *_six("references", refs))
+        with self.io.ram() as r:
+            r.write_ram(REFS, data)
+
+    def increment_references(self, deltas: Sequence[int]) -> tuple[int, ...]:
+        """Jog: add ``deltas`` to the references (clamped to 0..999); returns the new ones."""
+        d = _six("increments", deltas, -UNITS_MAX, UNITS_MAX)
+        with self.io.ram() as r:
+            refs = struct.unpack("<6H", r.read_ram(REFS, 12))
+            new = tuple(max(0, min(UNITS_MAX, a + b)) for a, b in zip(refs, d))
+            r.write_ram(REFS, struct.pack("<6H", *new))
+        return new
+
+    def _read(self, address: int, fmt: str) -> tuple[int, ...]:
+        with self.io.ram() as r:
+            return struct.unpack(fmt, r.read_ram(address, struct.calcsize(fmt)))
+
+    def references(self) -> tuple[int, ...]:
+        return self._read(REFS, "<6H")
+
+    def position_errors(self) -> tuple[int, ...]:
+        return self._read(ERRORS, "<6h")
+
+    def positions(self) -> tuple[int, ...]:
+        return self._read(POSITIONS, "<6H")
+
+    def motor_powers(self) -> tuple[int, ...]:
+        return self._read(POWERS, "<6b")
+
+    def set_gains(self, p: Sequence[int], i: Sequence[int], d: Sequence[int]) -> None:
+        with self.io.ram() as r:
+            for base, gains in ((P_GAINS, p), (I_GAINS, i), (D_GAINS, d)):
+                r.write_ram(base, bytes(_six("gains", gains, 0, 255)))
+
+    def motors(self, on: bool) -> None:
+        self.io.write_latch_b((self.io._latch_b_out & ~0x01) | int(on))
+
+    def gripper(self, closed: bool) -> None:
+        self.io.write_latch_b((self.io._latch_b_out & ~0x02) | (int(closed) << 1))
+
+    def outputs(self, bits: int) -> None:
+        if not 0 <= bits <= 0x0F:
+            raise ValueError(f"process outputs are 4 bits, not {bits}")
+        self.io.write_latch_a(bits)
+
+    def events(self) -> Events:
+        a, b = self.io.read_latch_a(), self.io.read_latch_b()
+        return Events(inputs=tuple(bool(a >> k & 1) for k in range(4)),  # type: ignore[arg-type]
+                      key=a >> 4, motors_on=bool(b & 0x01), gripper_closed=bool(b & 0x02),
+                      run_switch=bool(b & 0x04), shared_flag=bool(b & SHARED_FLAG))
+
+
+class Robot:
+    """The robot layer: whole motions and sequences on a controller, paced by ``clock``."""
+
+    def __init__(self, link: ControllerLink, clock: Clock, *, park: Sequence[int] = (500, 500, 167, 500, 500, 500),
+                 settle_timeout_s: float = 10.0) -> None:
+        self.io = IoRobot(Io8255(link))
+        self.clock = clock
+        self.park_units = _six("park", park)
+        self.settle_timeout_s = settle_timeout_s
+        self._outputs = 0
+
+    def init(self) -> tuple[int, ...]:
+        """Default gains, references = where the arm is (so it does not jump), motors on."""
+        here = self.io.positions()
+        self.io.set_gains(*[[g] * 6 for g in DEFAULT_GAINS])
+        self.io.put_references(here)
+        self.io.motors(True)
+        return here
+
+    def wait_arrival(self, target: Sequence[int], tolerance: int = ARRIVED) -> tuple[int, ...]:
+        """Wait (tick by tick) until every joint reads within ``tolerance`` of ``target``."""
+        end = self.clock.now() + self.settle_timeout_s
+        while True:
+            pos = self.io.positions()
+            if max(abs(p - t) for p, t in zip(pos, target)) <= tolerance:
+                return pos
+            if self.clock.now() > end:
+                raise ControllerError(f"the arm did not reach {list(target)} within "
+                                      f"{self.settle_timeout_s:g} s (at {list(pos)})")
+            self.clock.sleep_until(self.clock.now() + TICK_S)
+
+    def step_ptp(self, joints: Sequence[int], rate: int = 7) -> tuple[int, ...]:
+        """A point-to-point step: the references move linearly to ``joints``, all joints
+        arriving together, at ``rate``/9 of the slowest joint's speed limit."""
+        if not 1 <= rate <= 9:
+            raise ValueError(f"RATE must be 1..9, not {rate}")
+        target = _six("joints", joints)
+        start = self.io.references()
+        fraction = rate / 9.0
+        duration = max(abs(t - s) / (v * fraction) for s, t, v in zip(start, target, MAX_SPEED_UNITS))
+        ticks = max(1, math.ceil(duration / TICK_S))
+        t0 = self.clock.now()
+        for k in range(1, ticks + 1):
+            ref = [round(s + (t - s) * k / ticks) for s, t in zip(start, target)]
+            self.io.put_references(ref)
+            self.clock.sleep_until(t0 + k * TICK_S)
+        return self.wait_arrival(target)
+
+    def park(self) -> tuple[int, ...]:
+        return self.step_ptp(self.park_units)
+
+    def continuous_path(self, micro_steps: np.ndarray | Sequence[Sequence[int]], *,
+                        interval_s: float = 3 * TICK_S) -> tuple[int, ...]:
+        """Send each micro-step as the references, one every ``interval_s``; then wait for
+        the arm to arrive at the last one."""
+        steps = [_six("micro-step", row) for row in np.asarray(micro_steps).tolist()]
+        t0 = self.clock.now()
+        for k, row in enumerate(steps):
+            self.io.put_references(row)
+            self.clock.sleep_until(t0 + (k + 1) * interval_s)
+        return self.wait_arrival(steps[-1])
+
+    # --- sequences ----------------------------------------------------------------------
+    def run_sequence(self, program: Program, *, max_steps: int = 10_000) -> list[int]:
+        """Execute a sequence from step 0; returns the step numbers executed, in order.
+
+        MODE 1 is a decision step: if process input INPUT is on, go to step JUMP, else on.
+        MODE 2 moves to JOINTS (point to point at RATE, or along its micro-steps); MODE 3
+        moves *by* JOINTS − 500 on each joint. Other modes are refused. For moves, INPUT
+        (1–4) waits for that input first, OUTPUT (1–4) switches that output on afterwards,
+        WAIT pauses that many seconds, GRIPPER is applied. JUMP n goes to step n (entering
+        a subsequence), JUMP −1 returns after the step that entered it (outside a
+        subsequence it goes on to the next step, so a program may end with its
+        subsequences); subsequences do not nest. ``max_steps`` bounds the steps executed
+        (a sequence may loop).
+        """
+        executed: list[int] = []
+        index, return_to = 0, None
+        steps = program.steps
+        while index < len(steps):
+            if len(executed) >= max_steps:
+                raise SequenceError(f"more than {max_steps} steps executed: the sequence loops")
+            step = steps[index]
+            executed.append(index)
+            nxt = index + 1
+            if step.mode == 1:
+                if step.input and self.io.events().inputs[step.input - 1]:
+                    nxt = step.jump if step.jump > 0 else nxt
+                index = nxt
+                continue
+            if step.mode not in (2, 3):
+                raise SequenceError(f"step {index}: MODE {step.mode} is not supported (1, 2, 3 are)")
+            self._move(step, index)
+            if step.jump > 0:
+                if return_to is not None:
+                    raise SequenceError(f"step {index}: JUMP {step.jump} inside a subsequence "
+                                        "(subsequences do not nest)")
+                return_to, nxt = index + 1, step.jump
+            elif step.jump == -1 and return_to is not None:
+                nxt, return_to = return_to, None
+            index = nxt
+        return executed
+
+    def _move(self, step: Step, index: int) -> None:
+        if step.input:
+            end = self.clock.now() + self.settle_timeout_s
+            while not self.io.events().inputs[step.input - 1]:
+                if self.clock.now() > end:
+                    raise ControllerError(f"step {index}: input {step.input} never came on")
+                self.clock.sleep_until(self.clock.now() + TICK_S)
+        if step.mode == 3:
+            here = self.io.references()
+            target = [max(0, min(UNITS_MAX, h + j - 500)) for h, j in zip(here, step.joints)]
+        else:
+            target = list(step.joints)
+        if step.micro_steps and step.mode == 2:
+            self.continuous_path(step.micro_steps)
+        else:
+            self.step_ptp(target, step.rate)
+        self.io.gripper(bool(step.gripper))
+        if step.output:
+            self._outputs |= 1 << (step.output - 1)
+            self.io.outputs(self._outputs)
+        if step.wait:
+            self.clock.sleep_until(self.clock.now() + step.wait)
