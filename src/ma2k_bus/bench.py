@@ -297,3 +297,40 @@ def format_distributed(rows: list[dict[str, Any]]) -> str:
                      f"{f(r['parallelisation_longitudinal'], '.2f'):>5} {f(r['messages'], 'd'):>5} "
                      f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f}")
     return "\n".join(lines)
+
+
+def controller(*, scenarios: tuple[str, ...] = SHIPPED) -> list[dict[str, Any]]:
+    """The controller simulator on its virtual clock: ticks per second of wall time, and
+    the tracking error (max |reference − true position| over all joints and ticks) while
+    executing each scenario's plan as a continuous-path step."""
+    from ma2k_bus.robotd.controller import SimulatedController, VirtualClock
+    from ma2k_bus.robotd.host import Robot
+    arm = load_arm()
+    rows = []
+    for name in scenarios:
+        result = plan(load_scenario(name), arm=arm)
+        if not result.solved:
+            continue
+        clock = VirtualClock()
+        start = tuple(int(v) for v in result.micro_steps[0])
+        sim = SimulatedController(arm=arm, clock=clock, start_units=start)
+        robot = Robot(sim, clock, park=arm.park_units)
+        robot.init()
+        worst = [0.0]
+        tick = sim._tick
+
+        def watched(t: float, tick: Any = tick, sim: Any = sim) -> None:
+            tick(t)
+            refs = np.frombuffer(bytes(sim.ram[0:12]), dtype="<u2")
+            worst[0] = max(worst[0], float(np.abs(refs - sim.true_positions).max()))
+        sim._tick = watched  # type: ignore[method-assign]
+        t0, ticks0, v0 = time.perf_counter(), sim.ticks, clock.now()
+        final = robot.continuous_path(result.micro_steps)
+        wall = time.perf_counter() - t0
+        rows.append({"scenario": name, "micro_steps": len(result.micro_steps),
+                     "simulated_s": clock.now() - v0, "ticks": sim.ticks - ticks0,
+                     "ticks_per_second": (sim.ticks - ticks0) / wall if wall else None,
+                     "max_tracking_error_units": worst[0],
+                     "final_error_units": int(np.abs(np.array(final) - result.micro_steps[-1]).max()),
+                     "violations": sim.violations})
+    return rows

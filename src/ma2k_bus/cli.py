@@ -63,6 +63,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--scenario", action="append", help="limit to these scenarios")
     d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
     d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept")
+    c = which.add_parser("controller", help="the controller simulator: ticks/s and tracking error")
+    c.add_argument("--json", action="store_true")
     r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
     r.add_argument("--out", default="docs/BENCHMARKS.md")
     r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
@@ -190,6 +192,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 print(json.dumps(row))
         else:
             print(bench.format_sequential(rows))
+        return 0
+    if args.which == "controller":
+        for row in bench.controller():
+            if args.json:
+                print(json.dumps(row))
+            else:
+                print("  ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
         return 0
     if args.which == "distributed":
         rows = bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
