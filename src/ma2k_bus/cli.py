@@ -46,6 +46,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--k4", type=float, default=100.0, help="weight of the other tree's g")
     b.add_argument("--k5", type=int, default=4, help="expansions between exchanges")
     b.add_argument("--find-timeout", type=float, default=10.0, help="seconds to wait for searchers")
+    b.add_argument("--execute", action="store_true",
+                   help="hand the micro-steps to the robot daemon and report the final position error")
+    b.add_argument("--robot-id", default="ma2000", help="the robot daemon to execute on")
     b.add_argument("--no-speedup", action="store_true",
                    help="skip the sequential run that the speedup in the stats is measured against")
     _add_bus(p)
@@ -100,6 +103,11 @@ def parser() -> argparse.ArgumentParser:
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
+    rd = sub.add_parser("robotd", help="run the robot daemon (owns one controller) until stopped")
+    rd.add_argument("--robot-id", default="ma2000")
+    rd.add_argument("--arm", help="arm model TOML file")
+    rd.add_argument("--scenario", help="re-check every micro-step against this scenario's obstacles")
+    _add_bus(rd)
     rec = sub.add_parser("record", help="record every sample on the key space to an MCAP file")
     rec.add_argument("--out", required=True, help="the .mcap file to write")
     rec.add_argument("--session", help="record only this plan session")
@@ -132,6 +140,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout)
+    spawned = None
+    if args.spawn and args.execute:  # one embedded bus for the plan and its execution
+        from ma2k_bus.parent.run import Spawned
+        spawned = Spawned(args.prefix, robot=args.robot_id)
+        args.connect, args.spawn = [spawned.endpoint], False
+    try:
+        return _plan_and_report(args, arm, scenario, options)
+    finally:
+        if spawned is not None:
+            spawned.close()
+
+
+def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options: PlanOptions) -> int:
     if args.distributed:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
@@ -153,6 +174,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 half_x=0, half_y=0, sequential_nodes=sequential.stats.nodes_generated)
                 | {k: result.extra[k] for k in ("parallelisation_computational",
                                                  "parallelisation_longitudinal")})
+    code = _execute(args, result) if args.execute and result.solved else 0
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
@@ -166,6 +188,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.plot:
         from ma2k_bus.plot import plot_plan
         plot_plan(result, scenario, arm, args.plot)
+    if code:
+        return code
     if not args.json:
         s = result.stats
         print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
@@ -180,6 +204,38 @@ def cmd_plan(args: argparse.Namespace) -> int:
         for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):
             if value:
                 print(f"  {label}: {value}")
+    return 0
+
+
+def _execute(args: argparse.Namespace, result: PlanResult) -> int:
+    """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
+    import time as _time
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.robotd.client import RobotRefused, execute, progress_bar
+    bus = open_session(_bus_options(args))
+    try:
+        session = f"exec-{int(_time.time() * 1000) % 10**9}"
+        deadline = _time.monotonic() + args.find_timeout
+        while True:  # the daemon may still be starting: ask again until it answers
+            try:
+                final = execute(bus, args.robot_id, result.micro_steps, session=session,
+                                prefix=args.prefix, on_progress=None if args.json else progress_bar)
+                break
+            except RobotRefused as exc:
+                if "no robot daemon" not in str(exc) or _time.monotonic() > deadline:
+                    print(f"ma2k plan: execution refused: {exc}", file=sys.stderr)
+                    return 1
+    finally:
+        bus.close()
+    error = max(abs(p - t) for p, t in zip(final.positions, result.micro_steps[-1].tolist()))
+    result.extra.update({"executed": final.state == "idle", "final_position_error_units": error,
+                         "robot_fault": final.fault})
+    if not args.json:
+        print(f"\n  executed on robot {args.robot_id}: {final.state}, final position error "
+              f"{error} units" + (f", fault: {final.fault}" if final.fault else ""))
+    if final.state != "idle":
+        print(f"ma2k plan: execution ended {final.state}: {final.fault}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -273,6 +329,33 @@ def cmd_router(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robotd(args: argparse.Namespace) -> int:
+    import logging
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.robotd.controller import RealClock, SimulatedController
+    from ma2k_bus.robotd.daemon import RobotDaemon
+    from ma2k_bus.robotd.safety import Limits
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    arm = load_arm(args.arm)
+    motion_free = None
+    if args.scenario:
+        from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel
+        motion_free = CertifiedMotionValidator(WristCentreModel(arm, load_scenario(args.scenario).world)).free
+    clock = RealClock()
+    sim = SimulatedController(arm=arm, clock=clock)
+    sim.start()
+    bus = open_session(_bus_options(args))
+    try:
+        with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=Limits.of(arm),
+                         prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
+            logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
+            _until_signalled()
+    finally:
+        bus.close()
+        sim.close()
+    return 0
+
+
 def cmd_record(args: argparse.Namespace) -> int:
     import threading
     from ma2k_bus.bus import open_session
@@ -319,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_router(args)
         if args.command == "record":
             return cmd_record(args)
+        if args.command == "robotd":
+            return cmd_robotd(args)
         if args.command == "replay":
             return cmd_replay(args)
         for name in SHIPPED:

@@ -110,17 +110,22 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
 
 
 class Spawned:
-    """An embedded router and two searcher subprocesses, stopped on close."""
+    """An embedded router, two searcher subprocesses and, with ``robot``, a robot daemon
+    subprocess for that robot id; all stopped on close."""
 
-    def __init__(self, prefix: str) -> None:
+    def __init__(self, prefix: str, *, robot: str | None = None) -> None:
         self.endpoint = free_tcp_endpoint()
         self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
         self.procs = []
+        base = [sys.executable, "-m", "ma2k_bus.cli"]
+        bus = ["--connect", self.endpoint, "--prefix", prefix]
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
-            cmd = [sys.executable, "-m", "ma2k_bus.cli", "searcher", "--id", sid,
-                   "--connect", self.endpoint, "--prefix", prefix, "--log-level", "WARNING"]
-            self.procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL))
+            self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + bus,
+                                               stdin=subprocess.DEVNULL))
+        if robot is not None:
+            self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + bus,
+                                               stdin=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
 
     def close(self) -> None:
         for p in self.procs:

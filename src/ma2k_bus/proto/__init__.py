@@ -4,8 +4,8 @@ Nothing here imports zenoh: the process modules carry these bytes over the bus.
 """
 
 from ma2k_bus.proto.messages import (MAX_PAYLOAD, VERSION, Announce, Box, Error, HalfPath, Message,
-                                     NodeBatch, PlanRequest, PlanResult, ProtocolError, Termination,
-                                     decode, encode)
+                                     NodeBatch, PlanRequest, PlanResult, ProtocolError, RobotCommand,
+                                     RobotStatus, Termination, decode, encode)
 
 __all__ = ["MAX_PAYLOAD", "VERSION", "Announce", "Box", "Error", "HalfPath", "Message", "NodeBatch",
-           "PlanRequest", "PlanResult", "ProtocolError", "Termination", "decode", "encode"]
+           "PlanRequest", "PlanResult", "ProtocolError", "RobotCommand", "RobotStatus", "Termination", "decode", "encode"]

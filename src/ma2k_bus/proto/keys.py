@@ -7,6 +7,9 @@ on one bus never see each other's messages::
     <prefix>/searcher/<id>                  liveliness token of an up searcher
     <prefix>/searcher/<id>/request          queryable: a PlanRequest, answered ok or Error
     <prefix>/searcher/<id>/status           queryable: the searcher's Announce
+    <prefix>/robot/<id>                     liveliness token of the daemon owning that robot
+    <prefix>/robot/<id>/command             queryable: a RobotCommand, answered RobotStatus or Error
+    <prefix>/robot/<id>/status              the daemon's RobotStatus stream
     <prefix>/session/<session>/batch/<role> node batches (tag 1) from that role
     <prefix>/session/<session>/term/<role>  termination (tag 2) from that role
     <prefix>/session/<session>/half/<role>  half path (tag 0) from that role to the parent
@@ -59,6 +62,19 @@ def searcher_request(searcher: str, prefix: str = DEFAULT_PREFIX) -> str:
 
 def searcher_status(searcher: str, prefix: str = DEFAULT_PREFIX) -> str:
     return f"{searcher_token(searcher, prefix)}/status"
+
+
+def robot_token(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Liveliness token of the daemon that owns robot ``robot`` (one per robot)."""
+    return f"{_prefix(prefix)}/robot/{_chunk('robot', robot)}"
+
+
+def robot_command(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{robot_token(robot, prefix)}/command"
+
+
+def robot_status(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    return f"{robot_token(robot, prefix)}/status"
 
 
 def session_root(session: str, prefix: str = DEFAULT_PREFIX) -> str:

@@ -12,7 +12,7 @@ parent), 1 = node batch, 2 = termination.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, Final, Union
 
 import msgpack
@@ -318,6 +318,73 @@ class PlanResult:
     __hash__ = None  # type: ignore[assignment]
 
 
+ROBOT_COMMANDS: Final = ("execute", "move", "park", "gripper", "hold", "resume", "status")
+ROBOT_STATES: Final = ("idle", "moving", "holding", "fault")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotCommand:
+    """Anyone → robot daemon (a query on its command key). ``micro_steps`` for "execute"
+    (sent one every ``interval_s``), ``closed`` for "gripper"; ``commander`` names a
+    liveliness token the daemon watches while it moves for this command ("" = none): if
+    it goes, the arm holds. "move" goes point to point to ``micro_steps[0]``."""
+
+    robot: str
+    command: str
+    session: str = ""
+    micro_steps: NDArray[np.int32] = field(default_factory=lambda: np.zeros((0, 6), dtype=np.int32))
+    interval_s: float = 0.06
+    closed: bool = False
+    commander: str = ""
+
+    def __post_init__(self) -> None:
+        _check_id("robot", self.robot)
+        _check_choice("command", self.command, ROBOT_COMMANDS)
+        _check_text("session", self.session)
+        object.__setattr__(self, "micro_steps", _steps("micro_steps", self.micro_steps))
+        _check_float("interval_s", self.interval_s, 0.02, 10.0)
+        if not isinstance(self.closed, bool):
+            raise ProtocolError("closed must be a boolean", field="closed")
+        _check_text("commander", self.commander)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RobotCommand) and _same(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotStatus:
+    """Robot daemon → everyone (a stream, and the answer to a command): its state."""
+
+    robot: str
+    state: str
+    session: str
+    positions: tuple[int, ...]
+    errors: tuple[int, ...]
+    powers: tuple[int, ...]
+    gripper_closed: bool
+    progress: int
+    total: int
+    fault: str
+
+    def __post_init__(self) -> None:
+        _check_id("robot", self.robot)
+        _check_choice("state", self.state, ROBOT_STATES)
+        _check_text("session", self.session)
+        for name, lo, hi in (("positions", 0, UNITS_MAX), ("errors", -UNITS_MAX, UNITS_MAX),
+                             ("powers", -128, 127)):
+            v = getattr(self, name)
+            if not isinstance(v, (list, tuple)) or len(v) != 6:
+                raise ProtocolError(f"{name} must be 6 integers", field=name)
+            object.__setattr__(self, name, tuple(_check_int(name, x, lo, hi) for x in v))
+        if not isinstance(self.gripper_closed, bool):
+            raise ProtocolError("gripper_closed must be a boolean", field="gripper_closed")
+        _check_int("progress", self.progress, 0, 2**31)
+        _check_int("total", self.total, 0, 2**31)
+        _check_text("fault", self.fault)
+
+
 @dataclass(frozen=True, kw_only=True)
 class Error:
     """Any process → whoever asked: a request was refused; ``parameter`` names the culprit."""
@@ -352,10 +419,12 @@ class Announce:
         _check_int("dropped", self.dropped, 0, 2**62)
 
 
-Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, PlanResult, Error, Announce]
+Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, PlanResult, RobotCommand, RobotStatus,
+                Error, Announce]
 
 _KINDS: dict[str, type] = {"request": PlanRequest, "batch": NodeBatch, "term": Termination,
-                           "half": HalfPath, "result": PlanResult, "error": Error, "announce": Announce}
+                           "half": HalfPath, "result": PlanResult, "robot-cmd": RobotCommand,
+                           "robot-status": RobotStatus, "error": Error, "announce": Announce}
 _KIND_OF = {cls: kind for kind, cls in _KINDS.items()}
 
 

@@ -1,0 +1,83 @@
+"""Asking a robot daemon to execute a plan, and following it to the end."""
+
+from __future__ import annotations
+
+import sys
+import time
+import uuid
+from collections.abc import Callable
+
+import numpy as np
+import zenoh
+
+from ma2k_bus.bus import Inbox
+from ma2k_bus.errors import Ma2kError
+from ma2k_bus.proto import Error, RobotCommand, RobotStatus, decode, encode, keys
+
+
+class RobotRefused(Ma2kError):
+    """The robot daemon refused the command (the message says why), or is not there."""
+
+
+def progress_bar(status: RobotStatus) -> None:
+    """A one-line progress bar on stderr."""
+    width = 30
+    done = int(width * status.progress / status.total) if status.total else width
+    sys.stderr.write(f"\r  executing [{'#' * done}{'.' * (width - done)}] "
+                     f"{status.progress}/{status.total} {status.state:8}")
+    sys.stderr.flush()
+
+
+def command(bus: zenoh.Session, cmd: RobotCommand, *, prefix: str = keys.DEFAULT_PREFIX,
+            timeout_s: float = 5.0) -> RobotStatus:
+    """Send one command; the daemon's status on acceptance, :class:`RobotRefused` otherwise."""
+    replies = list(bus.get(keys.robot_command(cmd.robot, prefix), payload=encode(cmd), timeout=timeout_s))
+    if not replies:
+        raise RobotRefused(f"no robot daemon answers for robot {cmd.robot}")
+    reply = replies[0]
+    if reply.ok is not None:
+        status = decode(reply.ok.payload.to_bytes())
+        assert isinstance(status, RobotStatus)
+        return status
+    err = decode(reply.err.payload.to_bytes())
+    raise RobotRefused(err.message if isinstance(err, Error) else "refused")
+
+
+def execute(bus: zenoh.Session, robot: str, micro_steps: np.ndarray, *, session: str = "",
+            prefix: str = keys.DEFAULT_PREFIX, interval_s: float = 0.06,
+            on_progress: Callable[[RobotStatus], None] | None = None) -> RobotStatus:
+    """Move ``robot`` point to point to the first micro-step, then run the continuous-path
+    step, waiting for each to end; the final status ("idle" when the arm arrived)."""
+    first = _run(bus, robot, "move", np.asarray(micro_steps)[:1], f"{session}-start" if session else "start",
+                 prefix, interval_s, None)
+    if first.state != "idle":
+        return first
+    return _run(bus, robot, "execute", np.asarray(micro_steps), session, prefix, interval_s, on_progress)
+
+
+def _run(bus: zenoh.Session, robot: str, what: str, micro_steps: np.ndarray, session: str, prefix: str,
+         interval_s: float, on_progress: Callable[[RobotStatus], None] | None) -> RobotStatus:
+    commander = f"{keys.robot_token(robot, prefix)}/commander/{uuid.uuid4().hex[:12]}"
+    token = bus.liveliness().declare_token(commander)
+    statuses = Inbox(bus, keys.robot_status(robot, prefix),
+                     accept=lambda m: None if isinstance(m, RobotStatus) else "not a status")
+    try:
+        accepted = command(bus, RobotCommand(robot=robot, command=what, session=session,
+                                             micro_steps=micro_steps, interval_s=interval_s,
+                                             commander=commander), prefix=prefix)
+        total = max(len(micro_steps), accepted.total)
+        deadline = time.monotonic() + total * interval_s * 1.1 + 30.0
+        while time.monotonic() < deadline:
+            msg = statuses.get(0.2)
+            if not isinstance(msg, RobotStatus) or msg.session != session:
+                continue
+            if on_progress:
+                on_progress(msg)
+            if msg.state == "idle" and msg.progress == msg.total:
+                return msg
+            if msg.state == "fault" or (msg.state == "holding" and msg.fault):
+                return msg
+        raise RobotRefused(f"robot {robot} did not finish within the expected time")
+    finally:
+        statuses.close()
+        token.undeclare()

@@ -1,0 +1,130 @@
+"""The robot daemon on a real router with the simulated controller in real time."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from ma2k_bus.arm import load_arm
+from ma2k_bus.bus import BusOptions, free_tcp_endpoint, open_session
+from ma2k_bus.proto import RobotCommand, keys
+from ma2k_bus.robotd.client import RobotRefused, command, execute
+from ma2k_bus.robotd.controller import RealClock, SimulatedController
+from ma2k_bus.robotd.daemon import RobotBusy, RobotDaemon
+from ma2k_bus.robotd.safety import Limits
+
+PARK = (500, 500, 167, 500, 500, 500)
+ARM = load_arm()
+
+
+class Rig:
+    def __init__(self) -> None:
+        self.endpoint = free_tcp_endpoint()
+        self.router = subprocess.Popen([sys.executable, "-m", "ma2k_bus.cli", "router", "--listen", self.endpoint],
+                                       stdout=subprocess.DEVNULL)
+        self.bus = open_session(BusOptions(connect=(self.endpoint,)))
+        self.clock = RealClock()
+        self.sim = SimulatedController(arm=ARM, clock=self.clock)
+        self.sim.start()
+        self.daemon = RobotDaemon(self.bus, robot_id="r1", link=self.sim, clock=self.clock,
+                                  limits=Limits.of(ARM), prefix="rt", park=PARK)
+        self.client = open_session(BusOptions(connect=(self.endpoint,)))
+
+    def cmd(self, **kw):
+        return command(self.client, RobotCommand(robot="r1", **kw), prefix="rt")
+
+    def close(self) -> None:
+        self.client.close()
+        self.daemon.close()
+        self.sim.close()
+        self.bus.close()
+        self.router.terminate()
+        self.router.wait(timeout=10)
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    r = Rig()
+    yield r
+    r.close()
+
+
+def line(n: int, step: int = 7) -> np.ndarray:
+    return np.array([[500 + step * k, 500, 167, 500, 500, 500] for k in range(n)])
+
+
+def test_executes_a_continuous_path_and_reports_the_final_error(rig: Rig) -> None:
+    steps = line(20)
+    final = execute(rig.client, "r1", steps, session="t1", prefix="rt")
+    assert final.state == "idle" and final.progress == final.total == 20
+    assert max(abs(p - t) for p, t in zip(final.positions, steps[-1])) <= 3
+    assert rig.sim.violations == 0
+
+
+def test_a_second_daemon_for_the_same_robot_refuses_to_start(rig: Rig) -> None:
+    with pytest.raises(RobotBusy):
+        RobotDaemon(rig.client, robot_id="r1", link=rig.sim, clock=rig.clock, limits=Limits.of(ARM),
+                    prefix="rt")
+
+
+@pytest.mark.parametrize("steps, words", [
+    (line(5) + [0, 0, 0, 0, 0, 600], "outside"),
+    (np.array([[500, 500, 167, 500, 500, 500], [530, 500, 167, 500, 500, 500]]), "speed limit"),
+    (line(5) + [0, 40, 0, 0, 0, 0], "move the arm to the start"),
+])
+def test_unsafe_plans_are_refused_with_the_reason(rig: Rig, steps, words: str) -> None:
+    with pytest.raises(RobotRefused, match=words):
+        rig.cmd(command="execute", micro_steps=steps)
+    assert rig.cmd(command="status").state == "idle"
+
+
+def test_malformed_commands_are_refused_and_the_daemon_goes_on(rig: Rig) -> None:
+    replies = list(rig.client.get(keys.robot_command("r1", "rt"), payload=b"\x00garbage", timeout=5))
+    assert replies and replies[0].err is not None
+    from ma2k_bus.proto import Error, decode, encode
+    replies = list(rig.client.get(keys.robot_command("r1", "rt"),
+                                  payload=encode(RobotCommand(robot="r2", command="status")), timeout=5))
+    err = decode(replies[0].err.payload.to_bytes())
+    assert isinstance(err, Error) and "not a command for this robot" in err.message
+    assert rig.daemon.dropped >= 2
+    assert rig.cmd(command="status").state == "idle"
+
+
+def test_hold_stops_within_a_tick_and_resume_finishes(rig: Rig) -> None:
+    steps = line(60, step=5)
+    rig.cmd(command="execute", micro_steps=steps, session="h")
+    time.sleep(0.6)  # let it move for a while (real time: the simulator runs at 50 Hz)
+    rig.cmd(command="hold")
+    held_at = rig.clock.now()
+    time.sleep(0.05)
+    a = rig.cmd(command="status")
+    assert a.state == "holding"
+    time.sleep(0.5)
+    b = rig.cmd(command="status")
+    assert abs(b.positions[0] - a.positions[0]) <= 3 and b.progress == a.progress
+    assert rig.clock.now() - held_at >= 0.5
+    rig.cmd(command="resume")
+    deadline = time.monotonic() + 15
+    while (st := rig.cmd(command="status")).state != "idle":
+        assert time.monotonic() < deadline, st
+        time.sleep(0.1)
+    assert st.progress == 60
+
+
+def test_the_arm_holds_when_its_commander_disappears(rig: Rig) -> None:
+    commander = "rt/robot/r1/commander/gone"
+    token = rig.client.liveliness().declare_token(commander)
+    time.sleep(0.1)
+    rig.cmd(command="execute", micro_steps=line(60, step=5), session="c", commander=commander)
+    time.sleep(0.4)
+    token.undeclare()
+    deadline = time.monotonic() + 5
+    while (st := rig.cmd(command="status")).state != "holding":
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    assert st.fault == "commander lost" and st.progress < 60
