@@ -1,0 +1,32 @@
+"""The README's main job, end to end: router, two searchers, robot daemon and parent as
+real processes; plan one-wall, execute it, write the outputs, stop everything."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+
+def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> None:
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    line = next(l for l in readme.splitlines() if "ma2k plan" in l and "--spawn" in l)
+    args = line.split(".venv/bin/ma2k", 1)[1].split()
+    args = [re.sub(r"^out/", f"{tmp_path}/", a) for a in args]
+    done = subprocess.run([sys.executable, "-m", "ma2k_bus.cli", *args], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads((tmp_path / "one-wall.json").read_text())
+    assert result["status"] == "solved"
+    assert result["stats"]["executed"] is True
+    assert result["stats"]["final_position_error_units"] <= 3
+    assert (tmp_path / "one-wall.ma2kseq").stat().st_size > 0
+    assert (tmp_path / "one-wall.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "executed on robot" in done.stdout
+    # nothing left running: no searcher or daemon of ours outlives the command
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    leftovers = [l for l in ps.splitlines()
+                 if "ma2k_bus.cli" in l and ("searcher --id spawned-" in l or " robotd " in l)]
+    assert not leftovers, leftovers
