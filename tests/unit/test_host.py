@@ -141,3 +141,39 @@ def test_wait_relative_moves_and_continuous_path_steps() -> None:
     assert robot.io.references()[0] == 519
     with pytest.raises(SequenceError, match="MODE 5"):
         robot.run_sequence(_program(Step(joints=PARK, mode=5)))
+
+
+def test_keypad_jog_moves_records_and_stops() -> None:
+    sim, robot = rig()
+    script = [(0.0, 1), (0.2, 0), (0.25, 14), (0.3, 8), (0.4, 13), (0.45, 14), (0.5, 15)]
+    orig = sim.read_latch
+
+    def keys_over_time(address: int) -> int:  # the teach keypad held as the script says
+        t = robot.clock.now()
+        sim.key = [k for at, k in script if at <= t][-1]
+        return orig(address)
+    sim.read_latch = keys_over_time  # type: ignore[method-assign]
+    steps = robot.keypad_jog(increment=2, timeout_s=5)
+    assert len(steps) == 2
+    first, second = steps
+    assert first.joints[0] > 500          # key 1 held: waist up
+    assert second.joints[1] < 500         # key 8 held: shoulder down
+    assert second.gripper == 1            # key 13 closed the gripper
+    assert robot.clock.now() < 1.0        # key 15 stopped it
+
+
+def test_lead_by_the_nose_records_micro_steps_no_larger_than_the_speed() -> None:
+    sim, robot = rig()
+    orig = sim._tick
+
+    def hand(t: float) -> None:  # someone pushes the waist at 100 units/s for 1 s
+        if 0.1 < t < 1.1:
+            sim.joints[0].position += 100 * 0.02
+        orig(t)
+    sim._tick = hand  # type: ignore[method-assign]
+    step = robot.teach(speed=7, duration_s=1.5)
+    ms = np.array(step.micro_steps)
+    assert len(ms) > 10
+    assert np.abs(np.diff(ms, axis=0)).max() <= 7
+    assert ms[-1][0] - ms[0][0] >= 90
+    assert sim.motors_on  # motors back on afterwards

@@ -216,6 +216,67 @@ class Robot:
             self.clock.sleep_until(t0 + (k + 1) * interval_s)
         return self.wait_arrival(steps[-1])
 
+    # --- teaching -------------------------------------------------------------------------
+    def keypad_jog(self, *, increment: int = 2, timeout_s: float = 60.0) -> list[Step]:
+        """Jog with the teach keypad until its STOP key or ``timeout_s``.
+
+        Key codes (latch A bits 4–7): 1–6 move joints 1–6 by +``increment`` each tick they
+        are held, 7–12 by −``increment``; 13 toggles the gripper; 14 records the current
+        references as a point-to-point step; 15 stops. Returns the recorded steps.
+        """
+        recorded: list[Step] = []
+        gripper, last_key = False, 0
+        end = self.clock.now() + timeout_s
+        while self.clock.now() < end:
+            key = self.io.events().key
+            if key == 15:
+                break
+            if 1 <= key <= 12:
+                joint, sign = (key - 1) % 6, 1 if key <= 6 else -1
+                deltas = [0] * 6
+                deltas[joint] = sign * increment
+                self.io.increment_references(deltas)
+            elif key != last_key and key == 13:
+                gripper = not gripper
+                self.io.gripper(gripper)
+            elif key != last_key and key == 14:
+                recorded.append(Step(joints=self.io.references(), gripper=int(gripper)))
+            last_key = key
+            self.clock.sleep_until(self.clock.now() + TICK_S)
+        return recorded
+
+    def teach(self, *, speed: int = 7, duration_s: float = 10.0) -> Step:
+        """Lead-by-the-nose teaching: the motors are off and the arm is moved by hand; a
+        micro-step is recorded whenever a joint has moved more than ``speed`` units since
+        the last one. Returns the continuous-path step (its first micro-step is where the
+        arm was)."""
+        if not 1 <= speed <= 99:
+            raise ValueError(f"the speed parameter must be 1..99 units, not {speed}")
+        self.io.motors(False)
+        try:
+            last = self.io.positions()
+            steps = [last]
+            end = self.clock.now() + duration_s
+            while self.clock.now() < end:
+                self.clock.sleep_until(self.clock.now() + TICK_S)
+                pos = self.io.positions()
+                if max(abs(a - b) for a, b in zip(pos, last)) > speed:
+                    # record on the path, no more than ``speed`` from the last micro-step
+                    n = math.ceil(max(abs(a - b) for a, b in zip(pos, last)) / speed)
+                    for k in range(1, n + 1):
+                        steps.append(tuple(round(b + (a - b) * k / n) for a, b in zip(pos, last)))
+                    last = pos
+            if steps[-1] != self.io.positions():
+                pos = self.io.positions()
+                n = max(1, math.ceil(max(abs(a - b) for a, b in zip(pos, steps[-1])) / speed))
+                prev = steps[-1]
+                steps += [tuple(round(b + (a - b) * k / n) for a, b in zip(pos, prev)) for k in range(1, n + 1)]
+        finally:
+            self.io.put_references(self.io.positions())  # hold where it was left
+            self.io.motors(True)
+        from ma2k_bus.sequence import continuous_path_step
+        return continuous_path_step(steps)
+
     # --- sequences ----------------------------------------------------------------------
     def run_sequence(self, program: Program, *, max_steps: int = 10_000) -> list[int]:
         """Execute a sequence from step 0; returns the step numbers executed, in order.
