@@ -128,3 +128,29 @@ def test_the_arm_holds_when_its_commander_disappears(rig: Rig) -> None:
         assert time.monotonic() < deadline
         time.sleep(0.05)
     assert st.fault == "commander lost" and st.progress < 60
+
+
+def test_the_watchdog_holds_an_overrunning_motion_and_reports_a_fault() -> None:
+    endpoint = free_tcp_endpoint()
+    router = subprocess.Popen([sys.executable, "-m", "ma2k_bus.cli", "router", "--listen", endpoint],
+                              stdout=subprocess.DEVNULL)
+    bus = open_session(BusOptions(connect=(endpoint,)))
+    sim = SimulatedController(arm=ARM, clock=RealClock())
+    sim.start()
+    try:
+        with RobotDaemon(bus, robot_id="w1", link=sim, clock=RealClock(), limits=Limits.of(ARM),
+                         prefix="wd", park=PARK) as daemon:
+            command(bus, RobotCommand(robot="w1", command="execute", micro_steps=line(30, step=5)), prefix="wd")
+            time.sleep(0.3)
+            sim.jammed.add(0)  # the waist jams: it cannot follow its references any more
+            deadline = time.monotonic() + 20
+            while daemon.state != "fault":
+                assert time.monotonic() < deadline, daemon.state
+                time.sleep(0.05)
+            assert "watchdog" in daemon.fault
+            # 30 micro-steps of 60 ms: expected 1.8 s, so the deadline is 1.8 × 1.1 + 0.5 s
+    finally:
+        sim.close()
+        bus.close()
+        router.terminate()
+        router.wait(timeout=10)

@@ -146,6 +146,7 @@ class SimulatedController:
         self.flag = True         # latch B bit 7 as the host reads it
         self.violations = 0
         self.ticks = 0
+        self.jammed: set[int] = set()  # channels whose joint cannot move (a fault to simulate)
         self._next_tick = self.clock.now()
         self._lock = threading.RLock()
         self._thread: threading.Thread | None = None
@@ -246,7 +247,7 @@ class SimulatedController:
                 joint.integral, joint.power = 0.0, 0
             joint.last_error = error
             # motor model: speed proportional to power, saturating at the joint's limit
-            speed = self._max_speed[i] * joint.power / 127.0
+            speed = 0.0 if i in self.jammed else self._max_speed[i] * joint.power / 127.0
             joint.position = max(0.0, min(999.0, joint.position + speed * TICK_S))
         self._write_feedback()
 

@@ -219,20 +219,24 @@ class RobotDaemon:
                     self._job = None
                 self._publish_status()
                 return
-        final_state, fault = self._await_arrival(steps[-1])
+        final_state, fault = self._await_arrival(steps[-1], deadline)
         with self._lock:
             self.state, self.fault, self._job = final_state, fault, None
         self._publish_status()
 
-    def _await_arrival(self, target: tuple[int, ...], tolerance: int = 3) -> tuple[str, str]:
-        end = self.clock.now() + self.robot.settle_timeout_s
+    def _await_arrival(self, target: tuple[int, ...], deadline: float,
+                       tolerance: int = 3) -> tuple[str, str]:
+        """Wait for the arm to arrive; past the watchdog's deadline hold it and fault."""
         while True:
-            with self._lock:  # every controller access under the daemon's lock
+            with self._lock:
                 pos = self.robot.io.positions()
             if max(abs(p - t) for p, t in zip(pos, target)) <= tolerance:
                 return "idle", ""
-            if self.clock.now() > end:
-                return "fault", f"the arm did not settle at {list(target)} (at {list(pos)})"
+            if self.clock.now() > deadline:
+                with self._lock:
+                    self._hold_here()
+                return "fault", (f"watchdog: the motion overran its deadline, the arm did not reach "
+                                 f"{list(target)} (at {list(pos)})")
             self.clock.sleep_until(self.clock.now() + TICK_S)
 
     def close(self) -> None:

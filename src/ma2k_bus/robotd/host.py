@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -55,6 +56,8 @@ class Io8255:
         self.link = link
         self.release_timeout_s = release_timeout_s
         self._latch_b_out = 0  # what the host last asked of latch B (motors, gripper)
+        # one RAM session at a time, whichever thread asks (a daemon has several)
+        self._lock = threading.RLock()
 
     def read_latch_a(self) -> int:
         return self.link.read_latch(LATCH_A)
@@ -80,12 +83,14 @@ class Io8255:
 
     @contextmanager
     def ram(self) -> Iterator[ControllerLink]:
-        """Wait for the RAM, use it, hand it back: ``with io.ram() as r: r.read_ram(...)``."""
-        self.wait_release()
-        try:
-            yield self.link
-        finally:
-            self.clear_bit7()
+        """Wait for the RAM, use it, hand it back: ``with io.ram() as r: r.read_ram(...)``.
+        Thread-safe: one session at a time."""
+        with self._lock:
+            self.wait_release()
+            try:
+                yield self.link
+            finally:
+                self.clear_bit7()
 
 
 def _six(name: str, values: Sequence[int], lo: int = 0, hi: int = UNITS_MAX) -> tuple[int, ...]:
