@@ -153,7 +153,8 @@ def machine() -> str:
 
 
 def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str,
-           distributed_rows: list[dict[str, Any]] | None = None) -> str:
+           distributed_rows: list[dict[str, Any]] | None = None,
+           controller_rows: list[dict[str, Any]] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -204,6 +205,18 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                        f"{fmt(r['parallelisation_computational'], '.2f')} | "
                        f"{fmt(r['parallelisation_longitudinal'], '.2f')} | {fmt(r['messages'], 'd')} | "
                        f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} |")
+    if controller_rows:
+        out += ["", "## Controller simulator (virtual clock)", "",
+                "Each scenario's sequential plan executed as a continuous-path step (one micro-step "
+                "every 60 ms) on the simulated controller: simulated time, ticks, ticks per second of "
+                "wall time, the largest |reference − true position| over all joints and ticks, the "
+                "final error, and access-protocol violations.", "",
+                "| scenario | micro-steps | simulated (s) | ticks | ticks/s | max tracking error (units) | final error (units) | violations |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in controller_rows:
+            out.append(f"| {r['scenario']} | {r['micro_steps']} | {r['simulated_s']:.2f} | {r['ticks']} | "
+                       f"{fmt(r['ticks_per_second'], '.0f')} | {r['max_tracking_error_units']:.1f} | "
+                       f"{r['final_error_units']} | {r['violations']} |")
     m = memory_row
     out += ["", "## Memory", "",
             f"A search driven to a node limit of {m['nodes_generated']} generated nodes "

@@ -272,7 +272,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                               capture_output=True, text=True)
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
         text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
-                            distributed_rows=bench.distributed(repeats=2))
+                            distributed_rows=bench.distributed(repeats=2),
+                            controller_rows=bench.controller())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

@@ -154,3 +154,17 @@ def test_the_watchdog_holds_an_overrunning_motion_and_reports_a_fault() -> None:
         bus.close()
         router.terminate()
         router.wait(timeout=10)
+
+
+def test_runs_a_sequence_and_refuses_a_broken_one(rig: Rig) -> None:
+    from ma2k_bus.sequence import Sequence, Step, dumps, park_step
+    program = Sequence(steps=(park_step(PARK), Step(joints=(560, 500, 167, 500, 500, 500), rate=9, output=1),
+                              Step(joints=PARK, rate=9, gripper=1)))
+    rig.cmd(command="sequence", sequence=dumps(program), session="seq")
+    deadline = time.monotonic() + 20
+    while (st := rig.cmd(command="status")).state != "idle" or st.session != "seq":
+        assert time.monotonic() < deadline, st
+        time.sleep(0.1)
+    assert st.progress == 3 and st.gripper_closed and rig.sim.outputs == 0b0001
+    with pytest.raises(RobotRefused, match="bad sequence"):
+        rig.cmd(command="sequence", sequence="MA2K-SEQUENCE 1\nSTEP 0 RATE 12\nEND\n")

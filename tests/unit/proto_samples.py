@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from ma2k_bus.proto import Announce, Box, Error, HalfPath, NodeBatch, PlanRequest, PlanResult, Termination
+from ma2k_bus.proto import (Announce, Box, Error, HalfPath, NodeBatch, PlanRequest, PlanResult, RobotCommand,
+                            RobotStatus, Termination)
 
 
 def samples() -> dict[str, object]:
@@ -34,6 +35,13 @@ def samples() -> dict[str, object]:
                              micro_steps=np.array([[500, 167, 303, 295, 250, 500],
                                                    [507, 167, 297, 296, 252, 505]]),
                              nodes_x=12, nodes_y=10, wall_time_s=0.5),
+        "robot-cmd": RobotCommand(robot="ma2000", command="execute", session="s-0001",
+                                  micro_steps=np.array([[500, 167, 303, 295, 250, 500]]), interval_s=0.06,
+                                  closed=False, commander="ma2k/robot/ma2000/commander/abc", sequence=""),
+        "robot-status": RobotStatus(robot="ma2000", state="moving", session="s-0001",
+                                    positions=(500, 167, 303, 295, 250, 500), errors=(0, 1, -1, 0, 0, 0),
+                                    powers=(0, 12, -9, 0, 0, 0), gripper_closed=False, progress=3, total=91,
+                                    fault=""),
         "error": Error(session="s-0001", code="bad-request", message="k5 must be an integer 1..100",
                        parameter="k5"),
         "announce": Announce(searcher="searcher-a", state="idle", session="", plans_served=2, dropped=0),

@@ -318,7 +318,7 @@ class PlanResult:
     __hash__ = None  # type: ignore[assignment]
 
 
-ROBOT_COMMANDS: Final = ("execute", "move", "park", "gripper", "hold", "resume", "status")
+ROBOT_COMMANDS: Final = ("execute", "move", "park", "gripper", "hold", "resume", "status", "sequence")
 ROBOT_STATES: Final = ("idle", "moving", "holding", "fault")
 
 
@@ -327,7 +327,8 @@ class RobotCommand:
     """Anyone → robot daemon (a query on its command key). ``micro_steps`` for "execute"
     (sent one every ``interval_s``), ``closed`` for "gripper"; ``commander`` names a
     liveliness token the daemon watches while it moves for this command ("" = none): if
-    it goes, the arm holds. "move" goes point to point to ``micro_steps[0]``."""
+    it goes, the arm holds. "move" goes point to point to ``micro_steps[0]``; "sequence"
+    runs ``sequence``, the text of an ASCII sequence file."""
 
     robot: str
     command: str
@@ -336,10 +337,13 @@ class RobotCommand:
     interval_s: float = 0.06
     closed: bool = False
     commander: str = ""
+    sequence: str = ""
 
     def __post_init__(self) -> None:
         _check_id("robot", self.robot)
         _check_choice("command", self.command, ROBOT_COMMANDS)
+        if not isinstance(self.sequence, str) or len(self.sequence) > MAX_PAYLOAD // 2:
+            raise ProtocolError("sequence must be the text of a sequence file", field="sequence")
         _check_text("session", self.session)
         object.__setattr__(self, "micro_steps", _steps("micro_steps", self.micro_steps))
         _check_float("interval_s", self.interval_s, 0.02, 10.0)

@@ -36,6 +36,35 @@ class RobotBusy(Ma2kError):
     """Another daemon already owns this robot."""
 
 
+class _HoldingClock:
+    """The daemon's clock as the robot layer sees it while running a sequence: every wait
+    is cut into ticks, and while the daemon holds (or the commander is gone) time stands
+    still for the sequence — the arm is held where it is."""
+
+    def __init__(self, daemon: RobotDaemon, commander: str) -> None:
+        self.daemon, self.commander = daemon, commander
+
+    def now(self) -> float:
+        return self.daemon.clock.now()
+
+    def sleep_until(self, t: float) -> None:
+        d = self.daemon
+        while True:
+            with d._lock:
+                if self.commander and self.commander not in d._presence.alive() and d.state == "moving":
+                    d.state, d.fault, d._hold = "holding", "commander lost", True
+                if d._hold:
+                    d._hold_here()
+                    start = d.clock.now()
+                    while d._hold and not d._closed:
+                        d._wake.wait(0.05)
+                    t += d.clock.now() - start  # the sequence's own timing resumes
+            now = d.clock.now()
+            if now >= t or d._closed:
+                return
+            d.clock.sleep_until(min(t, now + TICK_S))
+
+
 class RobotDaemon:
     """The daemon's body: token, command queryable, status stream, motion worker."""
 
@@ -60,6 +89,7 @@ class RobotDaemon:
         self._job: list[tuple[int, ...]] | None = None
         self._interval = 0.06
         self._commander = ""
+        self._program: Any = None  # a Sequence to run, for the "sequence" command
         self._closed = False
         self.dropped = 0
         self.robot.init()
@@ -141,6 +171,18 @@ class RobotDaemon:
             if cmd.command == "gripper":
                 self.robot.io.gripper(cmd.closed)
                 return None
+            if cmd.command == "sequence":
+                from ma2k_bus.sequence import loads
+                try:
+                    program = loads(cmd.sequence)
+                except Ma2kError as exc:
+                    return f"bad sequence: {exc}"
+                self._program = program
+                self._job, self._commander, self.session = [], cmd.commander, cmd.session
+                self.progress, self.total, self.fault, self._hold = 0, len(program.steps), "", False
+                self.state = "moving"
+                self._wake.notify_all()
+                return None
             if cmd.command in ("park", "move"):
                 if cmd.command == "move" and len(cmd.micro_steps) != 1:
                     return "move takes exactly one target configuration"
@@ -180,7 +222,29 @@ class RobotDaemon:
                     return
                 steps, interval, commander = self._job, self._interval, self._commander
             assert steps is not None
-            self._run(steps, interval, commander)
+            if self._program is not None:
+                self._run_program(commander)
+            else:
+                self._run(steps, interval, commander)
+
+    def _run_program(self, commander: str) -> None:
+        """Run a sequence; a hold (or a lost commander) stops it within a tick, since every
+        wait of the robot layer goes through :class:`_HoldingClock`."""
+        program, self._program = self._program, None
+        robot = Robot(self.robot.io.io.link, _HoldingClock(self, commander), park=self.robot.park_units)
+        robot.io = self.robot.io  # the same I/O layer, so RAM sessions stay serialised
+        try:
+            done = robot.run_sequence(program)
+            state, fault = "idle", ""
+            with self._lock:
+                self.progress = len(done)
+        except Ma2kError as exc:
+            state, fault = "fault", str(exc)
+            with self._lock:
+                self._hold_here()
+        with self._lock:
+            self.state, self.fault, self._job = state, fault, None
+        self._publish_status()
 
     def _hold_here(self) -> None:
         """Stop where the arm is: references = positions, within this tick."""
