@@ -99,11 +99,14 @@ def test_hold_stops_within_a_tick_and_resume_finishes(rig: Rig) -> None:
     steps = line(60, step=5)
     rig.cmd(command="execute", micro_steps=steps, session="h")
     time.sleep(0.6)  # let it move for a while (real time: the simulator runs at 50 Hz)
-    rig.cmd(command="hold")
+    reply = rig.cmd(command="hold")
     held_at = rig.clock.now()
-    time.sleep(0.05)
+    assert reply.state == "holding"
+    # by the time the hold is answered the references are where the arm is: the errors
+    # the controller reports at its next tick (20 ms) are those of an arm standing still
+    time.sleep(0.025)
     a = rig.cmd(command="status")
-    assert a.state == "holding"
+    assert a.state == "holding" and max(abs(e) for e in a.errors) <= 3, a
     time.sleep(0.5)
     b = rig.cmd(command="status")
     assert abs(b.positions[0] - a.positions[0]) <= 3 and b.progress == a.progress

@@ -157,6 +157,7 @@ class RobotDaemon:
                 self._hold = True
                 if self.state == "moving":
                     self.state = "holding"
+                self._hold_here()  # now, not at the worker's next tick
                 return None
             if cmd.command == "resume":
                 if self.state == "fault":
