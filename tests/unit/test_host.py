@@ -177,3 +177,23 @@ def test_lead_by_the_nose_records_micro_steps_no_larger_than_the_speed() -> None
     assert np.abs(np.diff(ms, axis=0)).max() <= 7
     assert ms[-1][0] - ms[0][0] >= 90
     assert sim.motors_on  # motors back on afterwards
+
+
+def test_a_move_with_an_input_waits_for_it() -> None:
+    sim, robot = rig()
+    orig = sim._tick
+
+    def input_at_one_second(t: float) -> None:
+        if t >= 1.0:
+            sim.inputs = 0b0100
+        orig(t)
+    sim._tick = input_at_one_second  # type: ignore[method-assign]
+    t0 = robot.clock.now()
+    robot.run_sequence(_program(Step(joints=(520, 500, 167, 500, 500, 500), rate=9, input=3)))
+    assert robot.clock.now() - t0 >= 1.0
+    assert abs(robot.io.positions()[0] - 520) <= 3
+    robot.settle_timeout_s = 0.5
+    sim._tick = orig  # type: ignore[method-assign]
+    sim.inputs = 0
+    with pytest.raises(ControllerError, match="input 2 never came on"):
+        robot.run_sequence(_program(Step(joints=PARK, rate=9, input=2)))
