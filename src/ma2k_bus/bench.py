@@ -13,7 +13,7 @@ import numpy as np
 
 from ma2k_bus.arm.model import load_arm
 from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, to_units
-from ma2k_bus.arm.kinematics import Pose, ik_nearest
+from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.geometry import Box, World

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ma2k_bus.arm.kinematics import ik, ik_nearest
+from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.arm.model import ArmModel, load_arm
 from ma2k_bus.errors import KinematicsError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps

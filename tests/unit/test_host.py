@@ -7,7 +7,7 @@ import pytest
 
 from ma2k_bus.errors import SequenceError
 from ma2k_bus.robotd.controller import SimulatedController, VirtualClock
-from ma2k_bus.robotd.host import ControllerError, Io8255, IoRobot, Robot
+from ma2k_bus.robotd.host import ControllerError, Robot
 from ma2k_bus.sequence import Sequence, Step, continuous_path_step, park_step
 
 PARK = (500, 500, 167, 500, 500, 500)

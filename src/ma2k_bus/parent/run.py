@@ -7,7 +7,6 @@ two searcher subprocesses connected to it, and stops them afterwards.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
