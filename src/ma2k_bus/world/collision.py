@@ -84,6 +84,8 @@ class WristCentreModel:
             self._local = (float(rpu[0]), float(rpu[1]), abs(arm.joints[2].a) * float(rpu[2]),
                            self.mm_per_unit * float(rpu[0] + rpu[1]), arm.joints[0].d)
         self._scalar = self._make_scalar()
+        if self._scalar is not None:  # the plain-Python function itself: one call less per point
+            self.clearance_point = self._scalar  # type: ignore[method-assign]
 
     def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
         """Wrist-centre positions (N, 3) mm of configurations in reference units."""
@@ -277,7 +279,7 @@ class CertifiedMotionValidator:
 def _rows(points: object) -> list[list[float]]:
     """(N, 3) points as a list of lists of floats (lists pass through cheaply)."""
     if isinstance(points, list):
-        return [[float(c) for c in p] for p in points]
+        return points  # type: ignore[return-value]  # the search's tuples of ints serve as they are
     return np.asarray(points, dtype=np.float64).reshape(-1, 3).tolist()
 
 
@@ -286,5 +288,5 @@ def _values(values: object, m: int) -> list[float]:
     if values is None:
         return [math.nan] * m
     if isinstance(values, list):
-        return [float(v) for v in values]
+        return list(values)
     return np.asarray(values, dtype=np.float64).reshape(m).tolist()
