@@ -16,7 +16,7 @@ from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, to_units
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
-from ma2k_bus.world.geometry import Box, World
+from ma2k_bus.world.geometry import World, hollow_box
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
 #: The seed's sequential counts (nodes generated, best heuristic C; thesis §6.4.3, §9.4).
@@ -85,21 +85,8 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     start_q = ik_nearest(arm, sc.start, arm.units_to_rad(np.array(arm.park_units))).q
     goal_q = ik_nearest(arm, sc.goal, start_q).q
     start_u, goal_u = to_units(arm, start_q), to_units(arm, goal_q)
-    g = np.array([sc.goal.x, sc.goal.y, sc.goal.z])
-    inner, wall = 60.0, 20.0
-    shell = []
-    for axis in range(3):
-        for side in (-1, 1):
-            lo = g - inner - wall
-            hi = g + inner + wall
-            if side < 0:
-                hi = hi.copy()
-                hi[axis] = g[axis] - inner
-            else:
-                lo = lo.copy()
-                lo[axis] = g[axis] + inner
-            shell.append(Box(name=f"shell{axis}{side:+d}", lo=tuple(lo), hi=tuple(hi)))
-    world = World(boxes=tuple(shell) + sc.world.boxes, floor_clearance=sc.world.floor_clearance)
+    shell = hollow_box("shell", [sc.goal.x, sc.goal.y, sc.goal.z], inner=60.0, thickness=20.0)
+    world = World(boxes=shell + sc.world.boxes, floor_clearance=sc.world.floor_clearance)
     states = WristCentreModel(arm, world)
     motions = CertifiedMotionValidator(states)
     config = SearchConfig(step=sc.step, k1=1.0, k2=100.0, max_nodes=nodes)

@@ -87,21 +87,8 @@ def empty_world() -> BoxWorld:
 def shell(center: ArrayLike, inner: float, thickness: float) -> list[tuple[NDArray, NDArray]]:
     """Six slabs forming a closed hollow cube around ``center``: the cavity is the open
     cube of half-side ``inner``, the walls are ``thickness`` thick."""
-    c = np.asarray(center, dtype=np.float64)
-    r_in, r_out = inner, inner + thickness
-    boxes = []
-    for axis in range(3):
-        for sign in (-1, 1):
-            lo = c - r_out
-            hi = c + r_out
-            if sign < 0:
-                hi = hi.copy()
-                hi[axis] = c[axis] - r_in
-            else:
-                lo = lo.copy()
-                lo[axis] = c[axis] + r_in
-            boxes.append((lo, hi))
-    return boxes
+    from ma2k_bus.world.geometry import hollow_box
+    return [(np.array(b.lo), np.array(b.hi)) for b in hollow_box("shell", center, inner, thickness)]
 
 
 def random_box_world(rng: np.random.Generator, units_max: int, n_boxes: int,

@@ -682,3 +682,19 @@ def test_certified_rejects_a_start_in_collision(model: WristCentreModel, arm: Ar
 def test_certified_min_piece_must_be_small_and_positive(model: WristCentreModel, min_piece: float) -> None:
     with pytest.raises(ConfigError, match="min_piece"):
         CertifiedMotionValidator(model, min_piece=min_piece)
+
+
+def test_hollow_box_seals_its_cavity() -> None:
+    from ma2k_bus.world.geometry import hollow_box
+    world = World(boxes=hollow_box("s", (0.0, 0.0, 500.0), inner=10.0, thickness=5.0))
+    inside = np.array([[0.0, 0.0, 500.0], [9.9, -9.9, 509.9]])
+    walls = np.array([[12.0, 0.0, 500.0], [0.0, -14.0, 500.0], [0.0, 0.0, 487.0]])
+    outside = np.array([[16.0, 0.0, 500.0], [0.0, 0.0, 520.0]])
+    assert not world.forbidden(inside).any()
+    assert world.forbidden(walls).all()
+    assert not world.forbidden(outside).any()
+    # every straight way out of the cavity crosses a wall
+    directions = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1, 1]])
+    for d in directions:
+        ray = np.array([0.0, 0.0, 500.0]) + np.outer(np.linspace(0, 30, 301), d)
+        assert world.forbidden(ray).any()

@@ -75,3 +75,21 @@ class World:
             if box.contains(p):
                 return box.name
         return None
+
+
+def hollow_box(name: str, center: ArrayLike, inner: float, thickness: float) -> tuple[Box, ...]:
+    """Six slabs forming a closed hollow cube around ``center``: the cavity is the open cube
+    of half-side ``inner``, the walls ``thickness`` thick. Whatever is inside cannot get out
+    (a goal sealed in it is unreachable)."""
+    c = np.asarray(center, dtype=np.float64).reshape(3)
+    slabs = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            lo = c - inner - thickness
+            hi = c + inner + thickness
+            if sign < 0:
+                hi[axis] = c[axis] - inner
+            else:
+                lo[axis] = c[axis] + inner
+            slabs.append(Box(name=f"{name}{axis}{sign:+d}", lo=tuple(lo.tolist()), hi=tuple(hi.tolist())))
+    return tuple(slabs)
