@@ -103,10 +103,11 @@ def test_hold_stops_within_a_tick_and_resume_finishes(rig: Rig) -> None:
     held_at = rig.clock.now()
     assert reply.state == "holding"
     # by the time the hold is answered the references are where the arm is: the errors
-    # the controller reports at its next tick (20 ms) are those of an arm standing still
+    # the controller reports at its next tick (20 ms) are at most the one tick the waist
+    # could still travel at full speed (166 units/s × 20 ms = 3.3 units) plus rounding
     time.sleep(0.025)
     a = rig.cmd(command="status")
-    assert a.state == "holding" and max(abs(e) for e in a.errors) <= 3, a
+    assert a.state == "holding" and max(abs(e) for e in a.errors) <= 5, a
     time.sleep(0.5)
     b = rig.cmd(command="status")
     assert abs(b.positions[0] - a.positions[0]) <= 3 and b.progress == a.progress
