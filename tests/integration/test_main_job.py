@@ -26,7 +26,19 @@ def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> Non
     assert (tmp_path / "one-wall.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "executed on robot" in done.stdout
     # nothing left running: no searcher or daemon of ours outlives the command
-    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    leftovers = [l for l in ps.splitlines()
-                 if "ma2k_bus.cli" in l and ("searcher --id spawned-" in l or " robotd " in l)]
+    leftovers = [line for line in _command_lines()
+                 if "ma2k_bus.cli" in line and ("searcher --id spawned-" in line or " robotd " in line)]
     assert not leftovers, leftovers
+
+
+def _command_lines() -> list[str]:
+    """Every running process's command line (from /proc: no ps needed)."""
+    lines = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                raw = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            lines.append(raw.replace(b"\0", b" ").decode(errors="replace"))
+    return lines
