@@ -97,6 +97,10 @@ def parser() -> argparse.ArgumentParser:
     _add_plan(sub)
     _add_bench(sub)
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    sw = sub.add_parser("sweep", help="the seed's parameter studies: CSV and PNG figures")
+    sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files")
+    sw.add_argument("--scenario", default="one-wall")
+    sw.add_argument("--quick", action="store_true", help="a small grid (a smoke run)")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
     srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
@@ -399,6 +403,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_bench(args)
         if args.command == "searcher":
             return cmd_searcher(args)
+        if args.command == "sweep":
+            from ma2k_bus.sweep import QUICK, Grid, sweep
+            for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
+                print(path)
+            return 0
         if args.command == "router":
             return cmd_router(args)
         if args.command == "record":

@@ -1,0 +1,148 @@
+"""``ma2k sweep``: the seed's parameter studies (thesis §6.4, §9), in lockstep (reproducible).
+
+Each study writes a CSV (one row per run) and a PNG figure into the output folder:
+
+- ``sequential_k1_k2``: sequential nodes generated and effective branching factor over a
+  K1 × K2 grid (seed figs 6.4, 6.5);
+- ``parallel_k1_k5``: the larger side's nodes over K1 × K5, bidirectional lockstep with the
+  seed's heuristic B (fig 9.1);
+- ``parallel_k3_k4``: both parallelisation factors, path length and nodes over K3 × K4
+  (figs 9.2–9.5).
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ma2k_bus.arm.model import load_arm
+from ma2k_bus.errors import ConfigError
+from ma2k_bus.planner import PlanOptions, plan, plan_bidirectional
+from ma2k_bus.world.scenario import load_scenario
+
+
+@dataclass(frozen=True, kw_only=True)
+class Grid:
+    """The values each study sweeps."""
+
+    k1: tuple[float, ...] = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+    k2: tuple[float, ...] = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+    k5: tuple[int, ...] = (2, 3, 4, 5)
+    k3: tuple[float, ...] = (1.0, 10.0, 100.0)
+    k4: tuple[float, ...] = (1.0, 10.0, 100.0)
+    max_nodes: int = 100_000
+
+
+QUICK = Grid(k1=(1.0, 100.0), k2=(1.0, 100.0), k5=(2, 4), k3=(1.0, 100.0), k4=(1.0, 100.0),
+             max_nodes=20_000)
+
+
+def _bar(done: int, total: int, label: str) -> None:
+    width = 30
+    filled = int(width * done / total) if total else width
+    sys.stderr.write(f"\r  {label:18} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _heatmaps(path: Path, rows: list[dict[str, Any]], x: str, y: str, values: Sequence[str],
+              title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    xs = sorted({r[x] for r in rows})
+    ys = sorted({r[y] for r in rows})
+    fig, axes = plt.subplots(1, len(values), figsize=(5.5 * len(values), 4.5), squeeze=False)
+    for ax, value in zip(axes[0], values):
+        grid = np.full((len(ys), len(xs)), np.nan)
+        for r in rows:
+            if r[value] is not None and r[value] != "":
+                grid[ys.index(r[y]), xs.index(r[x])] = float(r[value])
+        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+        ax.set(xlabel=x.upper(), ylabel=y.upper(), title=value.replace("_", " "))
+        for (i, j), v in np.ndenumerate(grid):
+            if not np.isnan(v):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="w", fontsize=7)
+        fig.colorbar(im, ax=ax)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
+          progress: Callable[[int, int, str], None] | None = _bar) -> dict[str, Path]:
+    """Run the three studies on ``scenario``; returns the files written."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise ConfigError("ma2k sweep draws figures: pip install 'ma2k_bus[plot]'") from exc
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    arm = load_arm()
+    sc = load_scenario(scenario)
+    written: dict[str, Path] = {}
+    tick = progress or (lambda done, total, label: None)
+
+    rows: list[dict[str, Any]] = []
+    runs = [(k1, k2) for k1 in grid.k1 for k2 in grid.k2]
+    for i, (k1, k2) in enumerate(runs):
+        r = plan(sc, arm=arm, options=PlanOptions(k1=k1, k2=k2, max_nodes=grid.max_nodes))
+        rows.append({"k1": k1, "k2": k2, "status": r.status.value, "nodes": r.stats.nodes_generated,
+                     "branching_factor": r.stats.branching_factor, "path_length": r.stats.path_length})
+        tick(i + 1, len(runs), "sequential K1×K2")
+    written["sequential_k1_k2.csv"] = folder / "sequential_k1_k2.csv"
+    _write_csv(written["sequential_k1_k2.csv"], rows)
+    written["sequential_k1_k2.png"] = folder / "sequential_k1_k2.png"
+    _heatmaps(written["sequential_k1_k2.png"], rows, "k2", "k1", ("nodes", "branching_factor"),
+              f"{scenario}: sequential search (seed figs 6.4, 6.5)")
+
+    rows = []
+    runs5 = [(k1, k5) for k1 in grid.k1 for k5 in grid.k5]
+    for i, (k1, k5) in enumerate(runs5):
+        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=k1, k2=100.0, max_nodes=grid.max_nodes),
+                               k3=1.0, k4=100.0, k5=k5)
+        e = r.extra
+        rows.append({"k1": k1, "k5": k5, "status": r.status.value,
+                     "nodes_max": max(e.get("nodes_x", 0), e.get("nodes_y", 0)) if e else None})
+        tick(i + 1, len(runs5), "parallel K1×K5")
+    written["parallel_k1_k5.csv"] = folder / "parallel_k1_k5.csv"
+    _write_csv(written["parallel_k1_k5.csv"], rows)
+    written["parallel_k1_k5.png"] = folder / "parallel_k1_k5.png"
+    _heatmaps(written["parallel_k1_k5.png"], rows, "k5", "k1", ("nodes_max",),
+              f"{scenario}: bidirectional, larger side's nodes (seed fig 9.1)")
+
+    rows = []
+    runs34 = [(k3, k4) for k3 in grid.k3 for k4 in grid.k4]
+    for i, (k3, k4) in enumerate(runs34):
+        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes),
+                               k3=k3, k4=k4, k5=4)
+        e = r.extra
+        rows.append({"k3": k3, "k4": k4, "status": r.status.value,
+                     "nodes_max": max(e.get("nodes_x", 0), e.get("nodes_y", 0)) if e else None,
+                     "path_length": r.stats.path_length,
+                     "parallelisation_computational": e.get("parallelisation_computational"),
+                     "parallelisation_longitudinal": e.get("parallelisation_longitudinal")})
+        tick(i + 1, len(runs34), "parallel K3×K4")
+    written["parallel_k3_k4.csv"] = folder / "parallel_k3_k4.csv"
+    _write_csv(written["parallel_k3_k4.csv"], rows)
+    written["parallel_k3_k4.png"] = folder / "parallel_k3_k4.png"
+    _heatmaps(written["parallel_k3_k4.png"], rows, "k4", "k3",
+              ("parallelisation_computational", "parallelisation_longitudinal", "path_length", "nodes_max"),
+              f"{scenario}: bidirectional over K3 and K4 (seed figs 9.2–9.5)")
+    return written
