@@ -13,6 +13,7 @@ Each study writes a CSV (one row per run) and a PNG figure into the output folde
 from __future__ import annotations
 
 import csv
+import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -88,10 +89,8 @@ def _heatmaps(path: Path, rows: list[dict[str, Any]], x: str, y: str, values: Se
 def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
           progress: Callable[[int, int, str], None] | None = _bar) -> dict[str, Path]:
     """Run the three studies on ``scenario``; returns the files written."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError as exc:
-        raise ConfigError("ma2k sweep draws figures: pip install 'ma2k_bus[plot]'") from exc
+    if importlib.util.find_spec("matplotlib") is None:
+        raise ConfigError("ma2k sweep draws figures: pip install 'ma2k_bus[plot]'")
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     arm = load_arm()
