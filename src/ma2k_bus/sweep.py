@@ -7,7 +7,11 @@ Each study writes a CSV (one row per run) and a PNG figure into the output folde
 - ``parallel_k1_k5``: the larger side's nodes over K1 × K5, bidirectional lockstep with the
   seed's heuristic B (fig 9.1);
 - ``parallel_k3_k4``: both parallelisation factors, path length and nodes over K3 × K4
-  (figs 9.2–9.5).
+  (figs 9.2–9.5);
+- ``trees``: the sequential exploration tree after 10, 60, 90 and 1000 expansions with
+  heuristics A, B and C, in C-space and as wrist centres in the workspace (figs 6.7–6.10);
+- ``heuristics``: per workspace, the sequential C run and the bidirectional A/B/C runs
+  with their speedups (the tables of §9.4).
 """
 
 from __future__ import annotations
@@ -144,4 +148,89 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     _heatmaps(written["parallel_k3_k4.png"], rows, "k4", "k3",
               ("parallelisation_computational", "parallelisation_longitudinal", "path_length", "nodes_max"),
               f"{scenario}: bidirectional over K3 and K4 (seed figs 9.2–9.5)")
+    written.update(_trees(folder, sc, arm, tick))
+    written.update(_heuristic_tables(folder, arm, tick, grid.max_nodes))
     return written
+
+
+EXPANSIONS = (10, 60, 90, 1000)
+
+
+def _trees(folder: Path, sc: Any, arm: Any, tick: Callable[[int, int, str], None]) -> dict[str, Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ma2k_bus.planner import HEURISTICS, Task, prepare
+    from ma2k_bus.search import Tree
+    rows: list[dict[str, Any]] = []
+    fig, axes = plt.subplots(2 * len(HEURISTICS), len(EXPANSIONS), figsize=(4 * len(EXPANSIONS), 6.5 * len(HEURISTICS)))
+    done = 0
+    for h_i, (label, (k1, k2)) in enumerate(HEURISTICS.items()):
+        task = prepare(sc, arm=arm, options=PlanOptions(k1=k1, k2=k2))
+        assert isinstance(task, Task)
+        tree = Tree(task.start_units[:3], task.goal_units[:3], task.config, task.states.clearance,
+                    task.motions.free)
+        expanded = 0
+        for e_i, target in enumerate(EXPANSIONS):
+            while expanded < target:
+                node = tree.pop_best()
+                if node is None or tree.reaches_target(node):
+                    break
+                tree.expand(node)
+                expanded += 1
+            pts = tree.coords_array()
+            parents = np.array(tree.parent)
+            depth = np.array(tree.depth, dtype=float)
+            wc = task.states.wrist_centres(pts)
+            rows += [{"heuristic": label, "expansions": target, "node": i, "waist": int(p[0]),
+                      "shoulder": int(p[1]), "elbow": int(p[2]), "parent": int(parents[i]),
+                      "depth": int(depth[i])} for i, p in enumerate(pts.astype(int).tolist())]
+            for row, (xs, ys, names) in enumerate(((pts[:, 0], pts[:, 1], ("waist", "shoulder")),
+                                                   (wc[:, 0], wc[:, 2], ("x (mm)", "z (mm)")))):
+                ax = axes[2 * h_i + row, e_i]
+                for i, p in enumerate(parents.tolist()):
+                    if p >= 0:
+                        ax.plot([xs[p], xs[i]], [ys[p], ys[i]], color="0.75", lw=0.5)
+                ax.scatter(xs, ys, c=depth / max(1.0, depth.max()), s=4, cmap="viridis")
+                ax.set(title=f"{label}: {expanded} expansions, max depth {int(depth.max())}",
+                       xlabel=names[0], ylabel=names[1])
+            done += 1
+            tick(done, len(HEURISTICS) * len(EXPANSIONS), "trees")
+    fig.suptitle(f"{sc.name}: exploration trees (seed figs 6.7–6.10); colour = relative depth")
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
+    out = {"trees.csv": folder / "trees.csv", "trees.png": folder / "trees.png"}
+    fig.savefig(out["trees.png"], dpi=80)
+    plt.close(fig)
+    _write_csv(out["trees.csv"], rows)
+    return out
+
+
+def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], None],
+                      max_nodes: int) -> dict[str, Path]:
+    from ma2k_bus.bench import SEED_PARALLEL, SEED_SEQUENTIAL_C
+    from ma2k_bus.planner import BI_HEURISTICS
+    from ma2k_bus.world.scenario import SHIPPED
+    rows: list[dict[str, Any]] = []
+    total, done = len(SHIPPED) * (1 + len(BI_HEURISTICS)), 0
+    for name in SHIPPED:
+        sc = load_scenario(name)
+        seq = plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes))
+        rows.append({"workspace": name, "run": "sequential C", "nodes": seq.stats.nodes_generated,
+                     "speedup": 1.0, "path_length": seq.stats.path_length,
+                     "seed_nodes": SEED_SEQUENTIAL_C[name]})
+        done += 1
+        tick(done, total, "A/B/C tables")
+        for label, (k3, k4) in BI_HEURISTICS.items():
+            r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes),
+                                   k3=k3, k4=k4, k5=4)
+            biggest = max(r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0))
+            rows.append({"workspace": name, "run": f"bidirectional {label}", "nodes": biggest,
+                         "speedup": seq.stats.nodes_generated / biggest if biggest else None,
+                         "path_length": r.stats.path_length, "seed_nodes": SEED_PARALLEL[name][label]})
+            done += 1
+            tick(done, total, "A/B/C tables")
+    path = folder / "heuristics.csv"
+    _write_csv(path, rows)
+    return {"heuristics.csv": path}

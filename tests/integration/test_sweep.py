@@ -9,8 +9,12 @@ from ma2k_bus.sweep import QUICK, sweep
 
 def test_quick_sweep_writes_every_study(tmp_path) -> None:
     files = sweep(tmp_path, grid=QUICK, progress=None)
-    assert set(files) == {f"{s}.{ext}" for s in ("sequential_k1_k2", "parallel_k1_k5", "parallel_k3_k4")
-                          for ext in ("csv", "png")}
+    assert set(files) == {f"{s}.{ext}" for s in ("sequential_k1_k2", "parallel_k1_k5", "parallel_k3_k4",
+                                                 "trees") for ext in ("csv", "png")} | {"heuristics.csv"}
+    trees = list(csv.DictReader((tmp_path / "trees.csv").open()))
+    assert {r["expansions"] for r in trees} == {"10", "60", "90", "1000"}
+    table = list(csv.DictReader((tmp_path / "heuristics.csv").open()))
+    assert len(table) == 3 * 4 and all(r["seed_nodes"] for r in table)
     for name, path in files.items():
         if name.endswith(".png"):
             assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
