@@ -334,3 +334,105 @@ def controller(*, scenarios: tuple[str, ...] = SHIPPED) -> list[dict[str, Any]]:
                      "final_error_units": int(np.abs(np.array(final) - result.micro_steps[-1]).max()),
                      "violations": sim.violations})
     return rows
+
+
+def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s: float = 10.0,
+            repeats: int = 3) -> list[dict[str, Any]]:
+    """Our planners beside OMPL's RRTConnect with path simplification, in one run, on the
+    same scenarios and the same collision check.
+
+    OMPL gets our wrist-centre state check (the clearance's sign) and checks motions by
+    sampling at 0.5 reference units; its simplified path is then checked again with our
+    exact motion check (``valid`` in the rows). Path cost is in micro-steps at the
+    scenario's amplitude: each segment of OMPL's path costs ``ceil(Chebyshev / step)``.
+    OMPL runs ``seeds`` times from one fixed seed (its generator is seeded once, so the
+    whole run repeats); ours are deterministic and timed ``repeats`` times. Needs ``pip install 'ma2k_bus[ompl]'``.
+    """
+    import math
+    import statistics
+
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError as exc:
+        from ma2k_bus.errors import ConfigError
+        raise ConfigError("the OMPL comparison needs OMPL: pip install 'ma2k_bus[ompl]'") from exc
+    from ma2k_bus.planner import Task, plan_bidirectional, prepare
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(1)  # once, before OMPL draws anything: the run's seeds follow from it
+    arm = load_arm()
+    rows: list[dict[str, Any]] = []
+    for name in scenarios:
+        sc = load_scenario(name)
+        task = prepare(sc, arm=arm)
+        assert isinstance(task, Task)
+        step = task.config.step
+        check = task.states.clearance_point
+        space = ob.RealVectorStateSpace(3)
+        bounds = ob.RealVectorBounds(3)
+        bounds.setLow(0.0)
+        bounds.setHigh(float(arm.units_max))
+        space.setBounds(bounds)
+        times, costs, valid, solved = [], [], 0, 0
+        for _ in range(seeds):
+            ss = og.SimpleSetup(space)
+            ss.setStateValidityChecker(lambda s: check([s[0], s[1], s[2]]) >= 0)
+            si = ss.getSpaceInformation()
+            si.setStateValidityCheckingResolution(0.5 / space.getMaximumExtent())
+            start, goal = space.allocState(), space.allocState()
+            for k in range(3):
+                start[k] = float(task.start_units[k])
+                goal[k] = float(task.goal_units[k])
+            ss.setStartAndGoalStates(start, goal, 0.5)
+            ss.setPlanner(og.RRTConnect(si))
+            t0 = time.perf_counter()
+            ok = bool(ss.solve(timeout_s)) and ss.haveExactSolutionPath()
+            if ok:
+                ss.simplifySolution()
+            elapsed = time.perf_counter() - t0
+            if not ok:
+                continue
+            solved += 1
+            times.append(elapsed)
+            path = ss.getSolutionPath()
+            pts = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
+            costs.append(sum(math.ceil(float(np.abs(b - a).max()) / step) for a, b in zip(pts[:-1], pts[1:])))
+            valid += int(task.motions.free(pts[:-1], pts[1:]).all())
+        rows.append({"scenario": name, "planner": "OMPL RRTConnect + simplify", "runs": seeds,
+                     "success_rate": solved / seeds, "median_time_ms": statistics.median(times) * 1000 if times else None,
+                     "median_cost_micro_steps": statistics.median(costs) if costs else None,
+                     "valid_exact": valid / seeds})
+        ours = [("ours, sequential (K1 = 1, K2 = 100)",
+                 lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
+                ("ours, bidirectional B, lockstep",
+                 lambda: plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0),
+                                            k3=1.0, k4=100.0, k5=4))]
+        for label, run in ours:
+            results = [run() for _ in range(repeats)]
+            r = results[0]
+            rows.append({"scenario": name, "planner": label, "runs": repeats,
+                         "success_rate": float(r.solved),
+                         "median_time_ms": statistics.median(x.stats.wall_time_s for x in results) * 1000,
+                         "median_cost_micro_steps": len(r.micro_steps) - 1 if r.solved else None,
+                         "valid_exact": float(r.solved)})
+    return rows
+
+
+def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
+    head = f"{'scenario':16} {'planner':38} {'success':>7} {'median ms':>10} {'cost':>6} {'time/OMPL':>9} {'cost/OMPL':>9}"
+    lines = [head, "-" * len(head)]
+    base: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r["planner"].startswith("OMPL"):
+            base[r["scenario"]] = r
+    for r in rows:
+        b = base.get(r["scenario"], {})
+        tr = (r["median_time_ms"] / b["median_time_ms"]) if r["median_time_ms"] and b.get("median_time_ms") else None
+        cr = (r["median_cost_micro_steps"] / b["median_cost_micro_steps"]) \
+            if r["median_cost_micro_steps"] and b.get("median_cost_micro_steps") else None
+        f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        lines.append(f"{r['scenario']:16} {r['planner']:38} {r['success_rate']:>7.2f} "
+                     f"{f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
+                     f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>9}")
+    return "\n".join(lines)

@@ -56,7 +56,10 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="benchmarks")
-    which = p.add_subparsers(dest="which", required=True)
+    p.add_argument("--vs", choices=("ompl",), help="compare with OMPL's RRTConnect (needs the ompl extra)")
+    p.add_argument("--seeds", type=int, default=10, help="with --vs ompl: OMPL runs per scenario")
+    p.add_argument("--json", action="store_true", help="with --vs ompl: one JSON object per line")
+    which = p.add_subparsers(dest="which")
     s = which.add_parser("sequential", help="scenarios × heuristics A/B/C, and the repeat tolerance")
     s.add_argument("--json", action="store_true", help="one JSON object per line")
     s.add_argument("--scenario", action="append", help="limit to these scenarios")
@@ -245,6 +248,18 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from ma2k_bus import bench
+    if args.vs == "ompl":
+        rows = bench.vs_ompl(seeds=args.seeds)
+        if args.json:
+            for row in rows:
+                print(json.dumps(row))
+        else:
+            print(bench.format_vs_ompl(rows))
+        return 0
+    if args.which is None:
+        print("ma2k bench: say which benchmark (sequential, memory, distributed, controller, report) "
+              "or --vs ompl", file=sys.stderr)
+        return 2
     if args.which == "sequential":
         rows = bench.sequential(scenarios=tuple(args.scenario or SHIPPED), repeats=args.repeats)
         if args.json:
