@@ -104,6 +104,9 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files")
     sw.add_argument("--scenario", default="one-wall")
     sw.add_argument("--quick", action="store_true", help="a small grid (a smoke run)")
+    res = sub.add_parser("results", help="run the studies and the OMPL comparison, write docs/RESULTS.md")
+    res.add_argument("--docs", default="docs", help="where RESULTS.md and results/ go")
+    res.add_argument("--quick", action="store_true", help="small grids and few seeds (a smoke run)")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
     srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
@@ -418,6 +421,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_bench(args)
         if args.command == "searcher":
             return cmd_searcher(args)
+        if args.command == "results":
+            from ma2k_bus.results import write_results
+            print(write_results(args.docs, quick=args.quick,
+                                command="ma2k results" + (" --quick" if args.quick else "")))
+            return 0
         if args.command == "sweep":
             from ma2k_bus.sweep import QUICK, Grid, sweep
             for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
