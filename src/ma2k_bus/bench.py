@@ -420,7 +420,8 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
 
 
 def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
-    head = f"{'scenario':16} {'planner':38} {'success':>7} {'median ms':>10} {'cost':>6} {'time/OMPL':>9} {'cost/OMPL':>9}"
+    head = (f"{'scenario':16} {'planner':38} {'success':>7} {'valid':>5} {'median ms':>10} {'cost':>6} "
+            f"{'time/OMPL':>9} {'cost/OMPL':>9}")
     lines = [head, "-" * len(head)]
     base: dict[str, dict[str, Any]] = {}
     for r in rows:
@@ -433,6 +434,6 @@ def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
             if r["median_cost_micro_steps"] and b.get("median_cost_micro_steps") else None
         f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
         lines.append(f"{r['scenario']:16} {r['planner']:38} {r['success_rate']:>7.2f} "
-                     f"{f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
+                     f"{r['valid_exact']:>5.2f} {f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
                      f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>9}")
     return "\n".join(lines)
