@@ -35,6 +35,9 @@ class BusOptions:
     config_file: a Zenoh json5 configuration; the options above are applied over it.
     mode: "client" (every process but the router) or "router".
     lease_s: link lease; a frozen peer is noticed after about this long.
+    connect_timeout_s: how long opening waits for the router; None waits for ever (what a
+        long-running process wants: start in any order), a number makes opening fail
+        after it (what a one-shot command wants: a clear error).
     """
 
     connect: tuple[str, ...] = ()
@@ -42,6 +45,7 @@ class BusOptions:
     config_file: str | None = None
     mode: str = "client"
     lease_s: float = 3.0
+    connect_timeout_s: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -66,8 +70,8 @@ def zenoh_config(options: BusOptions) -> zenoh.Config:
     settings: dict[str, Any] = {
         "mode": options.mode,
         "scouting/multicast/enabled": False,
-        "connect/timeout_ms": -1,
-        "connect/exit_on_failure": False,
+        "connect/timeout_ms": -1 if options.connect_timeout_s is None else int(options.connect_timeout_s * 1000),
+        "connect/exit_on_failure": options.connect_timeout_s is not None,
         "connect/retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2},
         "transport/link/tx/lease": int(options.lease_s * 1000),
     }
@@ -85,13 +89,16 @@ def zenoh_config(options: BusOptions) -> zenoh.Config:
 
 
 def open_session(options: BusOptions) -> zenoh.Session:
-    """Open a Zenoh session; :class:`ConfigError` when the configuration is refused."""
+    """Open a Zenoh session; :class:`ConfigError` when the configuration is refused or, with
+    a connect timeout, when no router answered in time."""
     try:
         return zenoh.open(zenoh_config(options))
     except ConfigError:
         raise
     except Exception as exc:
-        raise ConfigError(f"cannot open a Zenoh session: {exc}") from exc
+        where = ", ".join(options.connect) or "the configured endpoints"
+        why = str(exc).split(" at /")[0]  # zenoh appends the Rust source location
+        raise ConfigError(f"cannot join the bus at {where}: {why}") from exc
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:

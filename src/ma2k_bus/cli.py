@@ -88,10 +88,12 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
     g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
 
 
-def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True) -> Any:
+def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
+                 connect_timeout_s: float | None = None) -> Any:
     from ma2k_bus.bus import DEFAULT_ENDPOINT, BusOptions
     connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
-    return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode)
+    return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode,
+                      connect_timeout_s=connect_timeout_s)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -166,7 +168,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     if args.distributed:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
-                                  bus=_bus_options(args), spawn=args.spawn,
+                                  bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
                                   timeout_s=args.timeout or 60.0)
         result = plan_distributed(scenario, options=options, distributed=dist)
@@ -222,7 +224,7 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
     import time as _time
     from ma2k_bus.bus import open_session
     from ma2k_bus.robotd.client import RobotRefused, execute, progress_bar
-    bus = open_session(_bus_options(args))
+    bus = open_session(_bus_options(args, connect_timeout_s=args.find_timeout))
     try:
         session = f"exec-{int(_time.time() * 1000) % 10**9}"
         deadline = _time.monotonic() + args.find_timeout
@@ -403,7 +405,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
     from ma2k_bus.record import replay
-    bus = open_session(_bus_options(args))
+    bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:

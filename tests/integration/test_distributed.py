@@ -202,3 +202,13 @@ def test_garbage_on_a_running_sessions_keys_is_dropped_and_counted(bus: Bus) -> 
     np.testing.assert_array_equal(r.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
     after = {sid: bus.status(sid).dropped for sid in ("sa", "sb")}
     assert sum(after.values()) - sum(before.values()) >= 6
+
+
+def test_no_router_is_a_clear_error_within_the_find_timeout() -> None:
+    port = free_tcp_endpoint()  # nothing listens there
+    t0 = time.monotonic()
+    done = subprocess.run(CLI + ["plan", "--scenario", "one-wall", "--distributed", "--connect", port,
+                                 "--find-timeout", "2"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert "cannot join the bus" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert time.monotonic() - t0 < 20
