@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ma2k_bus.arm.model import load_arm
-from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, to_units
+from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, speedup, to_units
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
@@ -244,10 +244,9 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
 
             def row(label: str, mode: str, placement: str, r: Any, wall: float) -> dict[str, Any]:
                 e = r.extra
-                biggest = max(e.get("nodes_x", 0), e.get("nodes_y", 0))
                 return {"scenario": name, "heuristic": label, "mode": mode, "placement": placement,
                         "status": r.status.value, "nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
-                        "speedup": seq.stats.nodes_generated / biggest if biggest else None,
+                        "speedup": speedup(seq.stats.nodes_generated, e.get("nodes_x", 0), e.get("nodes_y", 0)),
                         "path_length": r.stats.path_length, "micro_steps": len(r.micro_steps),
                         "parallelisation_computational": e.get("parallelisation_computational"),
                         "parallelisation_longitudinal": e.get("parallelisation_longitudinal"),
@@ -314,7 +313,7 @@ def controller(*, scenarios: tuple[str, ...] = SHIPPED) -> list[dict[str, Any]]:
         clock = VirtualClock()
         start = tuple(int(v) for v in result.micro_steps[0])
         sim = SimulatedController(arm=arm, clock=clock, start_units=start)
-        robot = Robot(sim, clock, park=arm.park_units)
+        robot = Robot(sim, clock, park=arm.park_units, max_speed=arm.max_speed_units_per_s().tolist())
         robot.init()
         worst = [0.0]
         tick = sim._tick

@@ -178,14 +178,12 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     else:
         result = plan(scenario, arm=arm, options=options)
     if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
-        from ma2k_bus.planner import bidirectional_extra
+        from ma2k_bus.planner import speedup
         sequential = plan(scenario, arm=arm, options=options)
         if sequential.solved:
-            result.extra.update(bidirectional_extra(
-                nodes_x=result.extra["nodes_x"], nodes_y=result.extra["nodes_y"],
-                half_x=0, half_y=0, sequential_nodes=sequential.stats.nodes_generated)
-                | {k: result.extra[k] for k in ("parallelisation_computational",
-                                                 "parallelisation_longitudinal")})
+            t = sequential.stats.nodes_generated
+            result.extra.update(sequential_nodes=t, speedup=speedup(t, result.extra["nodes_x"],
+                                                                    result.extra["nodes_y"]))
     code = _execute(args, result) if args.execute and result.solved else 0
     if args.json:
         print(json.dumps(result.to_json()))
@@ -251,44 +249,35 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
     return 0
 
 
+def _emit(rows: list[dict[str, Any]], as_json: bool, table: Any) -> int:
+    """Print benchmark rows: one JSON object per line, or ``table(rows)``."""
+    if as_json:
+        for row in rows:
+            print(json.dumps(row))
+    else:
+        print(table(rows))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from ma2k_bus import bench
     if args.vs == "ompl":
-        rows = bench.vs_ompl(seeds=args.seeds)
-        if args.json:
-            for row in rows:
-                print(json.dumps(row))
-        else:
-            print(bench.format_vs_ompl(rows))
-        return 0
+        return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
     if args.which is None:
         print("ma2k bench: say which benchmark (sequential, memory, distributed, controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
     if args.which == "sequential":
-        rows = bench.sequential(scenarios=tuple(args.scenario or SHIPPED), repeats=args.repeats)
-        if args.json:
-            for row in rows:
-                print(json.dumps(row))
-        else:
-            print(bench.format_sequential(rows))
-        return 0
+        return _emit(bench.sequential(scenarios=tuple(args.scenario or SHIPPED), repeats=args.repeats),
+                     args.json, bench.format_sequential)
     if args.which == "controller":
-        for row in bench.controller():
-            if args.json:
-                print(json.dumps(row))
-            else:
-                print("  ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
-        return 0
+        return _emit(bench.controller(), args.json, lambda rows: "\n".join(
+            "  ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items())
+            for row in rows))
     if args.which == "distributed":
-        rows = bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
-                                 processes=not args.in_process_only, repeats=args.repeats)
-        if args.json:
-            for row in rows:
-                print(json.dumps(row))
-        else:
-            print(bench.format_distributed(rows))
-        return 0
+        return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
+                                       processes=not args.in_process_only, repeats=args.repeats),
+                     args.json, bench.format_distributed)
     if args.which == "report":
         rows = bench.sequential()
         proc = subprocess.run([sys.executable, "-m", "ma2k_bus.cli", "bench", "memory", "--in-process",

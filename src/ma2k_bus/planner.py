@@ -188,21 +188,22 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
                       extra=dict(extra or {}))
 
 
-def bidirectional_extra(*, nodes_x: int, nodes_y: int, half_x: int, half_y: int,
-                        sequential_nodes: int | None = None) -> dict[str, Any]:
-    """The bidirectional statistics: nodes per side, the two parallelisation factors and,
-    given the sequential search's node count on the same task, the speedup
-    ``T_sequential / max(nodes_x, nodes_y)`` (the time of a parallel run goes with the
-    larger side). ``half_x``/``half_y`` are the half paths' node counts."""
+def speedup(sequential_nodes: int, nodes_x: int, nodes_y: int) -> float | None:
+    """``T_sequential / max(nodes_x, nodes_y)``: the time of a parallel run goes with its
+    larger side. None when neither side generated anything."""
+    biggest = max(nodes_x, nodes_y)
+    return sequential_nodes / biggest if biggest else None
+
+
+def bidirectional_extra(*, nodes_x: int, nodes_y: int, half_x: int, half_y: int) -> dict[str, Any]:
+    """The bidirectional statistics: nodes per side and the two parallelisation factors;
+    ``half_x``/``half_y`` are the half paths' node counts."""
     from ma2k_bus.search.outcome import parallelisation_factors
     computational, longitudinal = parallelisation_factors(nodes_x, nodes_y, max(0, half_x - 1),
                                                           max(0, half_y - 1))
     out: dict[str, Any] = {"nodes_x": nodes_x, "nodes_y": nodes_y,
                            "parallelisation_computational": computational,
                            "parallelisation_longitudinal": longitudinal}
-    if sequential_nodes is not None:
-        out["sequential_nodes"] = sequential_nodes
-        out["speedup"] = sequential_nodes / max(1, nodes_x, nodes_y)
     return out
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 from ma2k_bus.arm.model import load_arm
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.planner import PlanOptions, plan, plan_bidirectional
+from ma2k_bus.planner import PlanOptions, plan, plan_bidirectional, speedup
 from ma2k_bus.world.scenario import load_scenario
 
 
@@ -227,7 +227,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
                                    k3=k3, k4=k4, k5=4)
             biggest = max(r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0))
             rows.append({"workspace": name, "run": f"bidirectional {label}", "nodes": biggest,
-                         "speedup": seq.stats.nodes_generated / biggest if biggest else None,
+                         "speedup": speedup(seq.stats.nodes_generated, r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0)),
                          "path_length": r.stats.path_length, "seed_nodes": SEED_PARALLEL[name][label]})
             done += 1
             tick(done, total, "A/B/C tables")

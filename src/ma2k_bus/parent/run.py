@@ -12,7 +12,7 @@ import subprocess
 import sys
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -220,5 +220,5 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
         return task.failed(status, f"{bad.role}: {bad.reason}", stats)
     path = join_halves(hx.path.astype(np.int64), hy.path.astype(np.int64))
     length = len(path) - 1
-    stats = SearchStats(**{**stats.__dict__, "path_length": length, "cost": float(task.config.step * length)})
+    stats = replace(stats, path_length=length, cost=float(task.config.step * length))
     return finish(task, path, stats, extra)

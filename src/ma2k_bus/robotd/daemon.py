@@ -78,7 +78,7 @@ class RobotDaemon:
             raise RobotBusy(f"robot {robot_id} is already owned by a running daemon")
         self.limits = limits
         self.motion_free = motion_free
-        self.robot = Robot(link, clock, park=park)
+        self.robot = Robot(link, clock, park=park, max_speed=limits.speed)
         self._lock = threading.RLock()
         self._wake = threading.Condition(self._lock)
         self.state = "idle"
@@ -232,7 +232,8 @@ class RobotDaemon:
         """Run a sequence; a hold (or a lost commander) stops it within a tick, since every
         wait of the robot layer goes through :class:`_HoldingClock`."""
         program, self._program = self._program, None
-        robot = Robot(self.robot.io.io.link, _HoldingClock(self, commander), park=self.robot.park_units)
+        robot = Robot(self.robot.io.io.link, _HoldingClock(self, commander), park=self.robot.park_units,
+                      max_speed=self.robot.max_speed)
         robot.io = self.robot.io  # the same I/O layer, so RAM sessions stay serialised
         try:
             done = robot.run_sequence(program)

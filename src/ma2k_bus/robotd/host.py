@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ma2k_bus.arm.model import load_arm
 from ma2k_bus.errors import Ma2kError, SequenceError
 from ma2k_bus.robotd.controller import (D_GAINS, DEFAULT_GAINS, ERRORS, I_GAINS, LATCH_A, LATCH_B,
                                         P_GAINS, POSITIONS, POWERS, REFS, SHARED_FLAG, TICK_S,
@@ -30,7 +31,6 @@ from ma2k_bus.sequence import Step
 
 UNITS_MAX = 999
 ARRIVED = 3            # units: a joint within this of its reference has arrived
-MAX_SPEED_UNITS = (166.0, 166.0, 166.0, 499.0, 499.0, 499.0)  # 45°/s and 90°/s in units
 
 
 class ControllerError(Ma2kError):
@@ -163,10 +163,14 @@ class Robot:
     """The robot layer: whole motions and sequences on a controller, paced by ``clock``."""
 
     def __init__(self, link: ControllerLink, clock: Clock, *, park: Sequence[int] = (500, 500, 167, 500, 500, 500),
-                 settle_timeout_s: float = 10.0) -> None:
+                 settle_timeout_s: float = 10.0, max_speed: Sequence[float] | None = None) -> None:
+        """``max_speed``: each joint's speed limit in units/s (default: the shipped arm
+        model's, 45°/s major and 90°/s minor)."""
         self.io = IoRobot(Io8255(link))
         self.clock = clock
         self.park_units = _six("park", park)
+        self.max_speed = tuple(max_speed) if max_speed is not None else \
+            tuple(float(v) for v in load_arm().max_speed_units_per_s())
         self.settle_timeout_s = settle_timeout_s
         self._outputs = 0
 
@@ -198,7 +202,7 @@ class Robot:
         target = _six("joints", joints)
         start = self.io.references()
         fraction = rate / 9.0
-        duration = max(abs(t - s) / (v * fraction) for s, t, v in zip(start, target, MAX_SPEED_UNITS))
+        duration = max(abs(t - s) / (v * fraction) for s, t, v in zip(start, target, self.max_speed))
         ticks = max(1, math.ceil(duration / TICK_S))
         t0 = self.clock.now()
         for k in range(1, ticks + 1):

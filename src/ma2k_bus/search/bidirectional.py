@@ -198,8 +198,6 @@ class Searcher(Tree):
         self._sent = 0          # nodes handed out so far
         self.round = 0
         self.meeting: Meeting | None = None
-        self.batches_received = 0
-        self.nodes_received = 0
         super().__init__(root, target, config.search, clearance, motion_free)
 
     # --- heuristic with the opposite tree ---------------------------------------------------
@@ -229,10 +227,8 @@ class Searcher(Tree):
     def receive(self, batch: NodeBatch) -> None:
         """Add the opposite side's new nodes; update every OPEN node's nearest opposite node
         against them, recompute h and reorder OPEN."""
-        self.batches_received += 1
         if not len(batch):
             return
-        self.nodes_received += len(batch)
         first_id = len(self.opposite)
         self.opposite.add(batch.coords, batch.g)
         status = np.frombuffer(self.status, dtype=np.uint8)
@@ -271,15 +267,16 @@ class Searcher(Tree):
         their Chebyshev distance and that node's g (as of the last batch received)."""
         return self.opposite.coords(self.opp_id[node]), self.opp_dist[node], self.opp_g[node]
 
-    def meets(self, node: int) -> tuple[int, int, int] | None:
-        """The opposite node ``node`` meets (within the meeting tolerance, free motion)."""
+    def meets(self, node: int) -> tuple[tuple[int, int, int], float] | None:
+        """The opposite node ``node`` meets (within the meeting tolerance, free motion) and
+        that node's g; None when it meets none."""
         q = self.coords(node)
-        oid, od, _ = self.opposite.nearest(q)
+        oid, od, og = self.opposite.nearest(q)
         if od > self.bi.meet:
             return None
         o = self.opposite.coords(oid)
         if o == q or self._arc_free(q, o, self.clear[node], math.nan):
-            return o
+            return o, og
         return None
 
     def run_round(self) -> Status | None:
@@ -291,12 +288,10 @@ class Searcher(Tree):
                 return Status.NO_PATH
             met = self.meets(node)
             if met is None and self.reaches_target(node):
-                met = self._target_t
+                met = (self._target_t, 0.0)  # the opposite root
             if met is not None:
-                oid, _, og = self.opposite.nearest(met)
-                self.meeting = Meeting(side=self.role, own=self.coords(node), opposite=met,
-                                       round=self.round, cost=self.config.step * self.depth[node] + og)
-                self._meeting_node = node
+                self.meeting = Meeting(side=self.role, own=self.coords(node), opposite=met[0],
+                                       round=self.round, cost=self.config.step * self.depth[node] + met[1])
                 return Status.SOLVED
             self.expand(node)
             if self.generated >= self.config.max_nodes:

@@ -37,6 +37,7 @@ from ma2k_bus.proto import (Announce, Error, HalfPath, Message, NodeBatch, PlanR
                             Termination, decode, encode, keys)
 from ma2k_bus.search import SearchConfig, Status
 from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y
+from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.geometry import Box, World
 
@@ -197,7 +198,7 @@ class PlanRun:
                     batch = self._next_batch(wait=lockstep)
                     if batch is None:
                         break
-                    core.receive(_core_batch(batch))
+                    core.receive(CoreBatch(batch.coords, batch.g))
                     if batch.final:
                         peer_last = batch
                         break
@@ -272,10 +273,6 @@ class PlanRun:
         except Exception as exc:  # the bus may be going away with the parent
             log.warning("could not send the half path: %s", exc)
 
-
-def _core_batch(batch: NodeBatch):  # type: ignore[no-untyped-def]
-    from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
-    return CoreBatch(batch.coords, batch.g)
 
 
 class SearcherService:
