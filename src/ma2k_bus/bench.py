@@ -343,7 +343,10 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
     OMPL gets our wrist-centre state check (the clearance's sign) and checks motions by
     sampling at 0.5 reference units; its simplified path is then checked again with our
     exact motion check (``valid`` in the rows). Path cost is in micro-steps at the
-    scenario's amplitude: each segment of OMPL's path costs ``ceil(Chebyshev / step)``.
+    scenario's amplitude, for every planner the same way: each segment of the C-space route
+    (OMPL's simplified path; our route, shortcut unless the row says otherwise) costs
+    ``ceil(Chebyshev / step)``. (The wrist's own change sets a floor on a plan's micro-steps
+    that no route changes; it is left out so that the routes are compared.)
     OMPL runs ``seeds`` times from one fixed seed (its generator is seeded once, so the
     whole run repeats); ours are deterministic and timed ``repeats`` times. Needs ``pip install 'ma2k_bus[ompl]'``.
     """
@@ -358,6 +361,7 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
         from ma2k_bus.errors import ConfigError
         raise ConfigError("the OMPL comparison needs OMPL: pip install 'ma2k_bus[ompl]'") from exc
     from ma2k_bus.planner import Task, plan_bidirectional, prepare
+    from ma2k_bus.search.shortcut import path_cost
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(1)  # once, before OMPL draws anything: the run's seeds follow from it
     arm = load_arm()
@@ -404,6 +408,8 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
                      "valid_exact": valid / seeds})
         ours = [("ours, sequential (K1 = 1, K2 = 100)",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
+                ("ours, sequential, without the shortcut",
+                 lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, shortcut=False))),
                 ("ours, bidirectional B, lockstep",
                  lambda: plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0),
                                             k3=1.0, k4=100.0, k5=4))]
@@ -413,13 +419,13 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
             rows.append({"scenario": name, "planner": label, "runs": repeats,
                          "success_rate": float(r.solved),
                          "median_time_ms": statistics.median(x.stats.wall_time_s for x in results) * 1000,
-                         "median_cost_micro_steps": len(r.micro_steps) - 1 if r.solved else None,
+                         "median_cost_micro_steps": path_cost(r.route, step) if r.solved else None,
                          "valid_exact": float(r.solved)})
     return rows
 
 
 def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'scenario':16} {'planner':38} {'success':>7} {'valid':>5} {'median ms':>10} {'cost':>6} "
+    head = (f"{'scenario':16} {'planner':40} {'success':>7} {'valid':>5} {'median ms':>10} {'cost':>6} "
             f"{'time/OMPL':>9} {'cost/OMPL':>9}")
     lines = [head, "-" * len(head)]
     base: dict[str, dict[str, Any]] = {}
@@ -432,7 +438,7 @@ def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
         cr = (r["median_cost_micro_steps"] / b["median_cost_micro_steps"]) \
             if r["median_cost_micro_steps"] and b.get("median_cost_micro_steps") else None
         f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
-        lines.append(f"{r['scenario']:16} {r['planner']:38} {r['success_rate']:>7.2f} "
+        lines.append(f"{r['scenario']:16} {r['planner']:40} {r['success_rate']:>7.2f} "
                      f"{r['valid_exact']:>5.2f} {f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
                      f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>9}")
     return "\n".join(lines)

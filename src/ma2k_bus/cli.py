@@ -31,6 +31,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeat-tol", type=int, help="repeat tolerance, units (default: step - 1)")
     p.add_argument("--max-nodes", type=int, default=1_000_000, help="limit on nodes generated")
     p.add_argument("--timeout", type=float, help="limit on planning time, seconds")
+    p.add_argument("--no-shortcut", dest="shortcut", action="store_false",
+                   help="follow the search's nodes (the seed's micro-steps) instead of the shortcut route")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
@@ -151,7 +153,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     k1, k2 = HEURISTICS[args.heuristic] if args.heuristic else (args.k1, args.k2)
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
-                          max_nodes=args.max_nodes, timeout_s=args.timeout)
+                          max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned

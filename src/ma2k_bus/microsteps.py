@@ -9,8 +9,9 @@ micro-steps, the *amplitude*; a planner's micro-steps never exceed it. Rules:
   leaves open) is split into equal parts, rounded to whole units — the very points
   (:func:`ma2k_bus.search.arc_points`) whose motions the search checked;
 - the wrist joints' total change is spread evenly over all micro-steps (rounded); when it
-  would need increments above the amplitude, more micro-steps are needed: ``refine="split"``
-  splits every arc further (smooth, but the new rounded points were not checked by the
+  would need increments above the amplitude, more micro-steps are needed, given one at a
+  time to the arc whose parts are longest (so the count is exactly what the wrist needs):
+  ``refine="split"`` splits those arcs further (smooth, but the new rounded points were not checked by the
   search, so the planner checks them), ``refine="hold"`` keeps the arm still at the path's
   nodes for the extra micro-steps while the wrist goes on (always as safe as the path);
 - the first micro-step is the start configuration and the last is the goal.
@@ -18,6 +19,7 @@ micro-steps, the *amplitude*; a planner's micro-steps never exceed it. Rules:
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -32,16 +34,33 @@ def _round(x: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.floor(x + 0.5).astype(np.int64)
 
 
-def _split(points: NDArray[np.int64], step: int, factor: int, refine: str) -> NDArray[np.int64]:
-    """Split each arc into ``max(factor, ceil(length / step))`` parts (length: Chebyshev);
-    with ``refine="hold"`` the parts beyond ``ceil(length / step)`` repeat the arc's end."""
+def _parts(points: NDArray[np.int64], step: int, needed: int) -> list[int]:
+    """How many micro-steps each arc gets: ``ceil(length / step)`` (length: Chebyshev), and,
+    when the wrist needs more than their sum, the extra ones one at a time to the arc whose
+    parts are then longest (ties to the earlier arc), so no arc gets more than it must."""
+    lengths = np.abs(np.diff(points, axis=0)).max(axis=1).tolist() if len(points) > 1 else []
+    parts = [max(1, -(-int(d) // step)) for d in lengths]
+    extra = needed - sum(parts)
+    if extra > 0 and parts:
+        heap = [(-lengths[k] / parts[k], k) for k in range(len(parts))]
+        heapq.heapify(heap)
+        for _ in range(extra):
+            _, k = heapq.heappop(heap)
+            parts[k] += 1
+            heapq.heappush(heap, (-lengths[k] / parts[k], k))
+    return parts
+
+
+def _split(points: NDArray[np.int64], step: int, needed: int, refine: str) -> NDArray[np.int64]:
+    """Split each arc into its :func:`_parts`; with ``refine="hold"`` the parts beyond
+    ``ceil(length / step)`` repeat the arc's end (the arm waits while the wrist goes on)."""
     out: list[tuple[int, ...]] = [tuple(int(v) for v in points[0])]
-    for a, b in zip(points[:-1].tolist(), points[1:].tolist()):
-        needed = max(1, -(-max(abs(x - y) for x, y in zip(a, b)) // step))
+    for a, b, n in zip(points[:-1].tolist(), points[1:].tolist(), _parts(points, step, needed)):
+        own = max(1, -(-max(abs(x - y) for x, y in zip(a, b)) // step))
         if refine == "split":
-            out += arc_points(tuple(a), tuple(b), step, max(factor, needed))
+            out += arc_points(tuple(a), tuple(b), step, n)
         else:
-            out += arc_points(tuple(a), tuple(b), step, needed) + [tuple(b)] * max(0, factor - needed)
+            out += arc_points(tuple(a), tuple(b), step, own) + [tuple(b)] * (n - own)
     return np.array(out, dtype=np.int64)
 
 
@@ -67,13 +86,8 @@ def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int, *
     needed = math.ceil(int(np.abs(wrist_delta).max()) / step) if wrist_delta.any() else 0
     if len(arm) == 1:  # the arm stays put: one arc of length 0 for the wrist to use
         arm = np.vstack([arm, arm])
-    factor = 1
-    while True:
-        joints = _split(arm, step, factor, refine)
-        n = len(joints) - 1
-        if n >= needed:
-            break
-        factor = math.ceil(needed / max(1, len(arm) - 1))
+    joints = _split(arm, step, needed, refine)
+    n = len(joints) - 1
     t = np.arange(n + 1, dtype=np.float64)[:, None] / max(n, 1)
     wrist = _round(start[3:] + wrist_delta * t)
     return np.hstack([joints, wrist])

@@ -20,6 +20,7 @@ from ma2k_bus.arm.model import ArmModel, load_arm
 from ma2k_bus.errors import KinematicsError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps
 from ma2k_bus.search import SearchConfig, SearchResult, SearchStats, Status, deadline, search
+from ma2k_bus.search.shortcut import path_cost, shortcut
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.scenario import Scenario
 
@@ -34,6 +35,8 @@ class PlanOptions:
     timeout_s: wall-clock limit on the search (None: no limit).
     current: the arm's current configuration (6 references) used to choose among the start
         pose's IK solutions; None means the arm model's park pose.
+    shortcut: straighten the search's path before making micro-steps
+        (:mod:`ma2k_bus.search.shortcut`); False follows the search's nodes as the seed does.
     """
 
     k1: float | None = None
@@ -44,11 +47,13 @@ class PlanOptions:
     max_nodes: int = 1_000_000
     timeout_s: float | None = None
     current: tuple[int, ...] | None = None
+    shortcut: bool = True
 
 
 @dataclass(frozen=True, kw_only=True)
 class PlanResult:
-    """A plan: status, the configurations it joins, the search path and the micro-steps."""
+    """A plan: status, the configurations it joins, the search path, the route the
+    micro-steps follow (the shortcut path, or the search path itself) and the micro-steps."""
 
     status: Status
     reason: str
@@ -60,6 +65,7 @@ class PlanResult:
     micro_steps: NDArray[np.int64]
     stats: SearchStats
     extra: dict[str, Any] = field(default_factory=dict)
+    route: NDArray[np.int64] | None = None
 
     @property
     def solved(self) -> bool:
@@ -106,6 +112,7 @@ class Task:
     states: WristCentreModel
     motions: CertifiedMotionValidator
     t0: float
+    shortcut: bool = True
 
     def failed(self, status: Status, reason: str, stats: SearchStats | None = None) -> PlanResult:
         return _failed(self.scenario, self.config, self.t0, status, reason, self.start_units,
@@ -159,18 +166,29 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
             return _failed(scenario, config, t0, status,
                            f"{label} wrist centre is inside the forbidden region '{where}'", start_u, goal_u)
     return Task(scenario=scenario, arm=arm, config=config, start_units=start_u, goal_units=goal_u,
-                states=states, motions=CertifiedMotionValidator(states), t0=t0)
+                states=states, motions=CertifiedMotionValidator(states), t0=t0,
+                shortcut=options.shortcut)
 
 
 def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
            extra: dict[str, Any] | None = None) -> PlanResult:
-    """Turn a solved search path into the plan's micro-steps."""
+    """Turn a solved search path into the plan's micro-steps (through the shortcut route
+    when the task asks for it)."""
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
-    # The search checked every arc through the points micro_steps puts on it; only the
-    # points a split for the wrist adds are new, so a "split" plan is checked again and
-    # "hold" (the arm waits at the path's nodes) is the fallback.
+    route = path
+    extra = dict(extra or {})
+    if task.shortcut:
+        # the search checked its last gap to the goal through arc_points: the route's too
+        full = path if np.array_equal(path[-1], goal_u[:3]) else np.vstack([path, goal_u[None, :3]])
+        route = shortcut(full, step=config.step, motion_free=task.motions.free)
+        extra.update(search_cost_micro_steps=path_cost(full, config.step),
+                     route_vertices=len(route))
+    extra["shortcut"] = task.shortcut
+    # The search (or the shortcut) checked every arc through the points micro_steps puts
+    # on it; only the points a split for the wrist adds are new, so a "split" plan is
+    # checked again and "hold" (the arm waits at the route's vertices) is the fallback.
     for refine in ("split", "hold"):
-        steps = micro_steps(path, start_u, goal_u, config.step, refine=refine)
+        steps = micro_steps(route, start_u, goal_u, config.step, refine=refine)
         problem = check_micro_steps(steps, start=start_u, goal=goal_u, step=config.step,
                                     units_max=task.arm.units_max)
         if problem is None and refine == "split":
@@ -185,7 +203,7 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
     return PlanResult(status=Status.SOLVED, reason="", scenario=task.scenario.name, config=config,
                       start_units=start_u, goal_units=goal_u, path=path, micro_steps=steps,
                       stats=replace(stats, wall_time_s=time.perf_counter() - task.t0),
-                      extra=dict(extra or {}))
+                      extra=extra, route=np.asarray(route, dtype=np.int64))
 
 
 def speedup(sequential_nodes: int, nodes_x: int, nodes_y: int) -> float | None:

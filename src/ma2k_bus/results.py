@@ -65,8 +65,10 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
     lines += ["", "## Against OMPL", "",
               "OMPL's RRTConnect with its path simplification on the same scenarios and the same "
               "state check (motions sampled at 0.5 units, the simplified path re-checked with our "
-              "exact check: *valid*); cost in micro-steps at the scenario's amplitude; all in one "
-              "run, so the ratios hold on a noisy machine.", "", "```",
+              "exact check: *valid*); cost: micro-steps at the scenario's amplitude along each "
+              "planner's C-space route (OMPL's simplified path; ours after the shortcut, and once "
+              "without it), ceil(Chebyshev / amplitude) per segment for all; time: OMPL's solve "
+              "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine.", "", "```",
               bench.format_vs_ompl(ompl_rows), "```", "",
               "## Figures", ""]
     captions = {"sequential_k1_k2.png": "Sequential search over K1 and K2 (seed figs 6.4, 6.5)",

@@ -87,6 +87,17 @@ def test_plan_without_json_prints_a_summary():
     assert "nodes generated" in p.stdout
 
 
+def test_no_shortcut_follows_the_search_nodes(plain_json):
+    p = ma2k("plan", "--scenario", "one-wall", "--json", "--no-shortcut")
+    assert p.returncode == 0, p.stderr
+    d = one_json(p.stdout)
+    assert d["stats"]["shortcut"] is False and plain_json["stats"]["shortcut"] is True
+    assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
+    assert len(d["micro_steps"]) - 1 == plain_json["stats"]["search_cost_micro_steps"]
+    assert len(plain_json["micro_steps"]) < len(d["micro_steps"])
+    assert d["micro_steps"][0] == plain_json["micro_steps"][0] and d["micro_steps"][-1] == d["goal"]
+
+
 def test_plan_is_repeatable_across_processes(plain_json, with_files):
     d, _, _ = with_files
     assert d["micro_steps"] == plain_json["micro_steps"]

@@ -303,3 +303,28 @@ def test_shipped_plans_free_when_sampled_very_densely(shipped_plans):
         w = wrist_centres(dense(result.micro_steps, samples=200))
         bad = forbidden(w, scenario_file(name))
         assert not bad.any(), f"{name}: wrist centre {w[np.argmax(bad)]} is inside an obstacle"
+
+
+# --- shortcut route -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shortcut_route_is_shorter_and_the_seed_route_follows_every_node(name, arm, shipped_plans):
+    short = shipped_plans[name]
+    seed = plan(load_scenario(name), arm=arm, options=PlanOptions(shortcut=False))
+    verify_plan(seed, scenario_file(name))
+    assert np.array_equal(seed.path, short.path)  # the same search either way
+    assert short.extra["shortcut"] is True and seed.extra["shortcut"] is False
+    assert len(short.micro_steps) < len(seed.micro_steps)
+    assert short.extra["search_cost_micro_steps"] == len(seed.micro_steps) - 1
+    assert short.extra["route_vertices"] == len(short.route) < len(short.path)
+    # without the shortcut the arm visits every node of the search path, in order
+    arm_steps = [tuple(m) for m in seed.micro_steps[:, :3].tolist()]
+    i = 0
+    for node in map(tuple, seed.path.tolist()):
+        while arm_steps[i] != node:
+            i += 1
+    # with it, the micro-steps go through the route's vertices in order
+    i = 0
+    for vertex in map(tuple, short.route.tolist()):
+        while tuple(short.micro_steps[i, :3].tolist()) != vertex:
+            i += 1

@@ -8,11 +8,13 @@ from ma2k_bus.bench import format_vs_ompl, vs_ompl
 def test_ours_and_ompl_side_by_side_on_one_wall() -> None:
     rows = vs_ompl(scenarios=("one-wall",), seeds=3, repeats=1)
     planners = [r["planner"] for r in rows]
-    assert planners[0].startswith("OMPL") and len(rows) == 3
+    assert planners[0].startswith("OMPL") and len(rows) == 4
     for r in rows:
         assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["valid_exact"] <= 1.0
         if r["success_rate"]:
             assert r["median_time_ms"] > 0 and r["median_cost_micro_steps"] > 0
     assert rows[1]["success_rate"] == 1.0            # ours solves one-wall
+    assert "without the shortcut" in planners[2]
+    assert rows[1]["median_cost_micro_steps"] < rows[2]["median_cost_micro_steps"]
     table = format_vs_ompl(rows)
     assert "time/OMPL" in table and "ours, sequential" in table

@@ -184,6 +184,22 @@ def test_large_wrist_change_spread_over_several_arcs():
     assert_well_formed(steps, path, start, goal, STEP)
 
 
+def test_wrist_extra_micro_steps_go_to_the_longest_arcs_and_no_more_than_needed():
+    # arcs of 70 and 14 units need 10 + 2 micro-steps; the wrist's 140 units need 20
+    path = [[100, 100, 100], [170, 100, 100], [170, 114, 100]]
+    start = full(path[0], [0, 500, 500])
+    goal = full(path[-1], [140, 500, 500])
+    for refine in ("split", "hold"):
+        steps = micro_steps(path, start, goal, STEP, refine=refine)
+        assert len(steps) - 1 == 20  # exactly what the wrist needs
+        assert increments(steps).max() <= STEP
+        assert_well_formed(steps, path, start, goal, STEP)
+        corner = [i for i, m in enumerate(steps[:, :3].tolist()) if m == [170, 100, 100]]
+        # split: 16 + 4 makes the longest part shortest (70/16 = 4.4 units; 17 + 3 gives 4.7)
+        # hold: the arm reaches the corner in its own 10 and waits there
+        assert corner[0] == (16 if refine == "split" else 10)
+
+
 def test_one_node_path_with_wrist_change():
     path = [[400, 300, 200]]
     start = full(path[0], [500, 500, 500])
