@@ -11,9 +11,11 @@ trap 'kill "${pids[@]}" 2>/dev/null; wait' EXIT
 $py -m ma2k_bus.cli router --listen "$ep" >/dev/null & pids+=($!)
 $py -m ma2k_bus.cli searcher --id rec-a --connect "$ep" 2>/dev/null & pids+=($!)
 $py -m ma2k_bus.cli searcher --id rec-b --connect "$ep" 2>/dev/null & pids+=($!)
-$py -m ma2k_bus.cli record --connect "$ep" --out tests/data/one-wall-lockstep.mcap & rec=$!
-# the recorder's subscription is declared before it prints; give the router a moment to
-# propagate it by planning only once the searchers are found (the parent waits for them)
+log=$(mktemp)
+$py -m ma2k_bus.cli record --connect "$ep" --out tests/data/one-wall-lockstep.mcap >"$log" & rec=$!
+# plan only once the recorder says its subscriber is declared (it prints after that), so
+# the requests, published first, are recorded too
+until grep -q "recording" "$log"; do sleep 0.1; done
 $py -m ma2k_bus.cli plan --scenario one-wall --distributed --connect "$ep" --no-speedup --find-timeout 30 \
     --json-out tests/data/one-wall-lockstep.json >/dev/null
 kill -INT $rec; wait $rec

@@ -1,7 +1,8 @@
 """Recorded sessions (tests/data/*.mcap, made by tests/data/record-sessions.sh) replayed.
 
 The recording holds a real distributed lockstep plan of one-wall: both requests, every
-node batch, the termination and both half paths, as they crossed the bus.
+node batch, the termination, both half paths and the parent's result, as they crossed
+the bus.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ma2k_bus.proto import HalfPath, NodeBatch, PlanRequest, Termination, decode
+from ma2k_bus.proto import HalfPath, NodeBatch, PlanRequest, PlanResult, Termination, decode, keys
 from ma2k_bus.record import read
 from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
 from ma2k_bus.searcher.service import searcher_for
@@ -35,7 +36,10 @@ def test_every_stored_frame_decodes_with_the_current_decoder() -> None:
     assert len(frames) > 100
     for f in frames:
         msg = decode(f.payload)
-        assert f.key.endswith(f"/{msg.role}")
+        if isinstance(msg, PlanResult):  # the parent's, on the session's result key
+            assert f.key == keys.result(msg.session)
+        else:
+            assert f.key.endswith(f"/{msg.role}")
     times = [f.time_ns for f in frames]
     assert times == sorted(times)
 

@@ -8,7 +8,11 @@ the same for both roles; only the root and the target differ.
 **What each node knows of the other tree.** Its nearest opposite node (Chebyshev
 distance, and that node's g), found in an :class:`OppositeIndex`; the opposite root is
 known from the start (it is this tree's target, with g = 0). The heuristic is the seed's
-``h = K1·|α| + K2·d(n, goal region) + K3·dist(n, nearest opposite) + K4·g(nearest opposite)``.
+``h = K1·|α| + K2·d(n, goal region) + K3·dist(n, nearest opposite) + K4·depth(nearest
+opposite)``, the depth being g / step: the seed's code (its figure 8.3, ``coste_otro``,
+"the depth of the opposite node") weighs the opposite node's depth in arcs, not its g in
+units, so K4 = 100 weighs one arc of the other tree like one unit of distance weighted
+by K2 = 100.
 
 **The cycle** (seed §8.3), run by a driver in *rounds* of ``k5`` expansions:
 
@@ -57,7 +61,8 @@ class BiConfig:
     """Parameters of a bidirectional search: the sequential ones plus K3, K4, K5.
 
     k3: weight of the distance to the nearest opposite node (≥ 0).
-    k4: weight of the nearest opposite node's g (≥ 0).
+    k4: weight of the nearest opposite node's depth, g / step (≥ 0; the seed's code weights
+        the opposite node's *depth*, ``coste_otro``, not its g in units).
     k5: expansions between two exchanges (1..100; seed: 2..5, best 4).
     meet_tolerance: Chebyshev distance (units) at which a node meets an opposite one;
         None means the repeat tolerance (step − 1).
@@ -198,6 +203,7 @@ class Searcher(Tree):
         self._sent = 0          # nodes handed out so far
         self.round = 0
         self.meeting: Meeting | None = None
+        self._k4_per_g = config.k4 / config.search.step  # K4 weighs depths: g / step
         super().__init__(root, target, config.search, clearance, motion_free)
 
     # --- heuristic with the opposite tree ---------------------------------------------------
@@ -206,7 +212,7 @@ class Searcher(Tree):
         oid, od, og = self.opposite.nearest(q)
         self._last_opp = (oid, od, og)
         self._pending_base = base
-        return base + self.bi.k3 * od + self.bi.k4 * og
+        return base + self.bi.k3 * od + self._k4_per_g * og
 
     def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
         node = super()._add_node(q, parent, depth)
@@ -254,7 +260,7 @@ class Searcher(Tree):
         opp_g[ids] = batch.g[j[better]]
         hv = np.frombuffer(self.h, dtype=np.float64)
         base = np.frombuffer(self.h_base, dtype=np.float64)
-        hv[ids] = base[ids] + self.bi.k3 * opp_d[ids] + self.bi.k4 * opp_g[ids]
+        hv[ids] = base[ids] + self.bi.k3 * opp_d[ids] + self._k4_per_g * opp_g[ids]
         del status, opp_d, opp_g, opp_i, hv, base  # release the buffers before the arrays grow again
         step = self.config.step
         depth, h = self.depth, self.h
