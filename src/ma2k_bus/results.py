@@ -29,6 +29,17 @@ meet near a root (longitudinal factor near 0 for heuristics A and B), which the 
 workspaces evidently did not do."""
 
 
+LIMITS = """\
+In lockstep both sides expand the same number of nodes, so a speedup needs the trees to
+meet before either side has done the sequential search's work. Where the search from the
+start is much cheaper than the search from the goal (compare the two columns), the start
+side gets past the obstacles first, at about the sequential count, and the goal side's
+tree can only save it part of the way down: the best speedup stays near 1 however K3 and
+K4 are set. The speedup grows where both directions are dear and each tree can save the
+other work. The seed's bars came from workspaces whose figures were lost; on SPEC's
+one-wall, the goal sits in a basin behind the wall that is dear to leave."""
+
+
 def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str, str]]) -> list[str]:
     out = ["| " + " | ".join(h for h, _, _ in columns) + " |",
            "|" + "|".join("---" if s == "s" else "---:" for _, _, s in columns) + "|"]
@@ -49,6 +60,7 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
     figures.mkdir(parents=True, exist_ok=True)
     files = sweep(figures, grid=QUICK if quick else Grid())
     heur = list(csv.DictReader(files["heuristics.csv"].open()))
+    limits = list(csv.DictReader(files["limits.csv"].open()))
     ompl_rows = bench.vs_ompl(seeds=3 if quick else 10, repeats=1 if quick else 3)
     for name in list(files):
         if name.endswith(".csv"):
@@ -62,6 +74,16 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
     lines += _table(heur, [("workspace", "workspace", "s"), ("run", "run", "s"), ("nodes", "nodes", "s"),
                            ("speedup", "speedup", ".2f"), ("path length", "path_length", "s"),
                            ("seed's nodes", "seed_nodes", "s")])
+    lines += ["", "### What limits the speedup on our workspaces", "",
+              "The sequential search with heuristic C run both ways on each workspace, and the "
+              "best lockstep speedup found over the K3 × K4 grid "
+              f"{{{', '.join(str(v) for v in (QUICK if quick else Grid()).limits)}}}² (K1 = 1, "
+              "K2 = 100, K5 = 4; K3 = K4 = 0 is two independent searches that stop when they "
+              "meet).", ""]
+    lines += _table(limits, [("workspace", "workspace", "s"), ("start → goal", "forward_nodes", "s"),
+                             ("goal → start", "backward_nodes", "s"), ("best speedup", "best_speedup", ".2f"),
+                             ("at K3", "best_k3", "s"), ("at K4", "best_k4", "s")])
+    lines += ["", LIMITS, ""]
     lines += ["", "## Against OMPL", "",
               "OMPL's RRTConnect with its path simplification on the same scenarios and the same "
               "state check (motions sampled at 0.5 units, the simplified path re-checked with our "

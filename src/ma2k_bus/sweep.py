@@ -11,7 +11,10 @@ Each study writes a CSV (one row per run) and a PNG figure into the output folde
 - ``trees``: the sequential exploration tree after 10, 60, 90 and 1000 expansions with
   heuristics A, B and C, in C-space and as wrist centres in the workspace (figs 6.7–6.10);
 - ``heuristics``: per workspace, the sequential C run and the bidirectional A/B/C runs
-  with their speedups (the tables of §9.4).
+  with their speedups (the tables of §9.4);
+- ``limits``: per workspace, what bounds a lockstep speedup there: the sequential
+  search's nodes from start to goal and from goal to start, and the best lockstep
+  speedup over a K3 × K4 grid that includes 0 (no figure).
 """
 
 from __future__ import annotations
@@ -39,11 +42,12 @@ class Grid:
     k5: tuple[int, ...] = (2, 3, 4, 5)
     k3: tuple[float, ...] = (1.0, 10.0, 100.0)
     k4: tuple[float, ...] = (1.0, 10.0, 100.0)
+    limits: tuple[float, ...] = (0.0, 1.0, 10.0, 100.0)  # K3 and K4 of the limits study
     max_nodes: int = 100_000
 
 
 QUICK = Grid(k1=(1.0, 100.0), k2=(1.0, 100.0), k5=(2, 4), k3=(1.0, 100.0), k4=(1.0, 100.0),
-             max_nodes=20_000)
+             limits=(0.0, 100.0), max_nodes=20_000)
 
 
 def _bar(done: int, total: int, label: str) -> None:
@@ -150,6 +154,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
               f"{scenario}: bidirectional over K3 and K4 (seed figs 9.2–9.5)")
     written.update(_trees(folder, sc, arm, tick))
     written.update(_heuristic_tables(folder, arm, tick, grid.max_nodes))
+    written.update(_limits(folder, arm, tick, grid))
     return written
 
 
@@ -216,7 +221,8 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
     total, done = len(SHIPPED) * (1 + len(BI_HEURISTICS)), 0
     for name in SHIPPED:
         sc = load_scenario(name)
-        seq = plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes))
+        # the baseline of the speedups runs to the end, even on a quick grid
+        seq = plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))
         rows.append({"workspace": name, "run": "sequential C", "nodes": seq.stats.nodes_generated,
                      "speedup": 1.0, "path_length": seq.stats.path_length,
                      "seed_nodes": SEED_SEQUENTIAL_C[name]})
@@ -234,3 +240,45 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
     path = folder / "heuristics.csv"
     _write_csv(path, rows)
     return {"heuristics.csv": path}
+
+
+def _limits(folder: Path, arm: Any, tick: Callable[[int, int, str], None], grid: Grid) -> dict[str, Path]:
+    """Per workspace: sequential C forwards (start → goal) and backwards (goal → start),
+    and the best lockstep speedup over ``grid.limits`` × ``grid.limits`` (K3, K4)."""
+    from ma2k_bus.planner import Task, prepare
+    from ma2k_bus.search import search
+    from ma2k_bus.world.scenario import SHIPPED
+    rows: list[dict[str, Any]] = []
+    pairs = [(k3, k4) for k3 in grid.limits for k4 in grid.limits]
+    total, done = len(SHIPPED) * (2 + len(pairs)), 0
+    for name in SHIPPED:
+        sc = load_scenario(name)
+        opts = PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes)
+        # the one-way searches run to the end (the planner's own limit), even on a quick grid
+        task = prepare(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))
+        assert isinstance(task, Task)
+        s, g = task.start_units[:3], task.goal_units[:3]
+        one_way = {}
+        for label, (a, b) in (("forward", (s, g)), ("backward", (g, s))):
+            r = search(a, b, config=task.config, clearance=task.states.clearance,
+                       motion_free=task.motions.free)
+            one_way[label] = r.stats.nodes_generated if r.solved else None
+            done += 1
+            tick(done, total, "speedup limits")
+        best: tuple[float, float, float] | None = None
+        for k3, k4 in pairs:
+            r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4)
+            sp = speedup(one_way["forward"] or 0, r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0)) \
+                if r.solved and one_way["forward"] else None
+            if sp is not None and (best is None or sp > best[0]):
+                best = (sp, k3, k4)
+            done += 1
+            tick(done, total, "speedup limits")
+        rows.append({"workspace": name, "forward_nodes": one_way["forward"],
+                     "backward_nodes": one_way["backward"],
+                     "best_speedup": best[0] if best else None,
+                     "best_k3": best[1] if best else None, "best_k4": best[2] if best else None,
+                     "grid": "x".join(str(v) for v in grid.limits)})
+    path = folder / "limits.csv"
+    _write_csv(path, rows)
+    return {"limits.csv": path}
