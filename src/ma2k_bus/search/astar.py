@@ -11,8 +11,10 @@ increment is exactly ``step``). The triad (E1, E2, E3) is *variable* by default:
 from q to the target; with θ the heading of E1 in the (w, s) plane, E2 = (−sin θ, cos θ, 0)
 and E3 = E1 × E2 (a Z-Y Euler construction; when E1 is along e, θ = 0). The *fixed* triad
 builds it once from the root → target direction. Precondition of a rule: the successor is
-inside 0..units_max and the motion from q to it is collision-free (checked by the injected
-``motion_free`` callable, which also checks the end state).
+inside 0..units_max and its state is free (the seed's precondition: these are the nodes
+generated, T). The motion from q to a successor is checked (by the injected
+``motion_free`` callable) when the successor would become a new node; a successor within
+the repeat tolerance of a stored node is that node, whose own arcs were checked.
 
 **Where nodes live.** Nodes sit on the integer lattice of reference units: the arm takes
 integer references, and rounding the rule vectors keeps every arc at exactly ``step``. The
@@ -411,7 +413,14 @@ class Tree:
         return bool(self.motion_free(points[:-1], points[1:], ca, cb).all())
 
     def expand(self, node: int) -> None:
-        """Apply the six rules to ``node`` (already CLOSED) and set the pointers."""
+        """Apply the six rules to ``node`` (already CLOSED) and set the pointers.
+
+        A successor meets the rule's precondition when it is inside the joint range and its
+        state is free (the seed's precondition); those are the generated nodes. The motion
+        to a successor is checked only when it could become a new node: a successor within
+        the tolerance of a stored node is that node (its own arcs were checked), and a
+        redirect checks the motion to the stored node itself.
+        """
         cfg = self.config
         q = self.coords(node)
         umax = cfg.units_max
@@ -421,41 +430,49 @@ class Tree:
         self.expanded += 1
         if not succ_t:
             return
-        known: dict[tuple[int, int, int], float] = {}  # successors' clearance, when computed
         own = self.clear[node]
+        clear: list[float] | None = None  # successors' clearances, when computed
         if own <= cfg.step:  # the successors are not all inside this node's free ball
             clear = self.clearance_of(succ_t).tolist()
-            # a motion is free when the two free balls cover it; sample only the others
-            doubt = [i for i, c in enumerate(clear) if 0 <= c and own + c <= cfg.step]
-            if doubt:
-                sampled = self.motion_free([q] * len(doubt), [succ_t[i] for i in doubt],
-                                           [own] * len(doubt), [clear[i] for i in doubt]).tolist()
-                for i, good in zip(doubt, sampled):
-                    if not good:
-                        clear[i] = -1.0
-            known = {s: c for s, c in zip(succ_t, clear) if c >= 0}
-            succ_t = [s for s, c in zip(succ_t, clear) if c >= 0]
+            keep = [i for i, c in enumerate(clear) if c >= 0]
+            if len(keep) < len(succ_t):
+                succ_t = [succ_t[i] for i in keep]
+                clear = [clear[i] for i in keep]
             if not succ_t:
                 return
         self.generated += len(succ_t)
+        found = self.index.nearest(succ_t)
+        if clear is not None:
+            # the motions the two free balls do not cover, to successors that are no stored
+            # node's repeat, are certified (one batch); a blocked one is dropped
+            doubt = [i for i, (m, _) in enumerate(found) if m == _NO_NODE and own + clear[i] <= cfg.step]
+            if doubt:
+                free = self.motion_free([q] * len(doubt), [succ_t[i] for i in doubt],
+                                        [own] * len(doubt), [clear[i] for i in doubt]).tolist()
+                blocked = {i for i, good in zip(doubt, free) if not good}
+                if blocked:
+                    keep = [i for i in range(len(succ_t)) if i not in blocked]
+                    succ_t = [succ_t[i] for i in keep]
+                    clear = [clear[i] for i in keep]
+                    found = [found[i] for i in keep]
         tol = cfg.tolerance
         new_depth = self.depth[node] + 1
-        added: list[tuple[int, tuple[int, int, int]]] = []
-        for s, (m, md) in zip(succ_t, self.index.nearest(succ_t)):
-            for sib, o in added:  # nodes added by this expansion are not in the lookup
+        added: list[tuple[int, tuple[int, int, int], int]] = []  # node, point, successor index
+        for i, (s, (m, md)) in enumerate(zip(succ_t, found)):
+            for sib, o, _ in added:  # nodes added by this expansion are not in the lookup
                 sd = max(abs(o[0] - s[0]), abs(o[1] - s[1]), abs(o[2] - s[2]))
                 if sd <= tol and (m == _NO_NODE or sd < md or (sd == md and sib < m)):
                     m, md = sib, sd
             if m == _NO_NODE:
-                added.append((self._add_node(s, node, new_depth), s))
+                added.append((self._add_node(s, node, new_depth), s, i))
                 continue
             self.repeats += 1
             if new_depth < self.depth[m] and self._free_arc(node, m):
                 self._redirect(m, node, new_depth)
         if added:
-            values = ([known[s] for _, s in added] if known
-                      else self.clearance_of([s for _, s in added]).tolist())
-            for (n, _), c in zip(added, values):
+            values = ([clear[i] for _, _, i in added] if clear is not None
+                      else self.clearance_of([s for _, s, _ in added]).tolist())
+            for (n, _, _), c in zip(added, values):
                 self.clear[n] = c
 
     def _free_arc(self, a: int, b: int) -> bool:
