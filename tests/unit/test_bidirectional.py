@@ -38,6 +38,18 @@ def test_opposite_index_agrees_with_brute_force(seed: int) -> None:
         want = int(np.flatnonzero(d == d.min())[0])  # ties: the older node
         got, dist, gg = index.nearest(tuple(q))
         assert (got, dist, gg) == (want, int(d[want]), g[want])
+        # any hint, near or far, gives the same answer
+        for hint in (want, int(d.argmax()), int(rng.integers(0, 400))):
+            assert index.nearest(tuple(q), hint) == (want, int(d[want]), g[want])
+
+
+def test_opposite_index_hint_keeps_ties_on_the_older_node() -> None:
+    index = OppositeIndex()
+    pts = np.array([[0, 0, 0]] * 40 + [[100, 100, 100], [90, 100, 100], [110, 100, 100]])
+    index.add(pts, np.arange(len(pts), dtype=float))
+    # (100, 100, 110) is 10 from the last three; the hint is the youngest of them
+    assert index.nearest((100, 100, 110), len(pts) - 1) == (40, 10, 40.0)
+    assert index.nearest((100, 100, 110)) == (40, 10, 40.0)
 
 
 def test_opposite_index_small_and_empty_batches() -> None:

@@ -118,7 +118,9 @@ class OppositeIndex:
 
     Nodes are bucketed in cubic cells of 32 units. A query ranks the occupied cells by a
     lower bound of the distance to them and looks inside them in that order until the
-    bound exceeds the best distance found; ties go to the lower id (the older node).
+    bound exceeds the best distance found; with a hint (a node likely to be near, whose
+    distance bounds the answer) it looks at once into every cell the bound admits. Ties
+    go to the lower id (the older node).
     """
 
     def __init__(self) -> None:
@@ -127,6 +129,8 @@ class OppositeIndex:
         self._n = 0
         self._cells: dict[tuple[int, int, int], list[int]] = {}
         self._cell_keys: list[tuple[int, int, int]] = []
+        self._cell_index: dict[tuple[int, int, int], int] = {}
+        self._arrays: list[NDArray[np.int64] | None] = []  # each cell's ids, built when asked
         self._cell_lo = np.zeros((0, 3), dtype=np.int64)
 
     def __len__(self) -> int:
@@ -147,12 +151,23 @@ class OppositeIndex:
             bucket = self._cells.get(key)
             if bucket is None:
                 self._cells[key] = bucket = []
+                self._cell_index[key] = len(self._cell_keys) + len(new_cells)
                 new_cells.append(key)
+                self._arrays.append(None)
+            else:
+                self._arrays[self._cell_index[key]] = None
             bucket.append(self._n + i)
         if new_cells:
             self._cell_keys += new_cells
             self._cell_lo = np.concatenate([self._cell_lo, np.array(new_cells, dtype=np.int64) * _COARSE])
         self._n += k
+
+    def _bucket(self, ci: int) -> NDArray[np.int64]:
+        """The ids in occupied cell ``ci`` as an array (rebuilt after the cell grew)."""
+        arr = self._arrays[ci]
+        if arr is None:
+            arr = self._arrays[ci] = np.array(self._cells[self._cell_keys[ci]], dtype=np.int64)
+        return arr
 
     def coords(self, i: int) -> tuple[int, int, int]:
         x, y, z = self._coords[i].tolist()
@@ -161,20 +176,38 @@ class OppositeIndex:
     def g(self, i: int) -> float:
         return float(self._g[i])
 
-    def nearest(self, q: tuple[int, int, int]) -> tuple[int, int, float]:
-        """(id, Chebyshev distance, g) of the node nearest to ``q``; the index must not be empty."""
+    def nearest(self, q: tuple[int, int, int], hint: int = -1) -> tuple[int, int, float]:
+        """(id, Chebyshev distance, g) of the node nearest to ``q``; the index must not be
+        empty. ``hint``, a node likely to be near (the parent's nearest), bounds the search
+        from the start so that only the cells closer than it are looked into; the answer
+        does not depend on it."""
         p = np.array(q, dtype=np.int64)
         if self._n <= _SMALL:
             d = np.abs(self._coords[:self._n] - p).max(axis=1)
             i = int(d.argmin())
             return i, int(d[i]), float(self._g[i])
         gap = np.maximum(np.maximum(self._cell_lo - p, p - (self._cell_lo + _COARSE - 1)), 0).max(axis=1)
-        order = np.argsort(gap, kind="stable")
         best, best_d = -1, math.inf
+        if hint >= 0:  # every cell nearer than the hint, all at once
+            h = self._coords[hint]
+            best, best_d = hint, max(abs(int(h[0]) - q[0]), abs(int(h[1]) - q[1]), abs(int(h[2]) - q[2]))
+            near = np.nonzero(gap <= best_d)[0].tolist()
+            if not near:
+                return best, int(best_d), float(self._g[best])
+            parts = [self._bucket(ci) for ci in near]
+            ids = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            d = np.abs(self._coords[ids] - p).max(axis=1)
+            dm = int(d.min())
+            if dm <= best_d:
+                low = int(ids[d == dm].min())  # ties go to the older node
+                best = low if dm < best_d else min(best, low)
+                best_d = dm
+            return best, int(best_d), float(self._g[best])
+        order = np.argsort(gap, kind="stable")
         for ci, lb in zip(order.tolist(), gap[order].tolist()):
             if lb > best_d:
                 break
-            ids = np.array(self._cells[self._cell_keys[ci]], dtype=np.int64)
+            ids = self._bucket(ci)
             d = np.abs(self._coords[ids] - p).max(axis=1)
             j = int(d.argmin())
             dj, idj = int(d[j]), int(ids[j])
@@ -199,6 +232,7 @@ class Searcher(Tree):
         self.opp_dist = array("d")
         self.opp_g = array("d")
         self._last_opp = (0, 0, 0.0)  # what heuristic() found, for _add_node to store
+        self._hint = -1
         self._pending_base = 0.0
         self._sent = 0          # nodes handed out so far
         self.round = 0
@@ -209,12 +243,13 @@ class Searcher(Tree):
     # --- heuristic with the opposite tree ---------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
         base = Tree.heuristic(self, q)
-        oid, od, og = self.opposite.nearest(q)
+        oid, od, og = self.opposite.nearest(q, self._hint)
         self._last_opp = (oid, od, og)
         self._pending_base = base
         return base + self.bi.k3 * od + self._k4_per_g * og
 
     def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
+        self._hint = self.opp_id[parent] if parent >= 0 else -1  # a successor's nearest is near its parent's
         node = super()._add_node(q, parent, depth)
         self.h_base.append(self._pending_base)
         self.opp_id.append(self._last_opp[0])
@@ -232,7 +267,9 @@ class Searcher(Tree):
 
     def receive(self, batch: NodeBatch) -> None:
         """Add the opposite side's new nodes; update every OPEN node's nearest opposite node
-        against them, recompute h and reorder OPEN."""
+        against them, recompute h and reorder OPEN (the changed nodes are pushed again and
+        their old heap entries skipped as stale, which pops the same order as a rebuilt
+        heap)."""
         if not len(batch):
             return
         first_id = len(self.opposite)
@@ -264,8 +301,13 @@ class Searcher(Tree):
         del status, opp_d, opp_g, opp_i, hv, base  # release the buffers before the arrays grow again
         step = self.config.step
         depth, h = self.depth, self.h
-        self.open = [(step * depth[n] + h[n], h[n], n) for n in open_ids.tolist()]
-        heapq.heapify(self.open)
+        if len(self.open) + len(ids) > 4 * len(open_ids) + 1024:  # mostly stale: rebuild
+            self.open = [(step * depth[n] + h[n], h[n], n) for n in open_ids.tolist()]
+            heapq.heapify(self.open)
+        else:  # the changed nodes' old entries go stale (pop_best skips them): push anew
+            push, heap = heapq.heappush, self.open
+            for n in ids.tolist():
+                push(heap, (step * depth[n] + h[n], h[n], n))
 
     # --- one round ------------------------------------------------------------------------
     def nearest_opposite(self, node: int) -> tuple[tuple[int, int, int], float, float]:
@@ -277,7 +319,8 @@ class Searcher(Tree):
         """The opposite node ``node`` meets (within the meeting tolerance, free motion) and
         that node's g; None when it meets none."""
         q = self.coords(node)
-        oid, od, og = self.opposite.nearest(q)
+        # an OPEN node's nearest opposite node is kept exact against every batch received
+        oid, od, og = self.opp_id[node], self.opp_dist[node], self.opp_g[node]
         if od > self.bi.meet:
             return None
         o = self.opposite.coords(oid)
