@@ -36,8 +36,11 @@ start is much cheaper than the search from the goal (compare the two columns), t
 side gets past the obstacles first, at about the sequential count, and the goal side's
 tree can only save it part of the way down: the best speedup stays near 1 however K3 and
 K4 are set. The speedup grows where both directions are dear and each tree can save the
-other work. The seed's bars came from workspaces whose figures were lost; on SPEC's
-one-wall, the goal sits in a basin behind the wall that is dear to leave."""
+other work. The seed took the two directions to cost "practically the same" (its §7.2:
+only the obstacles' placement relative to start and goal could tell them apart); its
+workspaces' figures were lost. On SPEC's one-wall the goal sits in a basin behind the
+wall that is dear to leave, so the goal's tree can save the start side little there
+(the best speedup column)."""
 
 
 def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str, str]]) -> list[str]:
