@@ -122,6 +122,20 @@ def test_a_bad_request_is_refused_naming_the_parameter_and_the_searcher_goes_on(
     assert got.solved
 
 
+def test_an_accepted_request_is_answered_busy_and_a_plan_without_its_parent_ends(bus: Bus) -> None:
+    # a valid request sent by hand, with no parent token and no peer: the searcher says it
+    # took the plan, then gives it up (the parent never appears) and is idle again
+    key = keys.searcher_request("sb", bus.prefix)
+    req = _request_sample()
+    replies = list(bus.session.get(key, payload=encode(req), timeout=5))
+    ok = decode(replies[0].ok.payload.to_bytes())
+    assert isinstance(ok, Announce) and ok.state == "busy" and ok.session == req.session
+    end = time.monotonic() + 30
+    while bus.status("sb").state != "idle":
+        assert time.monotonic() < end, "the searcher kept a plan whose parent never came"
+        time.sleep(0.1)
+
+
 def _request_sample():
     from proto_samples import samples
     return samples()["request"]

@@ -585,3 +585,14 @@ def test_wrist_lipschitz_is_nearly_tight(arm: ArmModel) -> None:
     a = wrist_centre(arm, arm.units_to_rad(u))
     b = wrist_centre(arm, arm.units_to_rad(u + np.array([0.0, 1.0, 1.0])))
     assert np.linalg.norm(b - a) == pytest.approx(750.0 * math.radians(270.0) / 999.0, rel=1e-4)
+
+
+def test_the_shipped_model_is_read_once_and_a_file_every_time(tmp_path: Path) -> None:
+    assert load_arm() is load_arm()  # immutable: one per process
+    text = resources.files("ma2k_bus.arm").joinpath("data", "ma2000.toml").read_text()
+    path = tmp_path / "copy.toml"
+    path.write_text(text)
+    first, second = load_arm(path), load_arm(path)
+    assert first is not second and first == second == load_arm()
+    path.write_text(text.replace('name = "', 'name = "edited ', 1))
+    assert load_arm(path).name != first.name  # a file is read again, edits and all

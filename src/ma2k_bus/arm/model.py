@@ -9,6 +9,7 @@ mapped linearly onto each joint's range::
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -157,7 +158,19 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> ArmModel:
 
 
 def load_arm(path: str | Path | None = None) -> ArmModel:
-    """Load an arm model from a TOML file; ``None`` loads the shipped MA2000 model."""
+    """Load an arm model from a TOML file; ``None`` loads the shipped MA2000 model (read
+    once per process: the model is immutable)."""
+    if path is None:
+        return _shipped_arm()
+    return _read_arm(path)
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_arm() -> ArmModel:
+    return _read_arm(None)
+
+
+def _read_arm(path: str | Path | None) -> ArmModel:
     try:
         if path is None:
             text = resources.files("ma2k_bus.arm").joinpath("data", DEFAULT_ARM).read_text()

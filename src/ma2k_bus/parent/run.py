@@ -66,7 +66,16 @@ def _requests(task: Task, opts: DistributedOptions, session: str, ids: tuple[str
 
 
 def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
-    replies = list(bus.get(key, payload=payload, timeout=timeout))
+    return _answer(key, list(bus.get(key, payload=payload, timeout=timeout)), timeout)
+
+
+def _ask_all(bus: zenoh.Session, queries: list[tuple[str, bytes]], timeout: float) -> list[Announce]:
+    """Several queries at once (all sent before any answer is awaited); the answers in order."""
+    pending = [(key, bus.get(key, payload=payload, timeout=timeout)) for key, payload in queries]
+    return [_answer(key, list(handler), timeout) for key, handler in pending]
+
+
+def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
     if not replies:
         raise BusError(f"no answer from {key} within {timeout:g} s")
     reply = replies[0]
@@ -183,8 +192,9 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
             requests = _requests(task, opts, session, ids)
             for role, req in requests.items():  # for recorders: the query itself is not a sample
                 bus.put(keys.request(session, role, opts.prefix), encode(req))
-            for sid, role in zip(ids, ("X", "Y")):
-                _ask(bus, keys.searcher_request(sid, opts.prefix), encode(requests[role]), 5.0)
+            # both at once: each side's set-up overlaps the other's
+            _ask_all(bus, [(keys.searcher_request(sid, opts.prefix), encode(requests[role]))
+                           for sid, role in zip(ids, ("X", "Y"))], 5.0)
             got: dict[str, HalfPath] = {}
             tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
             end = time.monotonic() + opts.timeout_s + 15.0

@@ -71,9 +71,11 @@ def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotio
     return states, CertifiedMotionValidator(states)
 
 
-def searcher_for(req: PlanRequest) -> Searcher:
-    """The search core a request asks for (its role, its parameters, its world)."""
-    states, motions = _collision_model(req)
+def searcher_for(req: PlanRequest,
+                 model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> Searcher:
+    """The search core a request asks for (its role, its parameters, its world);
+    ``model`` is the request's collision model when it is already built."""
+    states, motions = model if model is not None else _collision_model(req)
     cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
                                        repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes),
                    k3=req.k3, k4=req.k4, k5=req.k5)
@@ -85,8 +87,9 @@ class PlanRun:
     """One plan, one role, on one bus session (the worker thread's body)."""
 
     def __init__(self, bus: zenoh.Session, req: PlanRequest, prefix: str,
-                 on_drop: Any) -> None:
+                 on_drop: Any, model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> None:
         self.bus, self.req, self.prefix = bus, req, prefix
+        self.model = model
         self.role = req.role
         self.peer_role = Y if req.role == X else X
         self.t0 = time.perf_counter()
@@ -177,7 +180,7 @@ class PlanRun:
         req = self.req
         core: Searcher | None = None
         try:
-            core = searcher_for(req)
+            core = searcher_for(req, self.model)
             # wait for the peer's ready token; give up with the parent or at the deadline
             while not self.presence.wait(lambda alive: self.peer_ready in alive, timeout=_SLICE_S):
                 self._check_alive(peer=False)
@@ -301,10 +304,12 @@ class SearcherService:
 
     def announce(self) -> Announce:
         with self._lock:
-            busy = self._worker is not None and self._worker.is_alive()
-            return Announce(searcher=self.id, state="busy" if busy else "idle",
-                            session=self.session if busy else "", plans_served=self.plans_served,
-                            dropped=self.dropped)
+            return self._announce(self._worker is not None and self._worker.is_alive())
+
+    def _announce(self, busy: bool) -> Announce:  # with the lock held
+        return Announce(searcher=self.id, state="busy" if busy else "idle",
+                        session=self.session if busy else "", plans_served=self.plans_served,
+                        dropped=self.dropped)
 
     def _on_status(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, encode(self.announce()))
@@ -323,7 +328,7 @@ class SearcherService:
             self._drop(str(query.key_expr), f"not a plan request: {type(req).__name__}")
             return self._refuse(query, "", "bad-request", "expected a plan request")
         try:
-            _collision_model(req)
+            model = _collision_model(req)  # checks the arm and the world; the plan uses it
         except Ma2kError as exc:
             return self._refuse(query, req.session, "bad-request", str(exc), "arm")
         with self._lock:
@@ -331,12 +336,13 @@ class SearcherService:
                 return self._refuse(query, req.session, "closing", "the searcher is stopping")
             if self._worker is not None and self._worker.is_alive():
                 return self._refuse(query, req.session, "busy", f"serving session {self.session}")
-            run = PlanRun(self.bus, req, self.prefix, self._drop)
+            run = PlanRun(self.bus, req, self.prefix, self._drop, model)
             self.session = req.session
             self._worker = threading.Thread(target=self._serve, args=(run,), name=f"plan-{req.session}",
                                             daemon=True)
+            # answer first: once started, the worker holds the interpreter for its set-up
+            query.reply(query.key_expr, encode(self._announce(busy=True)))
             self._worker.start()
-        query.reply(query.key_expr, encode(self.announce()))
 
     def _serve(self, run: PlanRun) -> None:
         try:
