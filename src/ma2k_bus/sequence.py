@@ -74,7 +74,7 @@ from __future__ import annotations
 import numbers
 import os
 import re
-import tempfile
+import secrets
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -357,11 +357,8 @@ def write_sequence(path: str | os.PathLike[str], seq: Sequence) -> None:
     """
     path = Path(path)
     text = dumps(seq)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _new_temp(path)
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # an ordinary file, not mkstemp's private 0600
         with os.fdopen(fd, "w", encoding="ascii", newline="\n") as f:
             f.write(text)
             f.flush()
@@ -370,6 +367,19 @@ def write_sequence(path: str | os.PathLike[str], seq: Sequence) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _new_temp(path: Path) -> tuple[int, Path]:
+    """A new, exclusive temporary file beside ``path``, created 0666 so that the process's
+    umask applies as to any new file (mkstemp's would be private, 0600; reading the umask
+    to widen it would race with other threads)."""
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name beside {path}")
 
 
 def read_sequence(path: str | os.PathLike[str]) -> Sequence:

@@ -366,3 +366,17 @@ def test_written_file_has_ordinary_permissions(tmp_path) -> None:
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+
+
+def test_writing_never_touches_the_process_umask(tmp_path, monkeypatch) -> None:
+    # os.umask sets as it reads: another thread creating a file meanwhile would get 0
+    import os
+    from ma2k_bus.sequence import Sequence, park_step, write_sequence
+
+    def no_umask(mask: int) -> int:
+        raise AssertionError("write_sequence changed the umask")
+
+    monkeypatch.setattr(os, "umask", no_umask)
+    path = tmp_path / "q.ma2kseq"
+    write_sequence(path, Sequence(steps=(park_step((500, 500, 167, 500, 500, 500)),)))
+    assert path.exists() and [p.name for p in tmp_path.iterdir()] == ["q.ma2kseq"]
