@@ -197,16 +197,20 @@ class PlanRun:
         peer_last: NodeBatch | None = None
         while True:
             if self.seq >= 1:  # take in what the peer sent
+                got: list[NodeBatch] = []
                 while True:
                     batch = self._next_batch(wait=lockstep)
                     if batch is None:
                         break
-                    core.receive(CoreBatch(batch.coords, batch.g))
+                    got.append(batch)
                     if batch.final:
                         peer_last = batch
                         break
                     if lockstep:
                         break
+                if got:  # several at once (free-running) as one: the same nearest nodes, one reorder
+                    core.receive(CoreBatch(np.concatenate([b.coords for b in got]),
+                                           np.concatenate([b.g for b in got])))
                 if peer_last is not None:
                     break
             self._check_alive()
