@@ -235,7 +235,8 @@ class Searcher(Tree):
         self._hint = -1
         self._pending_base = 0.0
         self._sent = 0          # nodes handed out so far
-        self.round = 0
+        self.round = 0          # rounds completed (the round a meeting happens in)
+        self.rounds_run = 0     # rounds started, the one that ended the search included
         self.meeting: Meeting | None = None
         self._k4_per_g = config.k4 / config.search.step  # K4 weighs depths: g / step
         super().__init__(root, target, config.search, clearance, motion_free)
@@ -331,6 +332,7 @@ class Searcher(Tree):
     def run_round(self) -> Status | None:
         """Up to k5 expansions. Returns SOLVED when this side met the other tree (see
         :attr:`meeting`), NO_PATH when OPEN ran out, NODE_LIMIT at the node limit, else None."""
+        self.rounds_run += 1
         for _ in range(self.bi.k5):
             node = self.pop_best()
             if node is None:

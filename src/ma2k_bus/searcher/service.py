@@ -273,7 +273,7 @@ class PlanRun:
                        meeting_side=m.side if m else None,
                        nodes_generated=core.generated if core else 0,
                        nodes_expanded=core.expanded if core else 0,
-                       rounds=core.round if core else 0, batches_sent=self.batches_sent,
+                       rounds=core.rounds_run if core else 0, batches_sent=self.batches_sent,
                        bytes_sent=self.bytes_sent, wall_time_s=time.perf_counter() - self.t0)
         try:
             self._publish(self.pub_half, msg)
