@@ -160,13 +160,6 @@ def arc_points(a: tuple[int, int, int], b: tuple[int, int, int], step: int,
             for i in range(1, n)] + [b]
 
 
-class _SparseCells(dict[int, int]):
-    """Cell → node map for grids too large to hold densely; missing cells read as empty."""
-
-    def __missing__(self, key: int) -> int:
-        return 0
-
-
 class RepeatIndex:
     """Finds the stored node nearest to a point within the repeat tolerance (see module doc).
 
@@ -189,7 +182,8 @@ class RepeatIndex:
         self._offsets = tuple(offsets)
         self._offsets_np = np.array(offsets, dtype=np.int64)
         self._dense: NDArray[np.int32] | None = None
-        self._sparse = _SparseCells()
+        self._sparse: dict[int, int] = {}  # cell → row, for grids too large to hold densely
+        self._points: list[tuple[int, int, int]] = [(self._FAR,) * 3]  # row → point (sparse only)
         if k ** 3 <= _DENSE_GRID_LIMIT:
             self._dense = np.zeros(k ** 3, dtype=np.int32)
         self._coords = np.full((1024, 3), self._FAR, dtype=np.int64)
@@ -212,6 +206,7 @@ class RepeatIndex:
             self._dense[self.key(q)] = node + 1
         else:
             self._sparse[self.key(q)] = node + 1
+            self._points.append(q)
 
     def nearest(self, points: list[tuple[int, int, int]]) -> list[tuple[int, int]]:
         """For each point, the stored node nearest to it within the tolerance and its
@@ -235,13 +230,17 @@ class RepeatIndex:
         return out
 
     def _nearest_one(self, q: tuple[int, int, int]) -> tuple[int, int]:
-        cells, coords, tol = self._sparse, self._coords, self.tolerance
+        # plain Python: a few of the 27 cells hold a node, and numpy's per-call cost would
+        # dwarf the arithmetic on each
+        get, points, tol = self._sparse.get, self._points, self.tolerance
         base = self.key(q)
         best, best_d = 0, tol + 1
+        x, y, z = q
         for off in self._offsets:
-            row = cells[base + off]
+            row = get(base + off)
             if row:
-                d = int(np.abs(coords[row] - q).max())
+                o = points[row]
+                d = max(abs(o[0] - x), abs(o[1] - y), abs(o[2] - z))
                 if d < best_d or (d == best_d and row < best):
                     best, best_d = row, d
         return (best - 1, best_d) if best else (_NO_NODE, tol + 1)
@@ -249,7 +248,7 @@ class RepeatIndex:
     @property
     def nbytes(self) -> int:
         """Memory held by the index (the sparse map's size is an estimate)."""
-        grid = self._dense.nbytes if self._dense is not None else len(self._sparse) * 100
+        grid = self._dense.nbytes if self._dense is not None else len(self._sparse) * 180
         return int(grid + self._coords.nbytes)
 
 
