@@ -6,6 +6,7 @@ or configuration (reason on stderr).
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -14,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from ma2k_bus import cli
 from ma2k_bus.arm.model import load_arm
 from ma2k_bus.sequence import read_sequence
 from ma2k_bus.world.scenario import SHIPPED
@@ -243,3 +245,23 @@ def test_bench_sequential_one_wall_with_study():
     default = next(r for r in study if r["repeat_tolerance"] == 6)  # the default tolerance
     assert default["status"] == "solved"
     assert default["nodes_generated"] == main[2]["nodes_generated"]
+
+
+def _subparsers(ap: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (action,) = [a for a in ap._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(action.choices)
+
+
+def test_the_readme_synopsis_names_every_option_of_every_command() -> None:
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    missing = []
+    for name, sub in _subparsers(cli.parser()).items():
+        nested = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
+        parsers = {name: sub} | ({f"{name} {k}": v for k, v in nested[0].choices.items()} if nested else {})
+        for label, p in parsers.items():
+            assert f"ma2k {label.split()[0]}" in readme, f"README has no synopsis of ma2k {label}"
+            for action in p._actions:
+                for opt in action.option_strings:
+                    if opt.startswith("--") and opt != "--help" and opt not in readme:
+                        missing.append(f"ma2k {label} {opt}")
+    assert not missing, f"options the README does not name: {missing}"
