@@ -236,6 +236,10 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
     rows: list[dict[str, Any]] = []
     spawned = Spawned("bench") if processes else None
     try:
+        if spawned is not None:  # wait for the searchers and warm them with one unmeasured plan, so
+            # that their start-up neither slows the sequential runs below nor counts in the first row
+            plan_distributed(load_scenario(scenarios[0]), options=PlanOptions(k1=1.0, k2=100.0),
+                             distributed=DistributedOptions(prefix="bench", bus=BusOptions(connect=(spawned.endpoint,))))
         for name in scenarios:
             sc = load_scenario(name)
             seq = min((plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0)) for _ in range(3)),
