@@ -219,7 +219,9 @@ class RepeatIndex:
         gap = self._coords.take(rows, axis=0)  # (m, cells, 3)
         gap -= np.array(points, dtype=np.int64)[:, None, :]
         np.abs(gap, out=gap)
-        dist = gap.max(axis=2)
+        # the Chebyshev distance as two maxima of columns: numpy reduces a trailing axis of
+        # three slowly (this is the search's hottest line)
+        dist = np.maximum(np.maximum(gap[..., 0], gap[..., 1]), gap[..., 2])
         dist <<= 32
         dist |= rows
         tol, miss = self.tolerance, (_NO_NODE, self.tolerance + 1)

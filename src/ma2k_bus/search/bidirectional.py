@@ -113,6 +113,16 @@ class Meeting:
     cost: float  # g of the own node + g of the opposite node
 
 
+def _cheb(gaps: NDArray[np.int64], floor: int | None = None) -> NDArray[np.int64]:
+    """Row maxima of an (n, 3) array (at least ``floor``): two maxima of columns, which
+    numpy does several times faster than a reduction over a trailing axis of three."""
+    d = np.maximum(gaps[:, 0], gaps[:, 1])
+    np.maximum(d, gaps[:, 2], out=d)
+    if floor is not None:
+        np.maximum(d, floor, out=d)
+    return d
+
+
 class OppositeIndex:
     """Nearest-node queries (Chebyshev) over the opposite tree's nodes.
 
@@ -126,12 +136,15 @@ class OppositeIndex:
     def __init__(self) -> None:
         self._coords = np.zeros((256, 3), dtype=np.int64)
         self._g = np.zeros(256, dtype=np.float64)
+        self._pts: list[tuple[int, int, int]] = []  # the same coordinates and g, as Python values
+        self._gs: list[float] = []
         self._n = 0
         self._cells: dict[tuple[int, int, int], list[int]] = {}
         self._cell_keys: list[tuple[int, int, int]] = []
         self._cell_index: dict[tuple[int, int, int], int] = {}
         self._arrays: list[NDArray[np.int64] | None] = []  # each cell's ids, built when asked
-        self._cell_lo = np.zeros((0, 3), dtype=np.int64)
+        # each cell's centre, doubled to stay integer: 2·lo + (side − 1)
+        self._centre2 = np.zeros((0, 3), dtype=np.int64)
 
     def __len__(self) -> int:
         return self._n
@@ -145,21 +158,26 @@ class OppositeIndex:
             self._g = np.concatenate([self._g, np.zeros_like(self._g)])
         self._coords[self._n:self._n + k] = c
         self._g[self._n:self._n + k] = gv
+        rows = c.tolist()
+        self._pts += [(x, y, z) for x, y, z in rows]
+        self._gs += gv.tolist()
         new_cells = []
-        for i, row in enumerate((c // _COARSE).tolist()):
-            key = (row[0], row[1], row[2])
-            bucket = self._cells.get(key)
+        cells, index, arrays = self._cells, self._cell_index, self._arrays
+        for i, (x, y, z) in enumerate(rows, start=self._n):
+            key = (x // _COARSE, y // _COARSE, z // _COARSE)
+            bucket = cells.get(key)
             if bucket is None:
-                self._cells[key] = bucket = []
-                self._cell_index[key] = len(self._cell_keys) + len(new_cells)
+                cells[key] = bucket = []
+                index[key] = len(self._cell_keys) + len(new_cells)
                 new_cells.append(key)
-                self._arrays.append(None)
+                arrays.append(None)
             else:
-                self._arrays[self._cell_index[key]] = None
-            bucket.append(self._n + i)
+                arrays[index[key]] = None
+            bucket.append(i)
         if new_cells:
             self._cell_keys += new_cells
-            self._cell_lo = np.concatenate([self._cell_lo, np.array(new_cells, dtype=np.int64) * _COARSE])
+            self._centre2 = np.concatenate([self._centre2,
+                                            np.array(new_cells, dtype=np.int64) * (2 * _COARSE) + (_COARSE - 1)])
         self._n += k
 
     def _bucket(self, ci: int) -> NDArray[np.int64]:
@@ -170,11 +188,10 @@ class OppositeIndex:
         return arr
 
     def coords(self, i: int) -> tuple[int, int, int]:
-        x, y, z = self._coords[i].tolist()
-        return x, y, z
+        return self._pts[i]
 
     def g(self, i: int) -> float:
-        return float(self._g[i])
+        return self._gs[i]
 
     def nearest(self, q: tuple[int, int, int], hint: int = -1) -> tuple[int, int, float]:
         """(id, Chebyshev distance, g) of the node nearest to ``q``; the index must not be
@@ -183,37 +200,38 @@ class OppositeIndex:
         does not depend on it."""
         p = np.array(q, dtype=np.int64)
         if self._n <= _SMALL:
-            d = np.abs(self._coords[:self._n] - p).max(axis=1)
+            d = _cheb(np.abs(self._coords[:self._n] - p))
             i = int(d.argmin())
-            return i, int(d[i]), float(self._g[i])
-        gap = np.maximum(np.maximum(self._cell_lo - p, p - (self._cell_lo + _COARSE - 1)), 0).max(axis=1)
-        best, best_d = -1, math.inf
-        if hint >= 0:  # every cell nearer than the hint, all at once
-            h = self._coords[hint]
-            best, best_d = hint, max(abs(int(h[0]) - q[0]), abs(int(h[1]) - q[1]), abs(int(h[2]) - q[2]))
-            near = np.nonzero(gap <= best_d)[0].tolist()
-            if not near:
-                return best, int(best_d), float(self._g[best])
-            parts = [self._bucket(ci) for ci in near]
+            return i, int(d[i]), self._gs[i]
+        # twice the Chebyshev distance from q to each cell's centre; the gap from q to the
+        # cell (0 inside) is max(0, (that − (side − 1)) / 2), an integer
+        centre_d2 = _cheb(np.abs(self._centre2 - 2 * p))
+        if hint >= 0:  # every cell nearer than the hint, all at once (the hint's own among them)
+            h = self._pts[hint]
+            bound = max(abs(h[0] - q[0]), abs(h[1] - q[1]), abs(h[2] - q[2]))
+            near = np.nonzero(centre_d2 <= 2 * bound + (_COARSE - 1))[0].tolist()
+            arrays = self._arrays
+            parts = [arrays[ci] if arrays[ci] is not None else self._bucket(ci) for ci in near]
             ids = parts[0] if len(parts) == 1 else np.concatenate(parts)
-            d = np.abs(self._coords[ids] - p).max(axis=1)
-            dm = int(d.min())
-            if dm <= best_d:
-                low = int(ids[d == dm].min())  # ties go to the older node
-                best = low if dm < best_d else min(best, low)
-                best_d = dm
-            return best, int(best_d), float(self._g[best])
+            key = _cheb(np.abs(self._coords[ids] - p))
+            key <<= 32
+            key |= ids  # the distance, then the id: ties go to the older node
+            m = int(key.min())
+            best, best_d = m & 0xFFFFFFFF, m >> 32
+            return best, best_d, self._gs[best]
+        gap = np.maximum((centre_d2 - (_COARSE - 1)) // 2, 0)
+        best, best_d = -1, math.inf
         order = np.argsort(gap, kind="stable")
         for ci, lb in zip(order.tolist(), gap[order].tolist()):
             if lb > best_d:
                 break
             ids = self._bucket(ci)
-            d = np.abs(self._coords[ids] - p).max(axis=1)
+            d = _cheb(np.abs(self._coords[ids] - p))
             j = int(d.argmin())
             dj, idj = int(d[j]), int(ids[j])
             if dj < best_d or (dj == best_d and idj < best):
                 best, best_d = idj, dj
-        return best, int(best_d), float(self._g[best])
+        return best, int(best_d), self._gs[best]
 
 
 class Searcher(Tree):
@@ -279,10 +297,11 @@ class Searcher(Tree):
         open_ids = np.nonzero(status == OPEN)[0]
         if not len(open_ids):
             return
-        # int16 holds 0..999 and their differences: a quarter of int64's memory traffic
-        pts = np.frombuffer(self.xyz, dtype=np.int32).reshape(-1, 3)[open_ids].astype(np.int16)
-        new = batch.coords.astype(np.int16)
-        d = np.abs(pts[:, None, :] - new[None, :, :]).max(axis=2)       # (open, batch)
+        pts = np.frombuffer(self.xyz, dtype=np.int32).reshape(-1, 3)[open_ids]
+        new = batch.coords.astype(np.int32)
+        d = np.abs(pts[:, 0, None] - new[None, :, 0])  # (open, batch), one coordinate at a time
+        for k in (1, 2):
+            np.maximum(d, np.abs(pts[:, k, None] - new[None, :, k]), out=d)
         j = d.argmin(axis=1)
         dj = d[np.arange(len(open_ids)), j].astype(np.float64)
         cur_d = np.frombuffer(self.opp_dist, dtype=np.float64)[open_ids]
