@@ -12,6 +12,7 @@ parent), 1 = node batch, 2 = termination.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, fields
 from typing import Any, Final, Union
 
@@ -42,9 +43,11 @@ class ProtocolError(Ma2kError, ValueError):
 
 # --- field checks -------------------------------------------------------------------------
 
+_ID = re.compile(rf"[A-Za-z0-9._-]{{1,{MAX_ID}}}")
+
+
 def _check_id(name: str, value: Any) -> str:
-    if not isinstance(value, str) or not 1 <= len(value) <= MAX_ID or not all(
-            c.isalnum() or c in "-_." for c in value):
+    if not isinstance(value, str) or _ID.fullmatch(value) is None:
         raise ProtocolError(f"{name} must be 1..{MAX_ID} characters of [A-Za-z0-9._-], not {value!r}",
                             field=name)
     return value
@@ -78,6 +81,10 @@ def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 def _check_point(name: str, value: Any) -> tuple[int, int, int]:
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise ProtocolError(f"{name} must be 3 integers", field=name)
+    x, y, z = value
+    if type(x) is int and type(y) is int and type(z) is int and 0 <= x <= UNITS_MAX \
+            and 0 <= y <= UNITS_MAX and 0 <= z <= UNITS_MAX:  # the usual case, at once
+        return (x, y, z)
     return tuple(_check_int(name, v, 0, UNITS_MAX) for v in value)  # type: ignore[return-value]
 
 
@@ -123,7 +130,7 @@ def _floats(name: str, value: Any, count: int) -> NDArray[np.float64]:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
         if len(arr) != count:
             raise ProtocolError(f"{name}: {len(arr)} values for {count} nodes", field=name)
-    if len(arr) and not np.all(np.isfinite(arr)) or (len(arr) and arr.min() < 0):
+    if len(arr) and not (arr.min() >= 0 and arr.max() < math.inf):  # NaN fails both
         raise ProtocolError(f"{name}: values must be finite and >= 0", field=name)
     out = np.ascontiguousarray(arr, dtype="<f8")
     out.flags.writeable = False
@@ -430,6 +437,7 @@ _KINDS: dict[str, type] = {"request": PlanRequest, "batch": NodeBatch, "term": T
                            "half": HalfPath, "result": PlanResult, "robot-cmd": RobotCommand,
                            "robot-status": RobotStatus, "error": Error, "announce": Announce}
 _KIND_OF = {cls: kind for kind, cls in _KINDS.items()}
+_FIELDS = {cls: frozenset(f.name for f in fields(cls)) for cls in _KINDS.values()}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -506,7 +514,7 @@ def decode(data: bytes) -> Message:
     cls = _KINDS.get(kind) if isinstance(kind, str) else None
     if cls is None:
         raise ProtocolError(f"unknown message kind {kind!r}", field="k")
-    names = {f.name for f in fields(cls)}
+    names = _FIELDS[cls]
     missing = {n for n in names if n not in body}
     if missing or set(body) - names:
         raise ProtocolError(f"{kind}: missing {sorted(missing)} / unexpected {sorted(set(body) - names)}",
