@@ -375,7 +375,8 @@ def cmd_robotd(args: argparse.Namespace) -> int:
 def cmd_record(args: argparse.Namespace) -> int:
     import threading
     from ma2k_bus.bus import open_session
-    from ma2k_bus.record import Recorder, session_keys
+    from ma2k_bus.record import Recorder, check_writable, session_keys
+    check_writable(args.out)  # an unwritable path is reported before waiting for the bus
     bus = open_session(_bus_options(args))
     try:
         rec = Recorder(bus, args.out, key_expr=session_keys(args.session, args.prefix))
@@ -395,7 +396,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
-    from ma2k_bus.record import replay
+    from ma2k_bus.record import check, replay
+    check(args.file)  # a broken recording is reported before the bus is joined
     bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)

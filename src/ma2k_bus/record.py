@@ -8,7 +8,9 @@ recorder received it and whose bytes are the payload as sent (``message_encoding
 
 from __future__ import annotations
 
+import errno
 import queue
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -39,8 +41,11 @@ class Recorder:
 
     def __init__(self, bus: zenoh.Session, path: str | Path, *, key_expr: str) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = self.path.open("wb")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = self.path.open("wb")
+        except OSError as exc:
+            raise ConfigError(f"cannot write recording {self.path}: {exc.strerror or exc}") from exc
         self._writer = Writer(self._file)
         self._writer.start(profile="ma2k", library="ma2k_bus")
         self._schema = self._writer.register_schema(name="ma2k.proto", encoding="", data=b"")
@@ -88,6 +93,27 @@ def read(path: str | Path) -> Iterator[Frame]:
                 yield Frame(message.log_time, channel.topic, bytes(message.data))
         except Exception as exc:  # the mcap reader's own errors for a broken file
             raise ConfigError(f"{p} is not a readable MCAP recording: {exc}") from exc
+
+
+def check_writable(path: str | Path) -> None:
+    """:class:`ConfigError` unless a recording can be written at ``path`` (its folder is
+    created); nothing is left behind. ``ma2k record`` asks before it waits for the bus."""
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise IsADirectoryError(errno.EISDIR, "Is a directory")
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p.parent, prefix=f".{p.name}.", suffix=".probe"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write recording {p}: {exc.strerror or exc}") from exc
+
+
+def check(path: str | Path) -> int:
+    """Read a recording through once (without keeping it) and return its frame count;
+    :class:`ConfigError` when it cannot be read. ``ma2k replay`` checks first, so that a
+    broken file is reported before the bus is joined and before anything is published."""
+    return sum(1 for _ in read(path))
 
 
 def _await_subscribers(pub: zenoh.Publisher, timeout_s: float) -> None:

@@ -265,3 +265,25 @@ def test_the_readme_synopsis_names_every_option_of_every_command() -> None:
                     if opt.startswith("--") and opt != "--help" and opt not in readme:
                         missing.append(f"ma2k {label} {opt}")
     assert not missing, f"options the README does not name: {missing}"
+
+
+def test_replay_of_a_broken_recording_says_so_before_joining_the_bus(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    truncated = tmp_path / "truncated.mcap"
+    truncated.write_bytes((Path(__file__).parents[1] / "data" / "one-wall-lockstep.mcap").read_bytes()[:300])
+    for path in (bad, truncated, tmp_path / "missing.mcap"):
+        # no router anywhere: the file is judged first, so the answer comes at once
+        p = ma2k("replay", str(path), "--fast", "--connect", "tcp/127.0.0.1:9", timeout=30)
+        assert p.returncode == 2, p.stderr
+        assert str(path) in p.stderr and "cannot join the bus" not in p.stderr
+
+
+def test_record_to_an_unwritable_path_fails_before_waiting_for_the_bus(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for out in (blocker / "rec.mcap", tmp_path):  # below a file; a folder itself
+        # a long-running command waits for its router for ever: only the early check ends it
+        p = ma2k("record", "--out", str(out), "--duration", "1", "--connect", "tcp/127.0.0.1:9", timeout=30)
+        assert p.returncode == 2 and "cannot write recording" in p.stderr, p.stderr
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file"]  # nothing left behind
