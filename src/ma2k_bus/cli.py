@@ -93,6 +93,13 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
                  connect_timeout_s: float | None = None) -> Any:
     from ma2k_bus.bus import DEFAULT_ENDPOINT, BusOptions
+    from ma2k_bus.proto import keys
+    # names that go into key expressions are judged before any wait for the router
+    keys.everything(args.prefix)
+    if getattr(args, "robot_id", None):
+        keys.robot_token(args.robot_id, args.prefix)
+    if args.command == "searcher" and args.id:
+        keys.searcher_token(args.id, args.prefix)
     connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
     return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode,
                       connect_timeout_s=connect_timeout_s)
@@ -376,11 +383,12 @@ def cmd_record(args: argparse.Namespace) -> int:
     import threading
     from ma2k_bus.bus import open_session
     from ma2k_bus.record import Recorder, check_writable, session_keys
-    check_writable(args.out)  # an unwritable path is reported before waiting for the bus
+    key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
+    check_writable(args.out)                            # before waiting for the bus
     bus = open_session(_bus_options(args))
     try:
-        rec = Recorder(bus, args.out, key_expr=session_keys(args.session, args.prefix))
-        print(f"ma2k record: recording {session_keys(args.session, args.prefix)} to {args.out}", flush=True)
+        rec = Recorder(bus, args.out, key_expr=key_expr)
+        print(f"ma2k record: recording {key_expr} to {args.out}", flush=True)
         try:
             if args.duration is not None:
                 threading.Event().wait(args.duration)

@@ -287,3 +287,16 @@ def test_record_to_an_unwritable_path_fails_before_waiting_for_the_bus(tmp_path:
         p = ma2k("record", "--out", str(out), "--duration", "1", "--connect", "tcp/127.0.0.1:9", timeout=30)
         assert p.returncode == 2 and "cannot write recording" in p.stderr, p.stderr
     assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file"]  # nothing left behind
+
+
+@pytest.mark.parametrize("args,what", [
+    (("searcher", "--id", "bad id!"), "searcher must be"),
+    (("robotd", "--robot-id", "r/1"), "robot must be"),
+    (("router", "--prefix", "a//b"), "key prefix"),
+    (("searcher", "--prefix", "ma\u00dfk"), "key prefix"),
+    (("record", "--out", "x.mcap", "--session", "s s"), "session must be"),
+])
+def test_long_running_commands_refuse_bad_names_before_waiting_for_the_bus(tmp_path: Path, args, what) -> None:
+    # each would wait for its router for ever: only the check of the names ends it
+    p = ma2k(*args, "--connect", "tcp/127.0.0.1:9", cwd=tmp_path, timeout=30)
+    assert p.returncode == 2 and what in p.stderr, p.stderr

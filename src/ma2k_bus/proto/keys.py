@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from typing import Final
 
-from ma2k_bus.proto.messages import ROLES, ProtocolError, _check_id
+from ma2k_bus.proto.messages import _ID, ROLES, ProtocolError, _check_id
 
 DEFAULT_PREFIX: Final = "ma2k"
 
@@ -34,8 +34,8 @@ def _chunk(name: str, value: str) -> str:
 
 
 def _prefix(prefix: str) -> str:
-    parts = prefix.split("/")
-    if not all(parts) or not all(p.replace("-", "").replace("_", "").replace(".", "").isalnum() for p in parts):
+    parts = prefix.split("/") if isinstance(prefix, str) else [""]
+    if not all(_ID.fullmatch(p) for p in parts):
         raise ProtocolError(f"key prefix {prefix!r} must be /-separated chunks of [A-Za-z0-9._-]",
                             field="prefix")
     return prefix
