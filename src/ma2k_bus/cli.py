@@ -211,13 +211,14 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         return code
     if not args.json:
         s = result.stats
+        ratio = lambda v: "–" if v is None else f"{v:.4f}"  # noqa: E731  (none when no node was generated)
         print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
               f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
-              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {s.penetration:.4f}, "
-              f"B = {s.branching_factor:.4f}, {s.wall_time_s * 1000:.1f} ms")
+              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
+              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms")
         if "nodes_x" in result.extra:
             e = result.extra
-            speed = f", speedup {e['speedup']:.2f}" if "speedup" in e else ""
+            speed = f", speedup {e['speedup']:.2f}" if e.get("speedup") is not None else ""
             print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}{speed}, "
                   f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""))
         for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):

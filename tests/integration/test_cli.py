@@ -300,3 +300,18 @@ def test_long_running_commands_refuse_bad_names_before_waiting_for_the_bus(tmp_p
     # each would wait for its router for ever: only the check of the names ends it
     p = ma2k(*args, "--connect", "tcp/127.0.0.1:9", cwd=tmp_path, timeout=30)
     assert p.returncode == 2 and what in p.stderr, p.stderr
+
+
+def test_a_goal_equal_to_the_start_is_a_plan_that_stays_put(tmp_path: Path) -> None:
+    text = (resources.files("ma2k_bus.world") / "data" / "one-wall.toml").read_text()
+    goal = text[text.index("[goal]"):text.index("[[obstacle]]")]
+    same = text.replace(goal, goal.replace("x = 28.0", "x = 400.0").replace("y = 129.0", "y = 0.0"))
+    assert same != text
+    (tmp_path / "same.toml").write_text(same)
+    for extra in ((), ("--bidirectional",)):
+        p = ma2k("plan", "--scenario", str(tmp_path / "same.toml"), *extra)
+        assert p.returncode == 0, p.stderr
+        assert "T = 0 nodes generated" in p.stdout and "P = –" in p.stdout
+        p = ma2k("plan", "--scenario", str(tmp_path / "same.toml"), "--json", *extra)
+        out = json.loads(p.stdout)
+        assert out["status"] == "solved" and all(row == out["start"] for row in out["micro_steps"])

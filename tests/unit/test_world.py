@@ -554,6 +554,9 @@ def _obstacle_as_table(d: dict[str, Any]) -> None:
     (_set("k1", "one"), "'k1' must be a number"),
     (_set("format", 2), "format 2 is not supported"),
     (_set("floor_clearance_mm", INF), "floor_clearance must be finite"),
+    (_obstacle_field("name", 5), r"obstacle\[0\]: 'name' must be text, not 5"),
+    (_set("name", 1), "'name' must be text, not 1"),
+    (_set("description", ["a"]), "'description' must be text"),
 ], ids=lambda v: v.__name__ if callable(v) else "")
 def test_malformed_scenario(write_toml: WriteToml, mutate: Callable[[dict[str, Any]], None],
                             message: str) -> None:

@@ -97,6 +97,13 @@ def _pose(data: dict[str, Any], key: str, source: str) -> Pose:
         raise ScenarioError(f"{where}: {exc}") from exc
 
 
+def _text(table: dict[str, Any], key: str, where: str, default: str) -> str:
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise ScenarioError(f"{where}: '{key}' must be text, not {value!r}")
+    return value
+
+
 def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scenario:
     """Build a :class:`Scenario` from a parsed TOML table; raise :class:`ScenarioError`."""
     unknown = set(data) - _TOP_KEYS
@@ -122,15 +129,15 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
                     or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
                 raise ScenarioError(f"{where}: '{label}' must be a list of 3 numbers (inf allowed)")
         try:
-            boxes.append(Box(name=str(ob.get("name", f"obstacle{i}")),
+            boxes.append(Box(name=_text(ob, "name", where, f"obstacle{i}"),
                              lo=tuple(map(float, lo)), hi=tuple(map(float, hi))))  # type: ignore[arg-type]
         except ConfigError as exc:
             raise ScenarioError(f"{where}: {exc}") from exc
     step = data.get("step", 7)
     try:
         return Scenario(
-            name=str(data.get("name", source)),
-            description=str(data.get("description", "")),
+            name=_text(data, "name", source, source),
+            description=_text(data, "description", source, ""),
             start=_pose(data, "start", source),
             goal=_pose(data, "goal", source),
             world=World(boxes=tuple(boxes),
