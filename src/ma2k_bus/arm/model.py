@@ -47,7 +47,8 @@ class Joint:
         if self.kind not in ("major", "minor"):
             raise ArmModelError(f"joint {self.name}: kind must be 'major' or 'minor', not {self.kind!r}")
         if not self.lo < self.hi:
-            raise ArmModelError(f"joint {self.name}: range [{self.lo}, {self.hi}] is empty")
+            raise ArmModelError(f"joint {self.name}: range [{math.degrees(self.lo):g}, "
+                                f"{math.degrees(self.hi):g}] degrees is empty")
         if not self.max_speed > 0:
             raise ArmModelError(f"joint {self.name}: max speed must be positive")
         for field in ("offset", "d", "a", "alpha", "lo", "hi", "max_speed"):
