@@ -113,13 +113,11 @@ class Meeting:
     cost: float  # g of the own node + g of the opposite node
 
 
-def _cheb(gaps: NDArray[np.int64], floor: int | None = None) -> NDArray[np.int64]:
-    """Row maxima of an (n, 3) array (at least ``floor``): two maxima of columns, which
-    numpy does several times faster than a reduction over a trailing axis of three."""
+def _cheb(gaps: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Row maxima of an (n, 3) array: two maxima of columns, which numpy does several times
+    faster than a reduction over a trailing axis of three."""
     d = np.maximum(gaps[:, 0], gaps[:, 1])
     np.maximum(d, gaps[:, 2], out=d)
-    if floor is not None:
-        np.maximum(d, floor, out=d)
     return d
 
 
@@ -135,8 +133,7 @@ class OppositeIndex:
 
     def __init__(self) -> None:
         self._coords = np.zeros((256, 3), dtype=np.int64)
-        self._g = np.zeros(256, dtype=np.float64)
-        self._pts: list[tuple[int, int, int]] = []  # the same coordinates and g, as Python values
+        self._pts: list[tuple[int, int, int]] = []  # the same coordinates, as Python values
         self._gs: list[float] = []
         self._n = 0
         self._cells: dict[tuple[int, int, int], list[int]] = {}
@@ -153,11 +150,9 @@ class OppositeIndex:
         c = np.asarray(coords, dtype=np.int64).reshape(-1, 3)
         gv = np.asarray(g, dtype=np.float64).reshape(-1)
         k = len(c)
-        while self._n + k > len(self._g):
+        while self._n + k > len(self._coords):
             self._coords = np.concatenate([self._coords, np.zeros_like(self._coords)])
-            self._g = np.concatenate([self._g, np.zeros_like(self._g)])
         self._coords[self._n:self._n + k] = c
-        self._g[self._n:self._n + k] = gv
         rows = c.tolist()
         self._pts += [(x, y, z) for x, y, z in rows]
         self._gs += gv.tolist()
