@@ -141,7 +141,8 @@ def machine() -> str:
 
 def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str,
            distributed_rows: list[dict[str, Any]] | None = None,
-           controller_rows: list[dict[str, Any]] | None = None) -> str:
+           controller_rows: list[dict[str, Any]] | None = None,
+           bus_rows: list[dict[str, Any]] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -192,6 +193,19 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                        f"{fmt(r['parallelisation_computational'], '.2f')} | "
                        f"{fmt(r['parallelisation_longitudinal'], '.2f')} | {fmt(r['messages'], 'd')} | "
                        f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} |")
+    if bus_rows:
+        out += ["", "## One lockstep round over the bus", "",
+                "Two probe processes play X and Y of a lockstep session with no search: each waits "
+                "for the peer's batch of the round before, then sends its own, on the searchers' own "
+                "keys, publishers, messages and inbox (`ma2k bench bus`, src/ma2k_bus/busprobe.py). "
+                "A round's time is what waiting for the peer adds to a searcher's round in lockstep "
+                "when both sides are equally fast; on this machine the router and both probes share "
+                "its cores.", "",
+                "| side | placement | rounds | nodes per batch | bytes | p50 (µs) | p90 (µs) | mean (µs) | max (µs) |",
+                "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in bus_rows:
+            out.append(f"| {r['role']} | {r['placement']} | {r['rounds']} | {r['nodes']} | {r['bytes']} | "
+                       f"{r['p50_us']:.0f} | {r['p90_us']:.0f} | {r['mean_us']:.0f} | {r['max_us']:.0f} |")
     if controller_rows:
         out += ["", "## Controller simulator (virtual clock)", "",
                 "Each scenario's sequential plan executed as a continuous-path step (one micro-step "
@@ -285,6 +299,53 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
         if spawned is not None:
             spawned.close()
     return rows
+
+
+def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (),
+        prefix: str = "ma2k") -> list[dict[str, Any]]:
+    """One lockstep round over the bus without the search (:mod:`ma2k_bus.busprobe`): two
+    probe processes, connected to ``connect`` or, without it, to a router embedded here
+    on a free loopback port. One row per side."""
+    import json
+    import subprocess
+    import sys
+    import uuid
+    from ma2k_bus.bus import BusOptions, free_tcp_endpoint, open_session
+    from ma2k_bus.errors import ConfigError
+    if rounds < 2 or not 0 <= nodes <= 100_000:
+        raise ConfigError(f"bench bus needs at least 2 rounds and 0..100000 nodes, not {rounds} and {nodes}")
+    router = None
+    endpoints = connect
+    if not endpoints:
+        endpoints = (free_tcp_endpoint(),)
+        router = open_session(BusOptions(mode="router", listen=endpoints))
+    session = f"probe-{uuid.uuid4().hex[:12]}"
+    procs: list[subprocess.Popen[str]] = []
+    try:
+        procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.busprobe", role, session, str(rounds),
+                                   str(nodes), prefix, *endpoints], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+                 for role in ("X", "Y")]
+        rows = []
+        for proc in procs:
+            out, err = proc.communicate(timeout=60 + rounds * 0.05)
+            if proc.returncode != 0:
+                raise ConfigError(f"bus probe failed: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
+            rows.append({**json.loads(out), "placement": "embedded router" if router else ", ".join(endpoints)})
+        return rows
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+        if router is not None:
+            router.close()
+
+
+def format_bus(rows: list[dict[str, Any]]) -> str:
+    head = f"{'side':4} {'placement':24} {'rounds':>6} {'nodes':>5} {'bytes':>6} {'p50 us':>8} {'p90 us':>8} {'mean us':>8} {'max us':>8}"
+    return "\n".join([head, "-" * len(head)] + [
+        f"{r['role']:4} {r['placement'][:24]:24} {r['rounds']:>6} {r['nodes']:>5} {r['bytes']:>6} "
+        f"{r['p50_us']:>8.0f} {r['p90_us']:>8.0f} {r['mean_us']:>8.0f} {r['max_us']:>8.0f}" for r in rows])
 
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:

@@ -71,6 +71,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--scenario", action="append", help="limit to these scenarios")
     d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
     d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept")
+    b = which.add_parser("bus", help="one lockstep round over the bus, without the search")
+    b.add_argument("--json", action="store_true", help="one JSON object per line")
+    b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time")
+    b.add_argument("--nodes", type=int, default=6, help="nodes per batch")
+    _add_bus(b)
     c = which.add_parser("controller", help="the controller simulator: ticks/s and tracking error")
     c.add_argument("--json", action="store_true")
     r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
@@ -274,7 +279,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.vs == "ompl":
         return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
     if args.which is None:
-        print("ma2k bench: say which benchmark (sequential, memory, distributed, controller, report) "
+        print("ma2k bench: say which benchmark (sequential, memory, distributed, bus, controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
     if args.which == "sequential":
@@ -284,6 +289,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.controller(), args.json, lambda rows: "\n".join(
             "  ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items())
             for row in rows))
+    if args.which == "bus":  # without --connect, a router embedded here
+        _bus_options(args)  # the prefix is judged before anything starts
+        return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
+                               prefix=args.prefix), args.json, bench.format_bus)
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -296,7 +305,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
         text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
                             distributed_rows=bench.distributed(repeats=2),
-                            controller_rows=bench.controller())
+                            controller_rows=bench.controller(), bus_rows=bench.bus())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

@@ -6,6 +6,7 @@ waited for through liveliness tokens, never a sleep.
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -226,3 +227,25 @@ def test_no_router_is_a_clear_error_within_the_find_timeout() -> None:
     assert done.returncode == 2
     assert "cannot join the bus" in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert time.monotonic() - t0 < 20
+
+
+def test_bench_bus_times_lockstep_rounds_through_a_running_router(bus: Bus) -> None:
+    # the searchers on this bus stay idle: the probe's session keys are its own
+    p = subprocess.run(CLI + ["bench", "bus", "--rounds", "40", "--nodes", "10", "--json",
+                              "--connect", bus.endpoint, "--prefix", bus.prefix],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines()]
+    assert sorted(r["role"] for r in rows) == ["X", "Y"]
+    for r in rows:
+        assert r["rounds"] == 39 and r["nodes"] == 10 and r["placement"] == bus.endpoint
+        assert 0 < r["p50_us"] <= r["p90_us"] <= r["max_us"] and r["bytes"] > 10 * 12
+    assert bus.status("sa").state == "idle" and bus.status("sa").dropped == 0
+
+
+def test_bench_bus_with_its_own_router_and_bad_arguments() -> None:
+    p = subprocess.run(CLI + ["bench", "bus", "--rounds", "20"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "embedded router" in p.stdout and len(p.stdout.splitlines()) == 4
+    p = subprocess.run(CLI + ["bench", "bus", "--rounds", "1"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "at least 2 rounds" in p.stderr

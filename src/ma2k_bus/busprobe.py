@@ -1,0 +1,78 @@
+"""What one lockstep round costs on a bus: ``ma2k bench bus``.
+
+Two probe processes play X and Y of a lockstep session with no search in between: in
+round r each waits for the peer's batch of round r − 1, then publishes its own. They use
+the searchers' own path end to end — the session's batch keys, the reliable blocking
+publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded and decoded, the decoding inbox,
+readiness through liveliness — so a round takes what a searcher's round adds to its
+expansions when it waits for the peer: encoding, the trip through the router, decoding,
+the hand-over between threads. ``python -m ma2k_bus.busprobe SIDE ...`` is one probe; it
+prints one JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session, publisher
+from ma2k_bus.proto import NodeBatch, encode, keys
+
+_WAIT_S = 10.0  # for the peer's token and each of its batches
+
+
+def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: int,
+          prefix: str = keys.DEFAULT_PREFIX) -> dict[str, Any]:
+    """Play ``role`` (X or Y) of a probe session for ``rounds`` lockstep rounds, batches of
+    ``nodes`` nodes; the times of the rounds after the first, in microseconds."""
+    peer = "Y" if role == "X" else "X"
+    bus = open_session(options)
+    try:
+        inbox = Inbox(bus, keys.batch(session, peer, prefix))
+        presence = Presence(bus, keys.session_root(session, prefix) + "/**")
+        pub = publisher(bus, keys.batch(session, role, prefix))
+        token = bus.liveliness().declare_token(keys.ready(session, role, prefix))
+        try:
+            if not presence.wait(lambda alive: keys.ready(session, peer, prefix) in alive, _WAIT_S):
+                raise TimeoutError(f"probe {peer} did not appear within {_WAIT_S:g} s")
+            coords = np.zeros((nodes, 3), dtype=np.int32)
+            g = np.zeros(nodes, dtype=np.float64)
+            stamps = []
+            for r in range(rounds + 1):  # the last round's batch only closes the last wait
+                if r:
+                    got = inbox.get(_WAIT_S)
+                    if not isinstance(got, NodeBatch) or got.seq != r - 1:
+                        raise RuntimeError(f"round {r}: expected batch {r - 1} of {peer}, got {got!r}")
+                stamps.append(time.perf_counter())
+                pub.put(encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords,
+                                         g=g, frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
+                                         status="stopped" if r == rounds else "")))
+            inbox.get(_WAIT_S)  # the peer's last batch: it saw ours, so both may leave
+        finally:
+            token.undeclare()
+            presence.close()
+    finally:
+        bus.close()
+    rounds_us = np.diff(np.array(stamps[1:])) * 1e6  # round 0 waits for nothing
+    return {"role": role, "rounds": int(len(rounds_us)), "nodes": nodes,
+            "bytes": len(encode(NodeBatch(session=session, role=role, seq=0, expansions=0, coords=coords,
+                                          g=g, frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0)))),
+            "p50_us": float(np.percentile(rounds_us, 50)), "p90_us": float(np.percentile(rounds_us, 90)),
+            "mean_us": float(rounds_us.mean()), "max_us": float(rounds_us.max())}
+
+
+def main(argv: list[str]) -> int:
+    """``python -m ma2k_bus.busprobe ROLE SESSION ROUNDS NODES PREFIX ENDPOINT...``"""
+    role, session, rounds, nodes, prefix, *endpoints = argv
+    row = probe(BusOptions(connect=tuple(endpoints), connect_timeout_s=_WAIT_S), session=session,
+                role=role, rounds=int(rounds), nodes=int(nodes), prefix=prefix)
+    print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
