@@ -301,11 +301,11 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
     return rows
 
 
-def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (),
+def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), config_file: str | None = None,
         prefix: str = "ma2k") -> list[dict[str, Any]]:
     """One lockstep round over the bus without the search (:mod:`ma2k_bus.busprobe`): two
-    probe processes, connected to ``connect`` or, without it, to a router embedded here
-    on a free loopback port. One row per side."""
+    probe processes, connected to ``connect`` (and/or as ``config_file`` says) or, with
+    neither, to a router embedded here on a free loopback port. One row per side."""
     import json
     import subprocess
     import sys
@@ -316,14 +316,14 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (),
         raise ConfigError(f"bench bus needs at least 2 rounds and 0..100000 nodes, not {rounds} and {nodes}")
     router = None
     endpoints = connect
-    if not endpoints:
+    if not endpoints and config_file is None:
         endpoints = (free_tcp_endpoint(),)
         router = open_session(BusOptions(mode="router", listen=endpoints))
     session = f"probe-{uuid.uuid4().hex[:12]}"
     procs: list[subprocess.Popen[str]] = []
     try:
         procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.busprobe", role, session, str(rounds),
-                                   str(nodes), prefix, *endpoints], stdout=subprocess.PIPE,
+                                   str(nodes), prefix, config_file or "-", *endpoints], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
                  for role in ("X", "Y")]
         rows = []
@@ -331,7 +331,8 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (),
             out, err = proc.communicate(timeout=60 + rounds * 0.05)
             if proc.returncode != 0:
                 raise ConfigError(f"bus probe failed: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
-            rows.append({**json.loads(out), "placement": "embedded router" if router else ", ".join(endpoints)})
+            where = "embedded router" if router else ", ".join(endpoints) or f"as {config_file} says"
+            rows.append({**json.loads(out), "placement": where})
         return rows
     finally:
         for proc in procs:

@@ -66,10 +66,11 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
 
 
 def main(argv: list[str]) -> int:
-    """``python -m ma2k_bus.busprobe ROLE SESSION ROUNDS NODES PREFIX ENDPOINT...``"""
-    role, session, rounds, nodes, prefix, *endpoints = argv
-    row = probe(BusOptions(connect=tuple(endpoints), connect_timeout_s=_WAIT_S), session=session,
-                role=role, rounds=int(rounds), nodes=int(nodes), prefix=prefix)
+    """``python -m ma2k_bus.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- ENDPOINT...``"""
+    role, session, rounds, nodes, prefix, config, *endpoints = argv
+    options = BusOptions(connect=tuple(endpoints), config_file=None if config == "-" else config,
+                         connect_timeout_s=_WAIT_S)
+    row = probe(options, session=session, role=role, rounds=int(rounds), nodes=int(nodes), prefix=prefix)
     print(json.dumps(row), flush=True)
     return 0
 

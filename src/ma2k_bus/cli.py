@@ -289,10 +289,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.controller(), args.json, lambda rows: "\n".join(
             "  ".join(f"{k} {v:.1f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items())
             for row in rows))
-    if args.which == "bus":  # without --connect, a router embedded here
+    if args.which == "bus":  # without --connect or --config, a router embedded here
         _bus_options(args)  # the prefix is judged before anything starts
+        if args.listen:
+            print("ma2k bench bus: the probes only connect (--connect or --config), they do not listen",
+                  file=sys.stderr)
+            return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
-                               prefix=args.prefix), args.json, bench.format_bus)
+                               config_file=args.config, prefix=args.prefix), args.json, bench.format_bus)
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),

@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import msgpack
 import numpy as np
@@ -231,6 +232,7 @@ def test_no_router_is_a_clear_error_within_the_find_timeout() -> None:
 
 def test_bench_bus_times_lockstep_rounds_through_a_running_router(bus: Bus) -> None:
     # the searchers on this bus stay idle: the probe's session keys are its own
+    dropped = bus.status("sa").dropped
     p = subprocess.run(CLI + ["bench", "bus", "--rounds", "40", "--nodes", "10", "--json",
                               "--connect", bus.endpoint, "--prefix", bus.prefix],
                        capture_output=True, text=True, timeout=120)
@@ -240,7 +242,18 @@ def test_bench_bus_times_lockstep_rounds_through_a_running_router(bus: Bus) -> N
     for r in rows:
         assert r["rounds"] == 39 and r["nodes"] == 10 and r["placement"] == bus.endpoint
         assert 0 < r["p50_us"] <= r["p90_us"] <= r["max_us"] and r["bytes"] > 10 * 12
-    assert bus.status("sa").state == "idle" and bus.status("sa").dropped == 0
+    assert bus.status("sa").state == "idle" and bus.status("sa").dropped == dropped
+
+
+def test_bench_bus_takes_a_zenoh_config_file(bus: Bus, tmp_path) -> None:
+    deploy = (Path(__file__).parents[2] / "deploy" / "zenoh-client.json5").read_text()
+    config = tmp_path / "client.json5"
+    config.write_text(deploy.replace("tcp/ROUTER_HOST:7447", bus.endpoint))
+    p = subprocess.run(CLI + ["bench", "bus", "--rounds", "10", "--json", "--config", str(config),
+                              "--prefix", bus.prefix], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines()]
+    assert len(rows) == 2 and all(r["rounds"] == 9 and str(config) in r["placement"] for r in rows)
 
 
 def test_bench_bus_with_its_own_router_and_bad_arguments() -> None:
@@ -249,3 +262,6 @@ def test_bench_bus_with_its_own_router_and_bad_arguments() -> None:
     assert "embedded router" in p.stdout and len(p.stdout.splitlines()) == 4
     p = subprocess.run(CLI + ["bench", "bus", "--rounds", "1"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "at least 2 rounds" in p.stderr
+    p = subprocess.run(CLI + ["bench", "bus", "--listen", "tcp/127.0.0.1:9"], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2 and "do not listen" in p.stderr
