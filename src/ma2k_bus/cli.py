@@ -191,6 +191,8 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
     else:
         result = plan(scenario, arm=arm, options=options)
+    # the arm goes first: the sequential run that the speedup is measured against can wait
+    code = _execute(args, result) if args.execute and result.solved else 0
     if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
         from ma2k_bus.planner import speedup
         sequential = plan(scenario, arm=arm, options=options)
@@ -198,7 +200,6 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
             t = sequential.stats.nodes_generated
             result.extra.update(sequential_nodes=t, speedup=speedup(t, result.extra["nodes_x"],
                                                                     result.extra["nodes_y"]))
-    code = _execute(args, result) if args.execute and result.solved else 0
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
