@@ -11,13 +11,15 @@ import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
 from ma2k_bus.planner import plan_bidirectional
 from ma2k_bus.world import load_scenario
 
-HOSTS = {"r": "198.18.0.1", "p": "198.18.0.2", "x": "198.18.0.3", "y": "198.18.0.4"}
+HOSTS = {"r": "198.18.0.1", "p": "198.18.0.2", "x": "198.18.0.3", "y": "198.18.0.4", "d": "198.18.0.5"}
+REPO = Path(__file__).parents[2]
 
 needs_root = pytest.mark.skipif(
     os.geteuid() != 0 and not os.environ.get("CI"),
@@ -103,3 +105,39 @@ def test_a_plan_across_four_hosts_equals_the_in_process_lockstep_run(hosts: Name
     assert (got["stats"]["nodes_x"], got["stats"]["nodes_y"]) == (reference.extra["nodes_x"],
                                                                  reference.extra["nodes_y"])
     assert sorted(got["stats"]["searchers"]) == ["host-x", "host-y"]
+
+
+@needs_root
+def test_the_launcher_starts_every_process_on_its_host_and_runs_the_plan_on_the_arm(
+        hosts: Namespaces, tmp_path: Path) -> None:
+    # a stand-in for ssh: "ssh [OPTION]... HOST COMMAND" runs COMMAND in HOST's namespace
+    by_addr = "\n".join(f"    {addr}) ns={hosts.ns[h]} ;;" for h, addr in HOSTS.items())
+    fake_ssh = tmp_path / "ssh"
+    fake_ssh.write_text(f"""#!/usr/bin/env bash
+while [[ $1 == -* ]]; do if [ "$1" = "-o" ]; then shift 2; else shift; fi; done
+host=$1; shift
+case $host in
+{by_addr}
+    *) echo "no such test host: $host" >&2; exit 255 ;;
+esac
+exec ip netns exec "$ns" bash -c "$*"
+""")
+    fake_ssh.chmod(0o755)
+    env = {**os.environ, "MA2K_SSH": str(fake_ssh), "MA2K_DIR": str(REPO),
+           "MA2K_BIN": str(Path(sys.executable).parent / "ma2k")}
+    launcher = subprocess.Popen(
+        ["ip", "netns", "exec", hosts.ns["p"], "bash", str(REPO / "deploy" / "launch.sh"),
+         "--robot", HOSTS["d"], HOSTS["r"], HOSTS["x"], HOSTS["y"],
+         "--scenario", "one-wall", "--json", "--no-speedup", "--execute"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    hosts.procs.append(launcher)  # type: ignore[attr-defined]
+    out, err = launcher.communicate(timeout=180)
+    assert launcher.returncode == 0, err
+    got = json.loads(out)
+    reference = plan_bidirectional(load_scenario("one-wall"), k3=1.0, k4=100.0, k5=4)
+    assert got["status"] == "solved" and got["micro_steps"] == reference.micro_steps.tolist()
+    assert got["stats"]["executed"] is True and got["stats"]["final_position_error_units"] <= 10
+    # the launcher stopped what it started: no ma2k process is left in any test host
+    for name in hosts.ns.values():
+        left = subprocess.run(["ip", "netns", "pids", name], capture_output=True, text=True).stdout.split()
+        assert not left, f"processes left in {name}: {left}"
