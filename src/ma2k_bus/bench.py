@@ -328,7 +328,11 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
                  for role in ("X", "Y")]
         rows = []
         for proc in procs:
-            out, err = proc.communicate(timeout=60 + rounds * 0.05)
+            try:
+                out, err = proc.communicate(timeout=60 + rounds * 0.05)
+            except subprocess.TimeoutExpired:
+                raise ConfigError(f"the bus probes did not finish {rounds} rounds within "
+                                  f"{60 + rounds * 0.05:g} s") from None
             if proc.returncode != 0:
                 raise ConfigError(f"bus probe failed: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
             where = "embedded router" if router else ", ".join(endpoints) or f"as {config_file} says"

@@ -42,15 +42,18 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
             coords = np.zeros((nodes, 3), dtype=np.int32)
             g = np.zeros(nodes, dtype=np.float64)
             stamps = []
+            size = 0
             for r in range(rounds + 1):  # the last round's batch only closes the last wait
                 if r:
                     got = inbox.get(_WAIT_S)
                     if not isinstance(got, NodeBatch) or got.seq != r - 1:
                         raise RuntimeError(f"round {r}: expected batch {r - 1} of {peer}, got {got!r}")
                 stamps.append(time.perf_counter())
-                pub.put(encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords,
-                                         g=g, frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
-                                         status="stopped" if r == rounds else "")))
+                data = encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords, g=g,
+                                        frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
+                                        status="stopped" if r == rounds else ""))
+                pub.put(data)
+                size = size or len(data)
             inbox.get(_WAIT_S)  # the peer's last batch: it saw ours, so both may leave
         finally:
             token.undeclare()
@@ -58,9 +61,7 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
     finally:
         bus.close()
     rounds_us = np.diff(np.array(stamps[1:])) * 1e6  # round 0 waits for nothing
-    return {"role": role, "rounds": int(len(rounds_us)), "nodes": nodes,
-            "bytes": len(encode(NodeBatch(session=session, role=role, seq=0, expansions=0, coords=coords,
-                                          g=g, frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0)))),
+    return {"role": role, "rounds": int(len(rounds_us)), "nodes": nodes, "bytes": size,
             "p50_us": float(np.percentile(rounds_us, 50)), "p90_us": float(np.percentile(rounds_us, 90)),
             "mean_us": float(rounds_us.mean()), "max_us": float(rounds_us.max())}
 
