@@ -87,6 +87,12 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
 
 
+def _add_parent_watch(p: argparse.ArgumentParser) -> None:
+    # for the processes `plan --spawn` starts: stop when standard input reaches its end, as
+    # it does when that parent is gone, however it went (even killed outright)
+    p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
+
+
 def _add_bus(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("bus")
     g.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
@@ -126,6 +132,7 @@ def parser() -> argparse.ArgumentParser:
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
     srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    _add_parent_watch(srch)
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
@@ -133,6 +140,7 @@ def parser() -> argparse.ArgumentParser:
     rd.add_argument("--robot-id", default="ma2000")
     rd.add_argument("--arm", help="arm model TOML file")
     rd.add_argument("--scenario", help="re-check every micro-step against this scenario's obstacles")
+    _add_parent_watch(rd)
     _add_bus(rd)
     rec = sub.add_parser("record", help="record every sample on the key space to an MCAP file")
     rec.add_argument("--out", required=True, help="the .mcap file to write")
@@ -328,13 +336,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _until_signalled() -> None:
-    """Block until SIGINT or SIGTERM."""
+def _until_signalled(*, stdin_eof: bool = False) -> None:
+    """Block until SIGINT or SIGTERM, or with ``stdin_eof`` until standard input ends."""
     import signal
     import threading
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if stdin_eof:
+        def watch() -> None:
+            try:
+                while sys.stdin.buffer.read(4096):
+                    pass
+            except (OSError, ValueError):
+                pass
+            stop.set()
+        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
     while not stop.wait(0.5):
         pass
 
@@ -348,7 +365,7 @@ def cmd_searcher(args: argparse.Namespace) -> int:
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
             logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)
-            _until_signalled()
+            _until_signalled(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
     return 0
@@ -387,7 +404,7 @@ def cmd_robotd(args: argparse.Namespace) -> int:
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=Limits.of(arm),
                          prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
-            _until_signalled()
+            _until_signalled(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
         sim.close()

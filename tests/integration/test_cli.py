@@ -261,6 +261,8 @@ def test_the_readme_synopsis_names_every_option_of_every_command() -> None:
         for label, p in parsers.items():
             assert f"ma2k {label.split()[0]}" in readme, f"README has no synopsis of ma2k {label}"
             for action in p._actions:
+                if action.help == argparse.SUPPRESS:  # internal flags, e.g. for spawned processes
+                    continue
                 for opt in action.option_strings:
                     if opt.startswith("--") and opt != "--help" and opt not in readme:
                         missing.append(f"ma2k {label} {opt}")

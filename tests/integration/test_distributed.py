@@ -265,3 +265,47 @@ def test_bench_bus_with_its_own_router_and_bad_arguments() -> None:
     p = subprocess.run(CLI + ["bench", "bus", "--listen", "tcp/127.0.0.1:9"], capture_output=True, text=True,
                        timeout=60)
     assert p.returncode == 2 and "do not listen" in p.stderr
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:  # the field after the state is the parent's pid
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:  # a zombie (state Z) has ended; only its exit status waits to be collected
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_spawned_searchers_stop_when_their_parent_is_killed_outright() -> None:
+    # a plan long enough to be killed in the middle: heuristic A on three-obstacles
+    parent = subprocess.Popen(CLI + ["plan", "--scenario", "three-obstacles", "--distributed", "--spawn",
+                                     "--heuristic", "A", "--k5", "1", "--no-speedup"],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 30
+        kids: list[int] = []
+        while len(kids) < 2:
+            assert time.monotonic() < deadline, "the searchers never started"
+            kids = _children(parent.pid)
+            time.sleep(0.05)
+        time.sleep(1.0)  # into the plan
+        assert parent.poll() is None, "the plan ended before it could be killed"
+        parent.kill()  # SIGKILL: no clean-up runs in the parent
+        parent.wait()
+        deadline = time.monotonic() + 15
+        while any(_alive(k) for k in kids):
+            assert time.monotonic() < deadline, "a spawned searcher outlived its parent"
+            time.sleep(0.1)
+    finally:
+        if parent.poll() is None:
+            parent.kill()

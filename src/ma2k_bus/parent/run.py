@@ -127,18 +127,23 @@ class Spawned:
         self.procs = []
         base = [sys.executable, "-m", "ma2k_bus.cli"]
         bus = ["--connect", self.endpoint, "--prefix", prefix]
+        # each child's stdin is a pipe this process never writes to: when this process ends,
+        # however it ends, the pipe closes and the child stops (--exit-with-parent)
+        bus += ["--exit-with-parent"]
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + bus,
-                                               stdin=subprocess.DEVNULL))
+                                               stdin=subprocess.PIPE))
         if robot is not None:
             self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + bus,
-                                               stdin=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                                               stdin=subprocess.PIPE, stderr=subprocess.DEVNULL))
 
     def close(self) -> None:
         for p in self.procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
+            if p.stdin is not None:
+                p.stdin.close()
         for p in self.procs:
             try:
                 p.wait(timeout=5)
