@@ -309,3 +309,33 @@ def test_spawned_searchers_stop_when_their_parent_is_killed_outright() -> None:
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_two_parents_at_once_on_four_searchers_both_plan() -> None:
+    # both find the same two idle searchers first (they are taken in id order): the one
+    # that loses a searcher to the other must give its claim back and take the other two
+    import threading
+    b = Bus("t2")
+    try:
+        for sid in ("sa", "sb", "sc", "sd"):
+            b.add_searcher(sid)
+        sc = load_scenario("one-wall")
+        results: dict[int, object] = {}
+
+        def run(i: int) -> None:
+            try:
+                results[i] = plan_distributed(sc, distributed=b.options(mode="lockstep", find_timeout_s=20.0))
+            except Exception as exc:  # reported below
+                results[i] = exc
+        threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=120)
+        reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4)
+        for i in range(2):  # each on two other searchers, or on the same two after the other
+            got = results[i]
+            assert not isinstance(got, Exception), f"parent {i}: {got}"
+            assert got.solved and np.array_equal(got.micro_steps, reference.micro_steps)
+    finally:
+        b.close()

@@ -7,6 +7,7 @@ two searcher subprocesses connected to it, and stops them afterwards.
 
 from __future__ import annotations
 
+import random
 import signal
 import subprocess
 import sys
@@ -30,6 +31,10 @@ from ma2k_bus.world.scenario import Scenario
 
 class BusError(Ma2kError):
     """The distributed plan could not run: no searchers, a searcher lost, a refusal."""
+
+
+class SearcherBusy(BusError):
+    """A searcher found idle had been taken by another parent by the time it was asked."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,7 +95,8 @@ def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
         raise BusError(f"{key} refused with an unreadable error: {exc}") from None
     if isinstance(err, Error):
         what = f" (parameter {err.parameter})" if err.parameter else ""
-        raise BusError(f"{key} refused: {err.code}: {err.message}{what}")
+        kind = SearcherBusy if err.code == "busy" else BusError
+        raise kind(f"{key} refused: {err.code}: {err.message}{what}")
     raise BusError(f"{key} refused")
 
 
@@ -175,8 +181,22 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
 
 
 def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult:
-    session = uuid.uuid4().hex[:12]
-    result = _plan(bus, task, opts, session)
+    # Two parents may find the same idle searchers at once; the one a searcher refuses as
+    # busy gives its claim back (its token goes, so a searcher that did accept it drops the
+    # plan) and tries again under a new session after a short random pause, until the find
+    # timeout. Which searchers serve a plan is no part of its result, so the randomness
+    # costs no repeatability.
+    end = time.monotonic() + opts.find_timeout_s
+    pause = random.Random()
+    while True:
+        session = uuid.uuid4().hex[:12]
+        try:
+            result = _plan(bus, task, replace(opts, find_timeout_s=max(0.5, end - time.monotonic())), session)
+            break
+        except SearcherBusy:
+            if time.monotonic() > end:
+                raise
+            time.sleep(pause.uniform(0.05, 0.3))
     e = result.extra
     bus.put(keys.result(session, opts.prefix), encode(ResultMessage(
         session=session, status=result.status.value, reason=result.reason[:4096],
