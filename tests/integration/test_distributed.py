@@ -339,3 +339,10 @@ def test_two_parents_at_once_on_four_searchers_both_plan() -> None:
             assert got.solved and np.array_equal(got.micro_steps, reference.micro_steps)
     finally:
         b.close()
+
+
+def test_a_second_searcher_with_a_running_ones_id_is_refused(bus: Bus) -> None:
+    p = subprocess.run(CLI + ["searcher", "--id", "sa", "--connect", bus.endpoint, "--prefix", bus.prefix],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "already running" in p.stderr, p.stderr
+    assert bus.status("sa").state == "idle"

@@ -282,6 +282,10 @@ class PlanRun:
 
 
 
+class SearcherIdTaken(Ma2kError):
+    """Another running searcher already has this id (two would answer the same requests)."""
+
+
 class SearcherService:
     """The searcher process's body: token, status and request queryables, worker thread."""
 
@@ -290,6 +294,9 @@ class SearcherService:
         self.bus = bus
         self.id = searcher_id or f"searcher-{uuid.uuid4().hex[:8]}"
         self.prefix = prefix
+        if list(bus.liveliness().get(keys.searcher_token(self.id, prefix), timeout=1.0)):
+            raise SearcherIdTaken(f"searcher {self.id} is already running on this bus; give this one "
+                                  "another --id")
         self._lock = threading.Lock()
         self._worker: threading.Thread | None = None
         self.session = ""
