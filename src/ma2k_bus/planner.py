@@ -257,7 +257,8 @@ def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
     t0 = time.perf_counter()
     r = run_lockstep(task.start_units[:3], task.goal_units[:3],
                      config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
-                     clearance=task.states.clearance, motion_free=task.motions.free)
+                     clearance=task.states.clearance, motion_free=task.motions.free,
+                     should_stop=deadline((options or PlanOptions()).timeout_s))
     length = max(0, len(r.path) - 1)
     stats = SearchStats(nodes_generated=r.nodes_x + r.nodes_y, nodes_expanded=r.expanded_x + r.expanded_y,
                         nodes_stored=0, repeats=0, redirects=0, revised_descendants=0,

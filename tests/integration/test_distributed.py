@@ -346,3 +346,16 @@ def test_a_second_searcher_with_a_running_ones_id_is_refused(bus: Bus) -> None:
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "already running" in p.stderr, p.stderr
     assert bus.status("sa").state == "idle"
+
+
+def test_a_plan_past_its_time_limit_ends_as_time_limit_on_both_sides(bus: Bus) -> None:
+    sc = load_scenario("three-obstacles")
+    for mode in ("lockstep", "free"):
+        got = plan_distributed(sc, options=PlanOptions(k1=1.0, k2=1.0),  # heuristic A: a long search
+                               distributed=bus.options(mode=mode, timeout_s=0.3))
+        assert got.status.value == "time_limit", (mode, got.reason)
+        for sid in ("sa", "sb"):
+            deadline = time.monotonic() + 20
+            while bus.status(sid).state != "idle":
+                assert time.monotonic() < deadline, f"{sid} stayed busy"
+                time.sleep(0.05)

@@ -156,3 +156,17 @@ def test_each_node_knows_its_nearest_opposite_node() -> None:
         d = np.abs(opp - q).max(axis=1)
         assert dist == d.min()
         assert coords in {tuple(r) for r in opp[d == d.min()].tolist()} | {tuple(gu[:3])}
+
+
+def test_lockstep_stops_when_told_to_after_a_whole_round() -> None:
+    su, gu, states, motions = task("three-obstacles")
+    cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=1.0, k4=100.0, k5=4)
+    polls = []
+
+    def stop_on_the_third_poll() -> Status | None:
+        polls.append(1)
+        return Status.TIME_LIMIT if len(polls) == 3 else None
+    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free,
+                     should_stop=stop_on_the_third_poll)
+    assert r.status is Status.TIME_LIMIT and r.rounds == 3 and len(r.path) == 0
+    assert r.expanded_x == r.expanded_y == 3 * cfg.k5

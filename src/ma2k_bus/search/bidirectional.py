@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.search.astar import OPEN, Clearance, MotionFree, SearchConfig, Tree
+from ma2k_bus.search.astar import OPEN, Clearance, MotionFree, SearchConfig, StopCondition, Tree
 from ma2k_bus.search.outcome import Status
 
 X, Y = "X", "Y"  # the two roles: from the start, from the goal
@@ -406,10 +406,12 @@ def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray
 
 
 def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, clearance: Clearance,
-                 motion_free: MotionFree) -> BiResult:
+                 motion_free: MotionFree, should_stop: StopCondition | None = None) -> BiResult:
     """Both searchers in one process on the seed's synchronous schedule (see module doc).
 
     The reference for the distributed lockstep mode: same requests, same bytes.
+    ``should_stop`` is polled after every round (e.g. :func:`~ma2k_bus.search.astar.deadline`)
+    and ends the search with the status it returns.
     """
     sx = Searcher(X, start, goal, config, clearance, motion_free)
     sy = Searcher(Y, goal, start, config, clearance, motion_free)
@@ -432,6 +434,9 @@ def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, clearan
         rounds += 1
         done = [s for s in (sx, sy) if outcome[s.role] is not None]
         if done:
+            break
+        if should_stop is not None and (stop := should_stop()) is not None:
+            outcome[X] = outcome[Y] = stop
             break
     winner = next((s for s in (sx, sy) if outcome[s.role] is Status.SOLVED), None)
     empty = np.zeros((0, 3), dtype=np.int64)

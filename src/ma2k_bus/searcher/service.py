@@ -138,8 +138,8 @@ class PlanRun:
             raise PeerLost("the parent disappeared")
         if peer and self.peer_ready not in alive:
             raise PeerLost(f"searcher {self.peer_role} disappeared")
-        if time.monotonic() > self.deadline:
-            raise PeerLost("the plan's time limit passed")
+        if time.monotonic() > self.deadline + ENDGAME_S:  # the search itself ends at the deadline
+            raise PeerLost("the plan's time limit passed long ago and the peer did not end")
 
     def _next_batch(self, *, wait: bool) -> NodeBatch | None:
         """The peer's next batch in sequence; with ``wait`` block for it."""
@@ -215,6 +215,8 @@ class PlanRun:
                     break
             self._check_alive()
             mine = core.run_round()
+            if mine is None and time.monotonic() > self.deadline:
+                mine = Status.TIME_LIMIT  # ends like a node limit: the last batch says so
             if mine is Status.SOLVED:
                 m = core.meeting
                 assert m is not None
