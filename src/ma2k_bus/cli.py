@@ -168,8 +168,12 @@ def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) ->
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from ma2k_bus.outputs import check_writable
     arm = load_arm(args.arm)
     scenario = load_scenario(args.scenario)
+    for what, path in (("the sequence", args.out), ("the JSON", args.json_out), ("the plot", args.plot)):
+        if path:  # before the plan (and the arm's motion) rather than after it
+            check_writable(path, what)
     k1, k2 = HEURISTICS[args.heuristic] if args.heuristic else (args.k1, args.k2)
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
@@ -414,9 +418,10 @@ def cmd_robotd(args: argparse.Namespace) -> int:
 def cmd_record(args: argparse.Namespace) -> int:
     import threading
     from ma2k_bus.bus import open_session
-    from ma2k_bus.record import Recorder, check_writable, session_keys
+    from ma2k_bus.outputs import check_writable
+    from ma2k_bus.record import Recorder, session_keys
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
-    check_writable(args.out)                            # before waiting for the bus
+    check_writable(args.out, "recording")               # before waiting for the bus
     bus = open_session(_bus_options(args))
     try:
         rec = Recorder(bus, args.out, key_expr=key_expr)
@@ -457,12 +462,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "searcher":
             return cmd_searcher(args)
         if args.command == "results":
+            from ma2k_bus.outputs import check_folder
             from ma2k_bus.results import write_results
+            check_folder(args.docs, "the results")
             print(write_results(args.docs, quick=args.quick,
                                 command="ma2k results" + (" --quick" if args.quick else "")))
             return 0
         if args.command == "sweep":
+            from ma2k_bus.outputs import check_folder
             from ma2k_bus.sweep import QUICK, Grid, sweep
+            check_folder(args.out, "the studies")
             for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
                 print(path)
             return 0
@@ -479,6 +488,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except Ma2kError as exc:
         print(f"ma2k {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system or the network refused: say what, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"ma2k {args.command}: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

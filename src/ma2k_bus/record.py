@@ -8,9 +8,7 @@ recorder received it and whose bytes are the payload as sent (``message_encoding
 
 from __future__ import annotations
 
-import errno
 import queue
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -93,20 +91,6 @@ def read(path: str | Path) -> Iterator[Frame]:
                 yield Frame(message.log_time, channel.topic, bytes(message.data))
         except Exception as exc:  # the mcap reader's own errors for a broken file
             raise ConfigError(f"{p} is not a readable MCAP recording: {exc}") from exc
-
-
-def check_writable(path: str | Path) -> None:
-    """:class:`ConfigError` unless a recording can be written at ``path`` (its folder is
-    created); nothing is left behind. ``ma2k record`` asks before it waits for the bus."""
-    p = Path(path)
-    try:
-        if p.is_dir():
-            raise IsADirectoryError(errno.EISDIR, "Is a directory")
-        p.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=p.parent, prefix=f".{p.name}.", suffix=".probe"):
-            pass
-    except OSError as exc:
-        raise ConfigError(f"cannot write recording {p}: {exc.strerror or exc}") from exc
 
 
 def check(path: str | Path) -> int:

@@ -317,3 +317,23 @@ def test_a_goal_equal_to_the_start_is_a_plan_that_stays_put(tmp_path: Path) -> N
         p = ma2k("plan", "--scenario", str(tmp_path / "same.toml"), "--json", *extra)
         out = json.loads(p.stdout)
         assert out["status"] == "solved" and all(row == out["start"] for row in out["micro_steps"])
+
+
+@pytest.mark.parametrize("option,what", [("--out", "the sequence"), ("--json-out", "the JSON"),
+                                         ("--plot", "the plot")])
+def test_plan_refuses_an_unwritable_output_before_planning(tmp_path: Path, option: str, what: str) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for target in (blocker / "out", tmp_path):  # below a file; a folder itself
+        p = ma2k("plan", "--scenario", "three-obstacles", option, str(target))
+        assert p.returncode == 2 and f"cannot write {what}" in p.stderr, p.stderr
+        assert p.stdout == ""  # nothing was planned
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file"]
+
+
+def test_sweep_and_results_refuse_an_unwritable_folder(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for args in (("sweep", "--quick", "--out"), ("results", "--quick", "--docs")):
+        p = ma2k(*args, str(blocker / "inside"))
+        assert p.returncode == 2 and "cannot write" in p.stderr, p.stderr
