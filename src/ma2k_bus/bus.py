@@ -91,8 +91,24 @@ def zenoh_config(options: BusOptions) -> zenoh.Config:
 def open_session(options: BusOptions) -> zenoh.Session:
     """Open a Zenoh session; :class:`ConfigError` when the configuration is refused or, with
     a connect timeout, when no router answered in time."""
+    config = zenoh_config(options)
+    opened: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            opened["session"] = zenoh.open(config)
+        except Exception as exc:  # handed to the caller below
+            opened["error"] = exc
+    # zenoh.open waits for the router in Rust, deaf to signals: waiting on a thread instead
+    # keeps Ctrl-C working (KeyboardInterrupt reaches the caller; the thread is abandoned)
+    opener = threading.Thread(target=work, name="zenoh-open", daemon=True)
+    opener.start()
+    while opener.is_alive():
+        opener.join(0.1)
     try:
-        return zenoh.open(zenoh_config(options))
+        if "error" in opened:
+            raise opened["error"]
+        return opened["session"]
     except ConfigError:
         raise
     except Exception as exc:

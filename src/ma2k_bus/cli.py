@@ -489,6 +489,9 @@ def main(argv: list[str] | None = None) -> int:
     except Ma2kError as exc:
         print(f"ma2k {args.command}: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: what was started is stopped on the way out
+        print(f"ma2k {args.command}: interrupted", file=sys.stderr)
+        return 130
     except OSError as exc:  # the file system or the network refused: say what, no traceback
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"ma2k {args.command}: {where}{exc.strerror or exc}", file=sys.stderr)

@@ -359,3 +359,33 @@ def test_a_plan_past_its_time_limit_ends_as_time_limit_on_both_sides(bus: Bus) -
             while bus.status(sid).state != "idle":
                 assert time.monotonic() < deadline, f"{sid} stayed busy"
                 time.sleep(0.05)
+
+
+def test_ctrl_c_stops_a_plan_and_a_searcher_still_waiting_for_its_router() -> None:
+    # a searcher waits for its router for ever (zenoh.open does so, deaf to signals, in Rust)
+    waiting = subprocess.Popen(CLI + ["searcher", "--connect", "tcp/127.0.0.1:9"], stdin=subprocess.DEVNULL,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    planning = subprocess.Popen(CLI + ["plan", "--scenario", "three-obstacles", "--distributed", "--spawn",
+                                       "--heuristic", "A", "--k5", "1", "--no-speedup"],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30
+        while len(_children(planning.pid)) < 2:  # the plan's searchers are up
+            assert time.monotonic() < deadline and planning.poll() is None
+            time.sleep(0.05)
+        time.sleep(1.0)
+        kids = _children(planning.pid)
+        assert planning.poll() is None, "the plan ended before it could be interrupted"
+        for proc in (waiting, planning):
+            proc.send_signal(signal.SIGINT)
+        for proc in (waiting, planning):
+            _, err = proc.communicate(timeout=15)
+            assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+        deadline = time.monotonic() + 15
+        while any(_alive(k) for k in kids):
+            assert time.monotonic() < deadline, "the plan's searchers outlived the interrupt"
+            time.sleep(0.1)
+    finally:
+        for proc in (waiting, planning):
+            if proc.poll() is None:
+                proc.kill()
