@@ -53,6 +53,23 @@ class BusOptions:
             raise ConfigError(f"bus mode must be client, router or peer, not {self.mode!r}")
         if not self.lease_s > 0:
             raise ConfigError("lease must be positive")
+        for endpoint in (*self.connect, *self.listen):
+            _check_endpoint(endpoint)
+
+
+_IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+
+
+def _check_endpoint(endpoint: str) -> None:
+    """A malformed IP endpoint is refused here: Zenoh would retry it for ever."""
+    proto, sep, rest = endpoint.partition("/")
+    if not sep or not proto or not rest:
+        raise ConfigError(f"endpoint {endpoint!r} must be PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+    if proto in _IP_PROTOCOLS:
+        address = rest.split("#", 1)[0].split("?", 1)[0]  # without metadata and configuration
+        host, colon, port = address.rpartition(":")
+        if not colon or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+            raise ConfigError(f"endpoint {endpoint!r} must be {proto}/HOST:PORT with a port 1..65535")
 
 
 def zenoh_config(options: BusOptions) -> zenoh.Config:
@@ -112,8 +129,10 @@ def open_session(options: BusOptions) -> zenoh.Session:
     except ConfigError:
         raise
     except Exception as exc:
-        where = ", ".join(options.connect) or "the configured endpoints"
         why = str(exc).split(" at /")[0]  # zenoh appends the Rust source location
+        if options.mode == "router":
+            raise ConfigError(f"cannot start the router: {why}") from exc
+        where = ", ".join(options.connect) or "the configured endpoints"
         raise ConfigError(f"cannot join the bus at {where}: {why}") from exc
 
 
