@@ -351,8 +351,9 @@ def test_a_second_searcher_with_a_running_ones_id_is_refused(bus: Bus) -> None:
 def test_a_plan_past_its_time_limit_ends_as_time_limit_on_both_sides(bus: Bus) -> None:
     sc = load_scenario("three-obstacles")
     for mode in ("lockstep", "free"):
-        got = plan_distributed(sc, options=PlanOptions(k1=1.0, k2=1.0),  # heuristic A: a long search
-                               distributed=bus.options(mode=mode, timeout_s=0.3))
+        # heuristic A and one expansion a round: a search of seconds, given 50 ms
+        got = plan_distributed(sc, options=PlanOptions(k1=1.0, k2=1.0),
+                               distributed=bus.options(mode=mode, k5=1, timeout_s=0.05))
         assert got.status.value == "time_limit", (mode, got.reason)
         for sid in ("sa", "sb"):
             deadline = time.monotonic() + 20
