@@ -132,16 +132,15 @@ class Spawned:
         self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
         self.procs = []
         base = [sys.executable, "-m", "ma2k_bus.cli"]
-        bus = ["--connect", self.endpoint, "--prefix", prefix]
         # each child's stdin is a pipe this process never writes to: when this process ends,
         # however it ends, the pipe closes and the child stops (--exit-with-parent)
-        bus += ["--exit-with-parent"]
+        common = ["--connect", self.endpoint, "--prefix", prefix, "--exit-with-parent"]
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
-            self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + bus,
+            self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + common,
                                                stdin=subprocess.PIPE))
         if robot is not None:
-            self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + bus,
+            self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + common,
                                                stdin=subprocess.PIPE, stderr=subprocess.DEVNULL))
 
     def close(self) -> None:
