@@ -39,11 +39,8 @@ class Recorder:
 
     def __init__(self, bus: zenoh.Session, path: str | Path, *, key_expr: str) -> None:
         self.path = Path(path)
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = self.path.open("wb")
-        except OSError as exc:
-            raise ConfigError(f"cannot write recording {self.path}: {exc.strerror or exc}") from exc
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("wb")
         self._writer = Writer(self._file)
         self._writer.start(profile="ma2k", library="ma2k_bus")
         self._schema = self._writer.register_schema(name="ma2k.proto", encoding="", data=b"")
