@@ -288,7 +288,7 @@ def _emit(rows: list[dict[str, Any]], as_json: bool, table: Any) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from ma2k_bus import bench
+    from ma2k_bus.studies import bench
     if args.vs == "ompl":
         return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
     if args.which is None:
@@ -419,7 +419,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     import threading
     from ma2k_bus.bus import open_session
     from ma2k_bus.outputs import check_writable
-    from ma2k_bus.record import Recorder, session_keys
+    from ma2k_bus.bus.record import Recorder, session_keys
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
     check_writable(args.out, "recording")               # before waiting for the bus
     bus = open_session(_bus_options(args))
@@ -441,7 +441,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
-    from ma2k_bus.record import check, replay
+    from ma2k_bus.bus.record import check, replay
     check(args.file)  # a broken recording is reported before the bus is joined
     bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
@@ -463,14 +463,14 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_searcher(args)
         if args.command == "results":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.results import write_results
+            from ma2k_bus.studies.results import write_results
             check_folder(args.docs, "the results")
             print(write_results(args.docs, quick=args.quick,
                                 command="ma2k results" + (" --quick" if args.quick else "")))
             return 0
         if args.command == "sweep":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.sweep import QUICK, Grid, sweep
+            from ma2k_bus.studies.sweep import QUICK, Grid, sweep
             check_folder(args.out, "the studies")
             for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
                 print(path)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ma2k_bus.proto import HalfPath, NodeBatch, PlanRequest, PlanResult, Termination, decode, keys
-from ma2k_bus.record import read
+from ma2k_bus.bus.record import read
 from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
 from ma2k_bus.searcher.service import searcher_for
 
@@ -100,7 +100,7 @@ def test_record_and_replay_through_the_bus_carry_every_frame(tmp_path) -> None:
     import sys
 
     from ma2k_bus.bus import BusOptions, free_tcp_endpoint, open_session
-    from ma2k_bus.record import Recorder
+    from ma2k_bus.bus.record import Recorder
 
     ep = free_tcp_endpoint()
     cli = [sys.executable, "-m", "ma2k_bus.cli"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ma2k_bus.results import write_results
+from ma2k_bus.studies.results import write_results
 
 
 def test_results_page_has_the_tables_figures_and_explanation(tmp_path) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 
-from ma2k_bus.sweep import QUICK, sweep
+from ma2k_bus.studies.sweep import QUICK, sweep
 
 
 def test_quick_sweep_writes_every_study(tmp_path) -> None:

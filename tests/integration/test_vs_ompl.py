@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ma2k_bus.bench import format_vs_ompl, vs_ompl
+from ma2k_bus.studies.bench import format_vs_ompl, vs_ompl
 
 
 def test_ours_and_ompl_side_by_side_on_one_wall() -> None:

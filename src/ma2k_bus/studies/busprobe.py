@@ -6,7 +6,7 @@ the searchers' own path end to end — the session's batch keys, the reliable bl
 publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded and decoded, the decoding inbox,
 readiness through liveliness — so a round takes what a searcher's round adds to its
 expansions when it waits for the peer: encoding, the trip through the router, decoding,
-the hand-over between threads. ``python -m ma2k_bus.busprobe SIDE ...`` is one probe; it
+the hand-over between threads. ``python -m ma2k_bus.studies.busprobe SIDE ...`` is one probe; it
 prints one JSON line.
 """
 
@@ -67,7 +67,7 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
 
 
 def main(argv: list[str]) -> int:
-    """``python -m ma2k_bus.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- ENDPOINT...``"""
+    """``python -m ma2k_bus.studies.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- ENDPOINT...``"""
     role, session, rounds, nodes, prefix, config, *endpoints = argv
     options = BusOptions(connect=tuple(endpoints), config_file=None if config == "-" else config,
                          connect_timeout_s=_WAIT_S)

@@ -197,7 +197,7 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
         out += ["", "## One lockstep round over the bus", "",
                 "Two probe processes play X and Y of a lockstep session with no search: each waits "
                 "for the peer's batch of the round before, then sends its own, on the searchers' own "
-                "keys, publishers, messages and inbox (`ma2k bench bus`, src/ma2k_bus/busprobe.py). "
+                "keys, publishers, messages and inbox (`ma2k bench bus`, src/ma2k_bus/studies/busprobe.py). "
                 "A round's time is what waiting for the peer adds to a searcher's round in lockstep "
                 "when both sides are equally fast; on this machine the router and both probes share "
                 "its cores.", "",
@@ -303,7 +303,7 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
 
 def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), config_file: str | None = None,
         prefix: str = "ma2k") -> list[dict[str, Any]]:
-    """One lockstep round over the bus without the search (:mod:`ma2k_bus.busprobe`): two
+    """One lockstep round over the bus without the search (:mod:`ma2k_bus.studies.busprobe`): two
     probe processes, connected to ``connect`` (and/or as ``config_file`` says) or, with
     neither, to a router embedded here on a free loopback port. One row per side."""
     import json
@@ -322,7 +322,7 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
     session = f"probe-{uuid.uuid4().hex[:12]}"
     procs: list[subprocess.Popen[str]] = []
     try:
-        procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.busprobe", role, session, str(rounds),
+        procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.studies.busprobe", role, session, str(rounds),
                                    str(nodes), prefix, config_file or "-", *endpoints], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
                  for role in ("X", "Y")]

@@ -1,6 +1,6 @@
 """``ma2k results``: docs/RESULTS.md and its figures, made by one command, never by hand.
 
-It runs the seed's studies (:mod:`ma2k_bus.sweep`), the bidirectional experiment on the
+It runs the seed's studies (:mod:`ma2k_bus.studies.sweep`), the bidirectional experiment on the
 three workspaces and the OMPL comparison in one go, and writes the tables beside the
 seed's, the figures, the machine and the command.
 """
@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ma2k_bus import bench
-from ma2k_bus.sweep import QUICK, Grid, sweep
+from ma2k_bus.studies import bench
+from ma2k_bus.studies.sweep import QUICK, Grid, sweep
 
 WHY_DIFFERENT = """\
 Why our numbers differ from the seed's. The seed's arm geometry (its DH table and figure

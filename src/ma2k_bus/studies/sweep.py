@@ -214,7 +214,7 @@ def _trees(folder: Path, sc: Any, arm: Any, tick: Callable[[int, int, str], None
 
 def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], None],
                       max_nodes: int) -> dict[str, Path]:
-    from ma2k_bus.bench import SEED_PARALLEL, SEED_SEQUENTIAL_C
+    from ma2k_bus.studies.bench import SEED_PARALLEL, SEED_SEQUENTIAL_C
     from ma2k_bus.planner import BI_HEURISTICS
     from ma2k_bus.world.scenario import SHIPPED
     rows: list[dict[str, Any]] = []
