@@ -46,3 +46,16 @@ def samples() -> dict[str, object]:
                        parameter="k5"),
         "announce": Announce(searcher="searcher-a", state="idle", session="", plans_served=2, dropped=0),
     }
+
+
+def samples_v2() -> dict[str, object]:
+    """The samples with the fields version 2 added set (tests/data/proto_v2_golden.json)."""
+    from dataclasses import replace
+    out = samples()
+    out["request"] = replace(out["request"], parent_key=bytes(range(32)), peer_key=bytes(range(32, 64)))
+    out["half"] = replace(out["half"], nodes_stored=9, repeats=4, redirects=1, revised_descendants=2)
+    out["robot-cmd-jog"] = RobotCommand(robot="ma2000", command="jog", increments=(5, -5, 0, 0, 0, 10),
+                                        commander="ma2k/robot/ma2000/commander/abc")
+    out["robot-status"] = replace(out["robot-status"], dropped=3)
+    out["announce"] = replace(out["announce"], key=bytes(range(64, 96)))
+    return out

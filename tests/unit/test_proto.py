@@ -12,19 +12,56 @@ import pytest
 
 from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
-from proto_samples import samples
+from proto_samples import samples, samples_v2
 
-GOLDEN = json.loads((Path(__file__).parents[1] / "data" / "proto_v1_golden.json").read_text())
+DATA = Path(__file__).parents[1] / "data"
+GOLDEN_V1 = json.loads((DATA / "proto_v1_golden.json").read_text())
+GOLDEN = json.loads((DATA / "proto_v2_golden.json").read_text())
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
-def test_encoding_matches_the_golden_bytes_of_version_1(kind: str) -> None:
-    assert encode(samples()[kind]).hex() == GOLDEN[kind]
+def test_encoding_matches_the_golden_bytes_of_version_2(kind: str) -> None:
+    assert encode(samples_v2()[kind]).hex() == GOLDEN[kind]
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
 def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
-    assert decode(bytes.fromhex(GOLDEN[kind])) == samples()[kind]
+    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v2()[kind]
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN_V1))
+def test_version_1_bytes_still_decode_with_the_new_fields_at_their_defaults(kind: str) -> None:
+    assert decode(bytes.fromhex(GOLDEN_V1[kind])) == samples()[kind]
+
+
+def test_a_version_1_message_may_not_carry_a_field_of_version_2() -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN_V1["announce"]), raw=False)
+    body["key"] = bytes(32)
+    with pytest.raises(ProtocolError, match="unexpected"):
+        decode(msgpack.packb(body, use_bin_type=True))
+
+
+@pytest.mark.parametrize("version", [1.0, 2.0, True, "2", 3, 0, None])
+def test_versions_must_be_integers_it_knows(version) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN["announce"]), raw=False)
+    body["v"] = version
+    with pytest.raises(ProtocolError, match="version") as err:
+        decode(msgpack.packb(body, use_bin_type=True))
+    assert err.value.field == "v"
+
+
+def test_a_refusal_quotes_a_huge_bad_value_in_a_few_characters() -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN["request"]), raw=False)
+    for field, value in (("session", "s" * 5_000_000), ("mode", "m" * 100_000), ("k5", list(range(100_000))),
+                         ("step", "x" * 10_000)):
+        bad = dict(body, **{field: value})
+        with pytest.raises(ProtocolError) as err:
+            decode(msgpack.packb(bad, use_bin_type=True))
+        assert err.value.field == field and len(str(err.value)) < 300
+    bad = dict(body, **{"z" * 3000: 1})
+    with pytest.raises(ProtocolError) as err:
+        decode(msgpack.packb(bad, use_bin_type=True))
+    assert len(str(err.value)) < 300
 
 
 def test_infinite_box_bounds_survive_the_wire() -> None:
@@ -42,7 +79,8 @@ def _bad(body: dict) -> bytes:
 
 
 @pytest.mark.parametrize("mutate, field", [
-    (lambda b: b.update(v=2), "v"),
+    (lambda b: b.update(v=3), "v"),
+    (lambda b: b.update(v=2.0), "v"),
     (lambda b: b.update(v=True), "v"),
     (lambda b: b.pop("v"), "v"),
     (lambda b: b.update(k="nope"), "k"),

@@ -1,12 +1,21 @@
 """Every message on the bus: frozen dataclasses, pure encode/decode over msgpack.
 
-Wire form (version 1): a msgpack map ``{"v": 1, "k": KIND, ...fields}`` packed with
+Wire form (version 2): a msgpack map ``{"v": 2, "k": KIND, ...fields}`` packed with
 ``use_bin_type=True``; arrays travel as raw little-endian bytes with their shape implied
 by the field (coordinates are int32 triples, costs float64). Decoding is strict: a payload
-larger than :data:`MAX_PAYLOAD`, not a map, with an unknown version or kind, a missing or
-extra field, a wrong type, or a value out of range raises :class:`ProtocolError` naming
-the field; nothing is guessed. PVM's tags survive as kinds: 0 = half path (searchers →
-parent), 1 = node batch, 2 = termination.
+larger than :data:`MAX_PAYLOAD`, not a map, with a version that is not one of
+:data:`VERSIONS` (an integer: ``1.0`` is not 1), an unknown kind, a missing or extra
+field, a wrong type, or a value out of range raises :class:`ProtocolError` naming the
+field; nothing is guessed. Error messages quote at most :data:`MAX_QUOTE` characters of a
+bad value. PVM's tags survive as kinds: 0 = half path (searchers → parent), 1 = node
+batch, 2 = termination.
+
+Version 2 added the public keys that authenticate a session's messages
+(:mod:`ma2k_bus.proto.auth`: ``PlanRequest.parent_key``/``peer_key``, ``Announce.key``),
+the per-side search counters of a half path, the robot's ``stop`` and ``jog`` commands
+(``RobotCommand.increments``) and the robot's dropped-message count
+(``RobotStatus.dropped``). Version 1 messages (recordings) still decode: the fields
+version 2 added take their defaults. Encoding always writes version 2.
 """
 
 from __future__ import annotations
@@ -22,11 +31,14 @@ from numpy.typing import NDArray
 
 from ma2k_bus.errors import Ma2kError
 
-VERSION: Final = 1
+VERSION: Final = 2
+VERSIONS: Final = (1, 2)                      # what decode accepts
 MAX_PAYLOAD: Final = 16 * 1024 * 1024       # bytes
 MAX_NODES: Final = 1_000_000                  # nodes in one batch or half path
 MAX_TEXT: Final = 4096                        # characters of a free-text field
 MAX_ID: Final = 64                            # characters of a session or searcher id
+MAX_QUOTE: Final = 80                         # characters of a bad value an error quotes
+KEY_BYTES: Final = 32                         # an X25519 public key
 UNITS_MAX: Final = 65535
 ROLES: Final = ("X", "Y")
 MODES: Final = ("lockstep", "free")
@@ -43,26 +55,38 @@ class ProtocolError(Ma2kError, ValueError):
 
 # --- field checks -------------------------------------------------------------------------
 
+def _quote(value: Any) -> str:
+    """``repr(value)``, cut to :data:`MAX_QUOTE` characters: a refusal stays small however
+    large the bad value (the repr of a huge list is not even built whole)."""
+    if isinstance(value, (str, bytes, bytearray)) and len(value) > MAX_QUOTE:
+        value = value[:MAX_QUOTE]
+    elif isinstance(value, (list, tuple, dict)) and len(value) > 8:
+        return f"<{type(value).__name__} of {len(value)} items>"
+    text = repr(value)
+    return text if len(text) <= MAX_QUOTE else text[:MAX_QUOTE] + "…"
+
+
 _ID = re.compile(rf"[A-Za-z0-9._-]{{1,{MAX_ID}}}")
 
 
 def _check_id(name: str, value: Any) -> str:
     if not isinstance(value, str) or _ID.fullmatch(value) is None:
-        raise ProtocolError(f"{name} must be 1..{MAX_ID} characters of [A-Za-z0-9._-], not {value!r}",
+        raise ProtocolError(f"{name} must be 1..{MAX_ID} characters of [A-Za-z0-9._-], not {_quote(value)}",
                             field=name)
     return value
 
 
 def _check_int(name: str, value: Any, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ProtocolError(f"{name} must be an integer {lo}..{hi}, not {value!r}", field=name)
+        raise ProtocolError(f"{name} must be an integer {lo}..{hi}, not {_quote(value)}", field=name)
     return value
 
 
 def _check_float(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or not lo <= value <= hi:
-        raise ProtocolError(f"{name} must be a finite number in [{lo}, {hi}], not {value!r}", field=name)
+        raise ProtocolError(f"{name} must be a finite number in [{lo}, {hi}], not {_quote(value)}",
+                            field=name)
     return float(value)
 
 
@@ -74,7 +98,7 @@ def _check_text(name: str, value: Any) -> str:
 
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
     if value not in choices:
-        raise ProtocolError(f"{name} must be one of {', '.join(choices)}, not {value!r}", field=name)
+        raise ProtocolError(f"{name} must be one of {', '.join(choices)}, not {_quote(value)}", field=name)
     return value
 
 
@@ -86,6 +110,12 @@ def _check_point(name: str, value: Any) -> tuple[int, int, int]:
             and 0 <= y <= UNITS_MAX and 0 <= z <= UNITS_MAX:  # the usual case, at once
         return (x, y, z)
     return tuple(_check_int(name, v, 0, UNITS_MAX) for v in value)  # type: ignore[return-value]
+
+
+def _check_key(name: str, value: Any) -> bytes:
+    if not isinstance(value, bytes) or len(value) not in (0, KEY_BYTES):
+        raise ProtocolError(f"{name} must be {KEY_BYTES} bytes (a public key), or empty", field=name)
+    return value
 
 
 def _int_rows(name: str, value: Any, width: int) -> NDArray[np.int32]:
@@ -170,6 +200,8 @@ class PlanRequest:
     floor_clearance: float
     boxes: tuple[Box, ...]
     arm: str                          # the arm model, as TOML text ("" = the shipped model)
+    parent_key: bytes = b""           # the parent's public key for this session (v2)
+    peer_key: bytes = b""             # the peer searcher's public key, from its status (v2)
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -191,6 +223,8 @@ class PlanRequest:
             raise ProtocolError("boxes must be a tuple of at most 1000 boxes", field="boxes")
         if not isinstance(self.arm, str) or len(self.arm) > 65536:
             raise ProtocolError("arm model text is larger than 64 KiB", field="arm")
+        _check_key("parent_key", self.parent_key)
+        _check_key("peer_key", self.peer_key)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -275,6 +309,10 @@ class HalfPath:
     batches_sent: int
     bytes_sent: int
     wall_time_s: float
+    nodes_stored: int = 0             # the side's own search counters (v2)
+    repeats: int = 0
+    redirects: int = 0
+    revised_descendants: int = 0
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -287,7 +325,8 @@ class HalfPath:
                 _check_point(name, getattr(self, name))
         if self.meeting_side is not None:
             _check_choice("meeting_side", self.meeting_side, ROLES)
-        for name in ("nodes_generated", "nodes_expanded", "rounds", "batches_sent", "bytes_sent"):
+        for name in ("nodes_generated", "nodes_expanded", "rounds", "batches_sent", "bytes_sent",
+                     "nodes_stored", "repeats", "redirects", "revised_descendants"):
             _check_int(name, getattr(self, name), 0, 2**62)
         _check_float("wall_time_s", self.wall_time_s, 0.0)
 
@@ -325,7 +364,8 @@ class PlanResult:
     __hash__ = None  # type: ignore[assignment]
 
 
-ROBOT_COMMANDS: Final = ("execute", "move", "park", "gripper", "hold", "resume", "status", "sequence")
+ROBOT_COMMANDS: Final = ("execute", "move", "park", "gripper", "hold", "resume", "status", "sequence",
+                         "stop", "jog")
 ROBOT_STATES: Final = ("idle", "moving", "holding", "fault")
 
 
@@ -335,7 +375,9 @@ class RobotCommand:
     (sent one every ``interval_s``), ``closed`` for "gripper"; ``commander`` names a
     liveliness token the daemon watches while it moves for this command ("" = none): if
     it goes, the arm holds. "move" goes point to point to ``micro_steps[0]``; "sequence"
-    runs ``sequence``, the text of an ASCII sequence file."""
+    runs ``sequence``, the text of an ASCII sequence file; "jog" moves each joint by
+    ``increments`` (v2); "hold" stops where the arm is until "resume"; "stop" (v2) ends
+    the running motion where the arm is (docs/ROBOTD.md)."""
 
     robot: str
     command: str
@@ -345,6 +387,7 @@ class RobotCommand:
     closed: bool = False
     commander: str = ""
     sequence: str = ""
+    increments: tuple[int, int, int, int, int, int] = (0, 0, 0, 0, 0, 0)
 
     def __post_init__(self) -> None:
         _check_id("robot", self.robot)
@@ -357,6 +400,10 @@ class RobotCommand:
         if not isinstance(self.closed, bool):
             raise ProtocolError("closed must be a boolean", field="closed")
         _check_text("commander", self.commander)
+        if not isinstance(self.increments, (list, tuple)) or len(self.increments) != 6:
+            raise ProtocolError("increments must be 6 integers", field="increments")
+        object.__setattr__(self, "increments",
+                           tuple(_check_int("increments", v, -UNITS_MAX, UNITS_MAX) for v in self.increments))
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, RobotCommand) and _same(self, other)
@@ -378,6 +425,7 @@ class RobotStatus:
     progress: int
     total: int
     fault: str
+    dropped: int = 0    # commands refused as malformed or not for this robot (v2)
 
     def __post_init__(self) -> None:
         _check_id("robot", self.robot)
@@ -394,6 +442,7 @@ class RobotStatus:
         _check_int("progress", self.progress, 0, 2**31)
         _check_int("total", self.total, 0, 2**31)
         _check_text("fault", self.fault)
+        _check_int("dropped", self.dropped, 0, 2**62)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -421,6 +470,7 @@ class Announce:
     session: str        # the session it serves, "" when idle
     plans_served: int
     dropped: int        # messages dropped as malformed, of the wrong version or session
+    key: bytes = b""    # the searcher's public key (v2, :mod:`ma2k_bus.proto.auth`)
 
     def __post_init__(self) -> None:
         _check_id("searcher", self.searcher)
@@ -428,6 +478,7 @@ class Announce:
         _check_text("session", self.session)
         _check_int("plans_served", self.plans_served, 0, 2**62)
         _check_int("dropped", self.dropped, 0, 2**62)
+        _check_key("key", self.key)
 
 
 Message = Union[PlanRequest, NodeBatch, Termination, HalfPath, PlanResult, RobotCommand, RobotStatus,
@@ -438,6 +489,14 @@ _KINDS: dict[str, type] = {"request": PlanRequest, "batch": NodeBatch, "term": T
                            "robot-status": RobotStatus, "error": Error, "announce": Announce}
 _KIND_OF = {cls: kind for kind, cls in _KINDS.items()}
 _FIELDS = {cls: frozenset(f.name for f in fields(cls)) for cls in _KINDS.values()}
+#: the fields version 2 added, per kind: a version 1 message has none of them (they take
+#: their defaults)
+_ADDED_IN_2: dict[type, frozenset[str]] = {
+    PlanRequest: frozenset({"parent_key", "peer_key"}), Announce: frozenset({"key"}),
+    HalfPath: frozenset({"nodes_stored", "repeats", "redirects", "revised_descendants"}),
+    RobotCommand: frozenset({"increments"}), RobotStatus: frozenset({"dropped"})}
+_FIELDS_OF = {1: {cls: names - _ADDED_IN_2.get(cls, frozenset()) for cls, names in _FIELDS.items()},
+              2: _FIELDS}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -507,18 +566,19 @@ def decode(data: bytes) -> Message:
     if not isinstance(body, dict):
         raise ProtocolError("payload is not a map")
     version = body.pop("v", None)
-    if version != VERSION or isinstance(version, bool):
-        raise ProtocolError(f"version {version!r} is not supported (this is version {VERSION})",
-                            field="v")
+    if type(version) is not int or version not in VERSIONS:
+        raise ProtocolError(f"version {_quote(version)} is not supported (versions: "
+                            f"{', '.join(map(str, VERSIONS))})", field="v")
     kind = body.pop("k", None)
     cls = _KINDS.get(kind) if isinstance(kind, str) else None
     if cls is None:
-        raise ProtocolError(f"unknown message kind {kind!r}", field="k")
-    names = _FIELDS[cls]
+        raise ProtocolError(f"unknown message kind {_quote(kind)}", field="k")
+    names = _FIELDS_OF[version][cls]
     missing = {n for n in names if n not in body}
     if missing or set(body) - names:
-        raise ProtocolError(f"{kind}: missing {sorted(missing)} / unexpected {sorted(set(body) - names)}",
-                            field=sorted(missing | (set(body) - names))[0])
+        extra = sorted(str(n)[:MAX_ID] for n in set(body) - names)
+        raise ProtocolError(f"{kind}: missing {sorted(missing)} / unexpected {_quote(extra)}",
+                            field=sorted(missing | set(extra))[0])
     if cls is PlanRequest:
         boxes = body["boxes"]
         if not isinstance(boxes, list):
@@ -539,4 +599,4 @@ def decode(data: bytes) -> Message:
     except ProtocolError:
         raise
     except (TypeError, ValueError) as exc:
-        raise ProtocolError(f"{kind}: {exc}") from None
+        raise ProtocolError(f"{kind}: {str(exc)[:4 * MAX_QUOTE]}") from None
