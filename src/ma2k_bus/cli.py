@@ -196,7 +196,8 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
-                                  timeout_s=args.timeout or 60.0)
+                                  timeout_s=args.timeout or 60.0,
+                                  notify=lambda line: print(f"ma2k plan: {line}", file=sys.stderr))
         result = plan_distributed(scenario, options=options, distributed=dist)
     elif args.bidirectional:
         from ma2k_bus.planner import plan_bidirectional

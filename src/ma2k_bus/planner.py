@@ -4,6 +4,14 @@
 planning outcome: an unreachable or colliding start or goal, no path, a limit reached all
 come back as a :class:`PlanResult` with a status and a reason. It raises
 :class:`~ma2k_bus.errors.ConfigError` for bad parameters.
+
+Every solved plan passes :func:`finish`, whoever searched: the micro-steps it returns are
+checked here, with this process's own arm and world, exactly (every motion between two
+micro-steps certified free, both ends the task's start and goal, references in range, no
+increment above the amplitude). A path that fails is never returned as solved: its
+status is ``rejected`` and its reason says where it fails. Paths from other processes
+(the searchers' half paths) are checked arc by arc first (:func:`route_problem`), so that
+a bad one is refused naming who sent it.
 """
 
 from __future__ import annotations
@@ -13,7 +21,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.arm.model import ArmModel, load_arm
@@ -170,13 +178,58 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
                 shortcut=options.shortcut)
 
 
+def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None,
+                  max_arc: int | None = None) -> str | None:
+    """What is wrong with a C-space path (k, 3) as a route for ``task``, in words; None when
+    it is one the search could have made: it begins at ``first`` (the task's start by
+    default), every arc is at most ``max_arc`` units long (Chebyshev; default twice the
+    amplitude, longer than any arc the search makes) and free, checked exactly through the
+    very points the micro-steps will take (:func:`~ma2k_bus.search.arc_points`)."""
+    from ma2k_bus.search.astar import arc_points
+    pts = np.asarray(path)
+    if pts.ndim != 2 or pts.shape[1:] != (3,) or len(pts) == 0:
+        return f"a path must be a non-empty (k, 3) array, not shape {pts.shape}"
+    first_u = task.start_units[:3] if first is None else np.asarray(first)
+    if not np.array_equal(pts[0], first_u):
+        return f"it begins at {pts[0].tolist()}, not at {np.asarray(first_u).tolist()}"
+    if pts.min() < 0 or pts.max() > task.arm.units_max:
+        return f"a node is outside 0..{task.arm.units_max}"
+    if len(pts) == 1:
+        return None
+    step = task.config.step
+    longest = 2 * step if max_arc is None else max_arc
+    arcs = np.abs(np.diff(pts, axis=0)).max(axis=1)
+    if arcs.max() > longest:
+        k = int(arcs.argmax())
+        return f"arc {k + 1} is {int(arcs[k])} units long, longer than any the search makes ({longest})"
+    rows = pts.tolist()
+    a, b = [], []
+    for p, q in zip(rows[:-1], rows[1:]):
+        prev = p
+        for point in arc_points(tuple(p), tuple(q), step):
+            a.append(prev)
+            b.append(point)
+            prev = point
+    free = task.motions.free(np.array(a, dtype=np.float64), np.array(b, dtype=np.float64))
+    if not free.all():
+        k = int(np.argmin(free))
+        where = task.scenario.world.offender(task.states.wrist_centres(np.array([b[k]], np.float64))[0])
+        inside = f" (inside '{where}')" if where is not None else ""
+        return f"the motion {a[k]} -> {b[k]} collides{inside}"
+    return None
+
+
 def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
-           extra: dict[str, Any] | None = None) -> PlanResult:
+           extra: dict[str, Any] | None = None, *, origin: str = "") -> PlanResult:
     """Turn a solved search path into the plan's micro-steps (through the shortcut route
-    when the task asks for it)."""
+    when the task asks for it), and check them exactly; a :class:`PlanResult` with status
+    ``rejected`` when they fail (``origin`` says where the path came from, for the reason)."""
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
     route = path
     extra = dict(extra or {})
+    who = f"{origin}: " if origin else ""
+    if len(path) == 0 or not np.array_equal(path[0], start_u[:3]):
+        return task.failed(Status.REJECTED, f"{who}the path does not begin at the start", stats)
     if task.shortcut:
         # the search checked its last gap to the goal through arc_points: the route's too
         full = path if np.array_equal(path[-1], goal_u[:3]) else np.vstack([path, goal_u[None, :3]])
@@ -184,26 +237,36 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         extra.update(search_cost_micro_steps=path_cost(full, config.step),
                      route_vertices=len(route))
     extra["shortcut"] = task.shortcut
-    # The search (or the shortcut) checked every arc through the points micro_steps puts
-    # on it; only the points a split for the wrist adds are new, so a "split" plan is
-    # checked again and "hold" (the arm waits at the route's vertices) is the fallback.
+    # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
+    # plan may fail where "hold" (the arm waits at the route's vertices while the wrist
+    # goes on) does not; whichever is returned is checked whole, here, exactly.
     for refine in ("split", "hold"):
         steps = micro_steps(route, start_u, goal_u, config.step, refine=refine)
-        problem = check_micro_steps(steps, start=start_u, goal=goal_u, step=config.step,
-                                    units_max=task.arm.units_max)
-        if problem is None and refine == "split":
-            arm_steps = steps[:, :3].astype(np.float64)
-            free = task.motions.free(arm_steps[:-1], arm_steps[1:]) if len(steps) > 1 else np.ones(0, bool)
-            if not free.all():
-                problem = f"micro-step {int(np.argmin(free)) + 1} collides"
+        problem = micro_steps_problem(task, steps)
         if problem is None:
             break
-    if problem is not None:  # a defect, not an outcome: say it loudly
-        raise AssertionError(f"planner produced invalid micro-steps: {problem}")
+    if problem is not None:
+        return task.failed(Status.REJECTED, f"{who}the micro-steps fail the final check: {problem}", stats)
     return PlanResult(status=Status.SOLVED, reason="", scenario=task.scenario.name, config=config,
                       start_units=start_u, goal_units=goal_u, path=path, micro_steps=steps,
                       stats=replace(stats, wall_time_s=time.perf_counter() - task.t0),
                       extra=extra, route=np.asarray(route, dtype=np.int64))
+
+
+def micro_steps_problem(task: Task, steps: NDArray[np.int64]) -> str | None:
+    """What is wrong with ``steps`` as the task's continuous-path step, or None: well formed
+    (:func:`~ma2k_bus.microsteps.check_micro_steps`) and every motion between two
+    micro-steps certified free."""
+    problem = check_micro_steps(steps, start=task.start_units, goal=task.goal_units, step=task.config.step,
+                                units_max=task.arm.units_max)
+    if problem is None and len(steps) > 1:
+        arm_steps = steps[:, :3].astype(np.float64)
+        free = task.motions.free(arm_steps[:-1], arm_steps[1:])
+        if not free.all():
+            k = int(np.argmin(free)) + 1
+            where = task.scenario.world.offender(task.states.wrist_centres(arm_steps[k:k + 1])[0])
+            problem = f"micro-step {k} collides" + (f" (inside '{where}')" if where is not None else "")
+    return problem
 
 
 def speedup(sequential_nodes: int, nodes_x: int, nodes_y: int) -> float | None:
@@ -250,15 +313,21 @@ def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
     """Plan with the two searchers in this process, on the lockstep schedule (the reference
     the distributed run must reproduce). ``stats.extra`` has nodes_x, nodes_y, rounds,
     batches and batch_nodes."""
-    from ma2k_bus.search.bidirectional import BiConfig, run_lockstep
     task = prepare(scenario, arm=arm, options=options)
     if isinstance(task, PlanResult):
         return task
+    return bidirectional(task, k3=k3, k4=k4, k5=k5, timeout_s=(options or PlanOptions()).timeout_s)
+
+
+def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float | None) -> PlanResult:
+    """:func:`plan_bidirectional` of a prepared task (also the parent's fallback when no
+    searchers are left on the bus)."""
+    from ma2k_bus.search.bidirectional import BiConfig, run_lockstep
     t0 = time.perf_counter()
     r = run_lockstep(task.start_units[:3], task.goal_units[:3],
                      config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
                      clearance=task.states.clearance, motion_free=task.motions.free,
-                     should_stop=deadline((options or PlanOptions()).timeout_s))
+                     should_stop=deadline(timeout_s))
     length = max(0, len(r.path) - 1)
     stats = SearchStats(nodes_generated=r.nodes_x + r.nodes_y, nodes_expanded=r.expanded_x + r.expanded_y,
                         nodes_stored=0, repeats=0, redirects=0, revised_descendants=0,

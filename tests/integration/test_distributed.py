@@ -139,8 +139,18 @@ def test_an_accepted_request_is_answered_busy_and_a_plan_without_its_parent_ends
 
 
 def _request_sample():
-    from proto_samples import samples
-    return samples()["request"]
+    from proto_samples import samples_v2
+    return samples_v2()["request"]
+
+
+def test_a_request_without_session_keys_is_refused_naming_them(bus: Bus) -> None:
+    from dataclasses import replace
+    key = keys.searcher_request("sb", bus.prefix)
+    for unkeyed in (replace(_request_sample(), parent_key=b""), replace(_request_sample(), peer_key=b"")):
+        replies = list(bus.session.get(key, payload=encode(unkeyed), timeout=5))
+        err = decode(replies[0].err.payload.to_bytes())
+        assert isinstance(err, Error) and err.parameter == "parent_key" and "session keys" in err.message
+    assert bus.status("sb").state == "idle"
 
 
 def test_no_searchers_is_a_clear_error_within_the_find_timeout() -> None:
@@ -154,7 +164,7 @@ def test_no_searchers_is_a_clear_error_within_the_find_timeout() -> None:
         b.close()
 
 
-def test_a_searcher_lost_mid_plan_is_reported_promptly() -> None:
+def test_a_searcher_lost_mid_plan_is_survived_in_this_process_when_no_pair_is_left() -> None:
     b = Bus("t-lost")
     try:
         b.add_searcher("la")
@@ -176,11 +186,18 @@ def test_a_searcher_lost_mid_plan_is_reported_promptly() -> None:
         while b.status("la").state != "busy":
             assert time.monotonic() < deadline, "the plan never started"
         b.searchers["la"].kill()
-        killed = time.monotonic()
-        t.join(timeout=30)
+        t.join(timeout=60)
         assert not t.is_alive()
-        assert "error" in outcome and "lost" in str(outcome["error"])
-        assert time.monotonic() - killed < 10.0
+        # one searcher is left, no pair: the parent plans the same task in its own process,
+        # on the lockstep schedule, and says so
+        result = outcome["result"]
+        assert result.solved, result.reason  # type: ignore[attr-defined]
+        attempts = result.extra["attempts"]  # type: ignore[attr-defined]
+        assert "searcher la was lost" in attempts[0]["outcome"]
+        assert attempts[-1]["searchers"] == ["in-process"] and result.extra["fallback"] == "in-process"  # type: ignore[attr-defined]
+        reference = plan_bidirectional(load_scenario("three-obstacles"), options=PlanOptions(k1=1.0, k2=1.0),
+                                       k3=0.0, k4=0.0, k5=1)
+        np.testing.assert_array_equal(result.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
         # the survivor notices its peer is gone and becomes idle again
         deadline = time.monotonic() + 20
         while b.status("lb").state != "idle":

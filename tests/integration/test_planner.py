@@ -328,3 +328,36 @@ def test_shortcut_route_is_shorter_and_the_seed_route_follows_every_node(name, a
     for vertex in map(tuple, short.route.tolist()):
         while tuple(short.micro_steps[i, :3].tolist()) != vertex:
             i += 1
+
+
+def test_a_path_through_the_wall_is_rejected_never_returned_as_solved(one_wall, arm, one_wall_plan):
+    # the straight C-space line from start to goal crosses the wall: a path of nodes one
+    # amplitude apart along it is what a forged or faulty search would hand over
+    from ma2k_bus.planner import finish, prepare, route_problem
+    from ma2k_bus.search import SearchStats
+    task = prepare(one_wall, arm=arm)
+    a, b = task.start_units[:3], task.goal_units[:3]
+    n = int(np.ceil(np.abs(b - a).max() / task.config.step))
+    straight = np.floor(a + (b - a) * (np.arange(n + 1)[:, None] / n) + 0.5).astype(np.int64)
+    assert "collides (inside 'wall')" in route_problem(task, straight)
+    stats = SearchStats(nodes_generated=0, nodes_expanded=0, nodes_stored=0, repeats=0, redirects=0,
+                        revised_descendants=0, path_length=n, cost=0.0, wall_time_s=0.0)
+    for shortcut in (True, False):  # with and without the shortcut route, every fallback checked
+        result = finish(dataclasses.replace(task, shortcut=shortcut), straight, stats, origin="a test")
+        assert result.status is Status.REJECTED and not result.solved
+        assert result.reason.startswith("a test: the micro-steps fail the final check: micro-step")
+        assert "wall" in result.reason and len(result.micro_steps) == 0
+    # the planner's own path passes the same check
+    assert route_problem(task, one_wall_plan.path) is None
+
+
+@pytest.mark.parametrize("mutate, says", [
+    (lambda p: p[1:], "begins at"),
+    (lambda p: np.vstack([p[:3], p[3:] + 40]), "longer than any the search makes"),
+    (lambda p: np.zeros((0, 3), dtype=np.int64), "non-empty"),
+    (lambda p: np.vstack([p[:2], [[2000, 0, 0]]]), "outside"),
+])
+def test_route_problem_says_what_is_wrong(one_wall, arm, one_wall_plan, mutate, says):
+    from ma2k_bus.planner import prepare, route_problem
+    task = prepare(one_wall, arm=arm)
+    assert says in route_problem(task, mutate(one_wall_plan.path))

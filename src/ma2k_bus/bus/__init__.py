@@ -5,8 +5,8 @@ Only this package and the process packages (``searcher``, ``parent``, ``robotd``
 zenoh.
 """
 
-from ma2k_bus.bus.session import (DEFAULT_ENDPOINT, BusOptions, Inbox, Presence, free_tcp_endpoint,
+from ma2k_bus.bus.session import (DEFAULT_ENDPOINT, BusOptions, Drops, Inbox, Presence, free_tcp_endpoint,
                                   open_session, publisher, zenoh_config)
 
-__all__ = ["DEFAULT_ENDPOINT", "BusOptions", "Inbox", "Presence", "free_tcp_endpoint", "open_session",
+__all__ = ["DEFAULT_ENDPOINT", "BusOptions", "Drops", "Inbox", "Presence", "free_tcp_endpoint", "open_session",
            "publisher", "zenoh_config"]

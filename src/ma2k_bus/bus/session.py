@@ -150,27 +150,76 @@ def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
                                      reliability=zenoh.Reliability.RELIABLE)
 
 
+class Drops:
+    """Counts dropped messages and logs them without letting a flood fill the log: the
+    first drop of each kind (the reason up to its first colon) is one line of at most
+    :attr:`LINE` characters; later ones are counted and summarised in one line at most
+    every ``period_s`` seconds."""
+
+    LINE = 240
+    KINDS = 32  # distinct kinds remembered; any more are summarised together
+
+    def __init__(self, log: Any, what: str, *, period_s: float = 10.0) -> None:
+        self.count = 0
+        self._log, self._what, self._period = log, what, period_s
+        self._kinds: set[str] = set()
+        self._unlogged = 0
+        self._last_summary = time.monotonic()
+        self._lock = threading.Lock()
+
+    def __call__(self, key: str, why: str) -> None:
+        kind = why.split(":", 1)[0][:60]
+        with self._lock:
+            self.count += 1
+            now = time.monotonic()
+            if kind not in self._kinds and len(self._kinds) < self.KINDS:
+                self._kinds.add(kind)
+                line = f"dropped a {self._what} on {key[:80]}: {why}"
+            elif now - self._last_summary >= self._period:
+                line = (f"dropped {self._unlogged + 1} more {self._what}s in {now - self._last_summary:.0f} s "
+                        f"({self.count} in all); the latest on {key[:80]}: {why}")
+                self._unlogged, self._last_summary = 0, now
+            else:
+                self._unlogged += 1
+                return
+        self._log.warning("%s", line if len(line) <= self.LINE else line[:self.LINE - 1] + "…")
+
+
 class Inbox:
     """A subscriber whose samples are decoded into messages and queued in arrival order.
 
-    Undecodable samples, and those ``accept`` refuses, are counted in :attr:`dropped` and
-    logged through ``on_drop``; the process goes on.
+    ``verify(key, payload, attachment)`` is asked first, when given: a sample it refuses
+    (not from whom it must be, :mod:`ma2k_bus.proto.auth`) is dropped without being
+    decoded. Undecodable samples, and those ``accept`` refuses, are dropped too; every drop
+    is counted in :attr:`dropped` and reported to ``on_drop(key, why)``; the process goes on.
     """
 
     def __init__(self, session: zenoh.Session, key: str, *,
                  accept: Callable[[Message], str | None] = lambda m: None,
-                 on_drop: Callable[[str, str], None] = lambda key, why: None) -> None:
+                 on_drop: Callable[[str, str], None] = lambda key, why: None,
+                 verify: Callable[[str, bytes, bytes | None], bool] | None = None) -> None:
         self.queue: queue.Queue[Message] = queue.Queue()
         self.dropped = 0
         self._accept = accept
         self._on_drop = on_drop
+        self._verify = verify
         self._lock = threading.Lock()
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
+        payload = sample.payload.to_bytes()
+        why: str | None
+        if self._verify is not None:
+            attachment = sample.attachment.to_bytes() if sample.attachment is not None else None
+            if not self._verify(key, payload, attachment):
+                why = "not authenticated: no valid tag of this session's sender"
+                with self._lock:
+                    self.dropped += 1
+                self._on_drop(key, why)
+                return
         try:
-            msg = decode(sample.payload.to_bytes())
+            msg = decode(payload)
             why = self._accept(msg)
         except ProtocolError as exc:
             why = str(exc)

@@ -1,8 +1,23 @@
-"""The parent process: find two searchers, hand them the plan, join their half paths.
+"""The parent process: find two searchers, hand them the plan, check and join their half paths.
 
 ``plan_distributed`` is what ``ma2k plan --distributed`` calls. With ``spawn`` it also
 runs an embedded router (a router-mode session of its own on a free loopback port) and
 two searcher subprocesses connected to it, and stops them afterwards.
+
+Nothing a searcher sends is taken on trust:
+
+- a half path is accepted only with a valid tag under the key this parent shares, for
+  this session, with the searcher that accepted that role (:mod:`ma2k_bus.proto.auth`);
+- the joined path is checked with this process's own arm and world, half by half and then
+  micro-step by micro-step (:func:`~ma2k_bus.planner.route_problem`,
+  :func:`~ma2k_bus.planner.finish`); a path that fails is refused naming the searcher it
+  came from.
+
+When a plan cannot finish on the pair it chose — a searcher lost, a path refused, the two
+sides disagreeing — the parent tries again on another idle pair (never the searchers at
+fault), and in its own process (lockstep) when no pair is left; when the router is lost
+it waits for it and runs the plan again; all within the plan's time limit. Each try is
+listed in the result's ``attempts``.
 """
 
 from __future__ import annotations
@@ -13,7 +28,8 @@ import subprocess
 import sys
 import time
 import uuid
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -21,9 +37,11 @@ import zenoh
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
 from ma2k_bus.errors import Ma2kError
-from ma2k_bus.planner import PlanOptions, PlanResult, Task, bidirectional_extra, finish, prepare
+from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra, finish,
+                              prepare, route_problem)
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
 from ma2k_bus.proto import PlanResult as ResultMessage
+from ma2k_bus.proto.auth import KeyPair, parent_label, verify
 from ma2k_bus.search import SearchStats, Status
 from ma2k_bus.search.bidirectional import join_halves
 from ma2k_bus.world.scenario import Scenario
@@ -37,12 +55,27 @@ class SearcherBusy(BusError):
     """A searcher found idle had been taken by another parent by the time it was asked."""
 
 
+class SearcherLost(BusError):
+    """A searcher of the pair disappeared mid-plan (``searcher`` names it)."""
+
+    def __init__(self, message: str, searcher: str) -> None:
+        super().__init__(message)
+        self.searcher = searcher
+
+
+class RouterLost(BusError):
+    """This process lost its link to the router mid-plan."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class DistributedOptions:
-    """k3, k4, k5: the bidirectional heuristic (seed: K3 = 1, K4 = 100, K5 = 4, its B).
+    """k3, k4, k5: the bidirectional heuristic (the original's B: K3 = 1, K4 = 100, K5 = 4).
     mode: "lockstep" (repeatable) or "free" (poll, never wait).
     find_timeout_s: how long to wait for two idle searchers on the bus.
     spawn: start an embedded router and two searcher subprocesses.
+    timeout_s: the plan's time limit, retries included.
+    notify: called with a line for the user when the plan is tried again (a searcher
+        lost, a path refused, the router lost).
     """
 
     k3: float = 1.0
@@ -54,9 +87,17 @@ class DistributedOptions:
     spawn: bool = False
     prefix: str = keys.DEFAULT_PREFIX
     timeout_s: float = 60.0
+    notify: Callable[[str], None] = field(default=lambda line: None, compare=False)
 
 
-def _requests(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, str]) -> dict[str, PlanRequest]:
+@dataclass(frozen=True)
+class _Searcher:
+    id: str
+    key: bytes  # its public key, from its status
+
+
+def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_Searcher, _Searcher],
+              parent_key: bytes, timeout_s: float) -> dict[str, PlanRequest]:
     world = task.scenario.world
     boxes = tuple(Box(name=b.name, lo=b.lo, hi=b.hi) for b in world.boxes)
     cfg = task.config
@@ -64,10 +105,11 @@ def _requests(task: Task, opts: DistributedOptions, session: str, ids: tuple[str
         session=session, start=tuple(int(v) for v in task.start_units[:3]),
         goal=tuple(int(v) for v in task.goal_units[:3]), step=cfg.step, k1=cfg.k1, k2=cfg.k2,
         k3=opts.k3, k4=opts.k4, k5=opts.k5, repeat_tolerance=cfg.tolerance, mode=opts.mode,
-        max_nodes=cfg.max_nodes, timeout_s=opts.timeout_s, floor_clearance=world.floor_clearance,
-        boxes=boxes, arm="")
-    return {"X": PlanRequest(role="X", peer=ids[1], **common),
-            "Y": PlanRequest(role="Y", peer=ids[0], **common)}
+        max_nodes=cfg.max_nodes, timeout_s=timeout_s, floor_clearance=world.floor_clearance,
+        boxes=boxes, arm="", parent_key=parent_key)
+    x, y = pair
+    return {"X": PlanRequest(role="X", peer=y.id, peer_key=y.key, **common),
+            "Y": PlanRequest(role="Y", peer=x.id, peer_key=x.key, **common)}
 
 
 def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
@@ -100,26 +142,34 @@ def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
     raise BusError(f"{key} refused")
 
 
-def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Presence) -> tuple[str, str]:
-    """Two idle searchers, in id order; :class:`BusError` when there are not two within the
-    find timeout."""
+def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Presence, *,
+                   exclude: frozenset[str] = frozenset(),
+                   timeout_s: float | None = None) -> tuple[_Searcher, _Searcher]:
+    """Two idle searchers not in ``exclude``, in id order; :class:`BusError` when there are
+    not two within ``timeout_s`` (default: the find timeout)."""
     prefix_len = len(keys.searchers(opts.prefix)) - 1
-    end = time.monotonic() + opts.find_timeout_s
+    wait = opts.find_timeout_s if timeout_s is None else timeout_s
+    end = time.monotonic() + wait
     while True:
         ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
-        idle = []
+        idle: list[_Searcher] = []
         for sid in ids:
+            if sid in exclude:
+                continue
             try:
-                if _ask(bus, keys.searcher_status(sid, opts.prefix), b"", 2.0).state == "idle":
-                    idle.append(sid)
+                status = _ask(bus, keys.searcher_status(sid, opts.prefix), b"", 2.0)
             except (BusError, ProtocolError):
                 continue
+            # a searcher that cannot authenticate its messages (no key) cannot serve
+            if status.state == "idle" and status.searcher == sid and status.key:
+                idle.append(_Searcher(sid, status.key))
             if len(idle) == 2:
                 return idle[0], idle[1]
         left = end - time.monotonic()
         if left <= 0:
-            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within "
-                           f"{opts.find_timeout_s:g} s (searchers up: {', '.join(ids) or 'none'})")
+            skipped = f", {len(exclude)} left out after a failure" if exclude else ""
+            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:g} s "
+                           f"(searchers up: {', '.join(ids) or 'none'}{skipped})")
         presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
 
 
@@ -161,7 +211,7 @@ class Spawned:
 def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
                      distributed: DistributedOptions | None = None) -> PlanResult:
     """Plan with two searcher processes over Zenoh. Raises :class:`BusError` when the bus
-    cannot run the plan (no searchers, a searcher lost or refusing)."""
+    cannot run the plan at all (no router, not two idle searchers)."""
     opts = distributed or DistributedOptions()
     task = prepare(scenario, options=options)
     if isinstance(task, PlanResult):
@@ -179,23 +229,74 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
             spawned.close()
 
 
+@dataclass
+class _Attempt:
+    """One try of the plan: on which searchers, and how it ended."""
+
+    session: str
+    searchers: list[str]
+    outcome: str
+    blame: list[str] = field(default_factory=list)  # searchers at fault, left out after
+
+    def to_json(self) -> dict[str, Any]:
+        return {"session": self.session, "searchers": self.searchers, "outcome": self.outcome}
+
+
 def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult:
     # Two parents may find the same idle searchers at once; the one a searcher refuses as
     # busy gives its claim back (its token goes, so a searcher that did accept it drops the
     # plan) and tries again under a new session after a short random pause, until the find
     # timeout. Which searchers serve a plan is no part of its result, so the randomness
     # costs no repeatability.
-    end = time.monotonic() + opts.find_timeout_s
+    t0 = time.monotonic()
+    end = t0 + opts.timeout_s
+    find_end = t0 + opts.find_timeout_s
     pause = random.Random()
+    attempts: list[_Attempt] = []
+    excluded: set[str] = set()
     while True:
         session = uuid.uuid4().hex[:12]
+        left = end - time.monotonic()
         try:
-            result = _plan(bus, task, replace(opts, find_timeout_s=max(0.5, end - time.monotonic())), session)
-            break
+            if left <= 0:
+                raise BusError(f"the plan's time limit ({opts.timeout_s:g} s) passed while trying again")
+            find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, opts.find_timeout_s)
+            result, attempt = _plan(bus, task, opts, session, exclude=frozenset(excluded), timeout_s=left,
+                                    find_s=find_s)
         except SearcherBusy:
-            if time.monotonic() > end:
+            if time.monotonic() > find_end:
                 raise
             time.sleep(pause.uniform(0.05, 0.3))
+            continue
+        except RouterLost as exc:
+            attempts.append(_Attempt(session, [], f"router lost: {exc}"))
+            opts.notify(f"router lost mid-plan; waiting for it to come back (up to "
+                        f"{max(0.0, end - time.monotonic()):.0f} s)")
+            if not _wait_for_router(bus, end):
+                return _give_up(task, attempts, "the router did not come back within the plan's time limit")
+            continue
+        except SearcherLost as exc:
+            attempts.append(_Attempt(session, [], str(exc), [exc.searcher]))
+            excluded.add(exc.searcher)
+            opts.notify(f"{exc}; trying again on another pair")
+            continue
+        except BusError as exc:
+            if not attempts:
+                raise  # nothing was tried: the bus cannot serve this plan at all
+            opts.notify(f"no other pair of searchers ({exc}); planning in this process")
+            result = bidirectional(task, k3=opts.k3, k4=opts.k4, k5=opts.k5,
+                                   timeout_s=max(0.001, end - time.monotonic()))
+            attempts.append(_Attempt("", ["in-process"], result.status.value))
+            result.extra.update(attempts=[a.to_json() for a in attempts], fallback="in-process",
+                                mode_run="lockstep")
+            return result
+        attempts.append(attempt)
+        if attempt.blame:
+            excluded.update(attempt.blame)
+            opts.notify(f"{attempt.outcome}; trying again without {', '.join(attempt.blame)}")
+            continue
+        break
+    result.extra["attempts"] = [a.to_json() for a in attempts]
     e = result.extra
     bus.put(keys.result(session, opts.prefix), encode(ResultMessage(
         session=session, status=result.status.value, reason=result.reason[:4096],
@@ -204,16 +305,48 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
     return result
 
 
-def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str) -> PlanResult:
+def _give_up(task: Task, attempts: list[_Attempt], reason: str) -> PlanResult:
+    result = task.failed(Status.ABORTED, reason)
+    result.extra["attempts"] = [a.to_json() for a in attempts]
+    return result
+
+
+def _router_up(bus: zenoh.Session) -> bool:
+    return bool(list(bus.info.routers_zid()))
+
+
+def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
+    while time.monotonic() < end:
+        if _router_up(bus):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str, *,
+          exclude: frozenset[str], timeout_s: float, find_s: float) -> tuple[PlanResult, _Attempt]:
     t0 = time.perf_counter()
     presence = Presence(bus, keys.searchers(opts.prefix))
     try:
-        ids = find_searchers(bus, opts, presence)
+        pair = find_searchers(bus, opts, presence, exclude=exclude, timeout_s=find_s)
+        ids = (pair[0].id, pair[1].id)
+        mine = KeyPair()
+        shared = {role: mine.session_key(s.key, session, parent_label(role)) for role, s in zip("XY", pair)}
+
+        def authentic(key: str, payload: bytes, attachment: bytes | None) -> bool:
+            role = key.rsplit("/", 1)[-1]
+            return role in shared and verify(shared[role], payload, attachment)
+
+        def accept(msg: Any) -> str | None:
+            if not isinstance(msg, HalfPath) or msg.session != session:
+                return "not this session's half path"
+            return None
+
         token = bus.liveliness().declare_token(keys.parent(session, opts.prefix))
-        halves = Inbox(bus, f"{keys.session_root(session, opts.prefix)}/half/*",
-                       accept=lambda m: None if getattr(m, "session", None) == session else "other session")
+        halves = Inbox(bus, f"{keys.session_root(session, opts.prefix)}/half/*", accept=accept,
+                       verify=authentic)
         try:
-            requests = _requests(task, opts, session, ids)
+            requests = _requests(task, opts, session, pair, mine.public, timeout_s)
             for role, req in requests.items():  # for recorders: the query itself is not a sample
                 bus.put(keys.request(session, role, opts.prefix), encode(req))
             # both at once: each side's set-up overlaps the other's
@@ -221,23 +354,37 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                            for sid, role in zip(ids, ("X", "Y"))], 5.0)
             got: dict[str, HalfPath] = {}
             tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
-            end = time.monotonic() + opts.timeout_s + 15.0
+            end = time.monotonic() + timeout_s + 15.0
             while len(got) < 2:
                 msg = halves.get(0.05)
                 if isinstance(msg, HalfPath):
-                    got[msg.role] = msg
+                    got.setdefault(msg.role, msg)  # a role's first authentic half is its half
                     continue
                 lost = [sid for key, sid in tokens.items() if key not in presence.alive()]
                 if lost:
-                    raise BusError(f"searcher {lost[0]} was lost mid-plan")
+                    # when the router goes, every token goes with it: look at our own link
+                    # first, again a moment later (the tokens may go before the link does)
+                    for pause in (0.0, 0.2):
+                        time.sleep(pause)
+                        if not _router_up(bus):
+                            raise RouterLost("the link to the router closed")
+                    raise SearcherLost(f"searcher {lost[0]} was lost mid-plan", lost[0])
                 if time.monotonic() > end:
-                    raise BusError("the searchers did not report within the time limit")
+                    return (task.failed(Status.ABORTED, "the searchers did not report within the time limit"),
+                            _Attempt(session, list(ids), "no report", list(ids)))
         finally:
             halves.close()
             token.undeclare()
     finally:
         presence.close()
-    hx, hy = got["X"], got["Y"]
+    return _join(task, opts, session, ids, got["X"], got["Y"], t0)
+
+
+def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, str], hx: HalfPath,
+          hy: HalfPath, t0: float) -> tuple[PlanResult, _Attempt]:
+    """The plan from the two half paths, checked; the attempt says who is at fault when it
+    cannot be used."""
+    by_role = {"X": ids[0], "Y": ids[1]}
     extra = {**bidirectional_extra(nodes_x=hx.nodes_generated, nodes_y=hy.nodes_generated,
                                    half_x=len(hx.path), half_y=len(hy.path)),
              "rounds": max(hx.rounds, hy.rounds),
@@ -248,11 +395,31 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                         nodes_expanded=hx.nodes_expanded + hy.nodes_expanded, nodes_stored=0,
                         repeats=0, redirects=0, revised_descendants=0, path_length=0, cost=0.0,
                         wall_time_s=time.perf_counter() - t0)
-    if hx.status != "solved" or hy.status != "solved":
+    solved = (hx.status == "solved", hy.status == "solved")
+    if solved[0] != solved[1]:  # the two sides end together: one cannot have met alone
+        why = (f"the searchers disagree: {ids[0]} (X) says {hx.status}, {ids[1]} (Y) says {hy.status}")
+        return task.failed(Status.REJECTED, why, stats), _Attempt(session, list(ids), why, list(ids))
+    if not solved[0]:
         bad = hx if hx.status != "solved" else hy
         status = Status(bad.status) if bad.status in {s.value for s in Status} else Status.ABORTED
-        return task.failed(status, f"{bad.role}: {bad.reason}", stats)
+        result = task.failed(status, f"{bad.role}: {bad.reason}", stats)
+        result.extra.update(extra)
+        return result, _Attempt(session, list(ids), status.value)
+    # each half on its own, then the arc where they meet
+    for half, root in ((hx, task.start_units[:3]), (hy, task.goal_units[:3])):
+        problem = route_problem(task, half.path.astype(np.int64), first=root)
+        if problem is not None:
+            sid = by_role[half.role]
+            why = f"the half path from searcher {sid} ({half.role}) is refused: {problem}"
+            return task.failed(Status.REJECTED, why, stats), _Attempt(session, list(ids), why, [sid])
     path = join_halves(hx.path.astype(np.int64), hy.path.astype(np.int64))
+    meeting = np.vstack([hx.path[-1:], hy.path[-1:]]).astype(np.int64)
+    problem = route_problem(task, meeting, first=meeting[0])
+    if problem is not None:
+        why = f"the half paths of searchers {ids[0]} and {ids[1]} do not meet: {problem}"
+        return task.failed(Status.REJECTED, why, stats), _Attempt(session, list(ids), why, list(ids))
     length = len(path) - 1
     stats = replace(stats, path_length=length, cost=float(task.config.step * length))
-    return finish(task, path, stats, extra)
+    result = finish(task, path, stats, extra, origin=f"searchers {ids[0]} (X) and {ids[1]} (Y)")
+    blame = list(ids) if result.status is Status.REJECTED else []
+    return result, _Attempt(session, list(ids), result.status.value if not blame else result.reason, blame)

@@ -21,6 +21,7 @@ class Status(enum.Enum):
     INVALID_START = "invalid_start"
     INVALID_GOAL = "invalid_goal"
     ABORTED = "aborted"            # the stop condition asked to stop
+    REJECTED = "rejected"          # a path failed the planner's own final check (never run)
 
 
 def branching_factor(nodes: int, length: int) -> float | None:

@@ -16,6 +16,11 @@ The exchange protocol (docs/DISTRIBUTED.md):
   batch with its status; on the peer's last batch a side stops, publishes its own last
   batch, and both agree on the meeting (X's when both met in the same round);
 - each sends its half path (root → its node of the meeting) to the parent.
+
+Every batch and termination carries a tag under the key the two searchers share for the
+session, and the half path one under the key this searcher shares with the parent
+(:mod:`ma2k_bus.proto.auth`); a message on the session's keys without a valid tag is
+dropped and counted, whatever it says. A request without the keys is refused.
 """
 
 from __future__ import annotations
@@ -31,10 +36,11 @@ import numpy as np
 import zenoh
 
 from ma2k_bus.arm.model import arm_from_dict, load_arm
-from ma2k_bus.bus import Inbox, Presence, publisher
+from ma2k_bus.bus import Drops, Inbox, Presence, publisher
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.proto import (Announce, Error, HalfPath, Message, NodeBatch, PlanRequest, ProtocolError,
                             Termination, decode, encode, keys)
+from ma2k_bus.proto.auth import PEERS, KeyPair, parent_label, tag, verify
 from ma2k_bus.search import SearchConfig, Status
 from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y
 from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
@@ -62,7 +68,11 @@ class _Outcome:
 def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotionValidator]:
     if req.arm:
         import tomllib
-        arm = arm_from_dict(tomllib.loads(req.arm), source="request.arm")
+        try:
+            data = tomllib.loads(req.arm)
+        except tomllib.TOMLDecodeError as exc:
+            raise ProtocolError(f"arm is not a TOML arm model: {str(exc)[:200]}", field="arm") from None
+        arm = arm_from_dict(data, source="request.arm")
     else:
         arm = load_arm()
     world = World(boxes=tuple(Box(name=b.name, lo=b.lo, hi=b.hi) for b in req.boxes),
@@ -86,18 +96,26 @@ def searcher_for(req: PlanRequest,
 class PlanRun:
     """One plan, one role, on one bus session (the worker thread's body)."""
 
-    def __init__(self, bus: zenoh.Session, req: PlanRequest, prefix: str,
-                 on_drop: Any, model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> None:
+    def __init__(self, bus: zenoh.Session, req: PlanRequest, prefix: str, on_drop: Any, *,
+                 to_peer: bytes, to_parent: bytes,
+                 model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> None:
+        """``to_peer`` and ``to_parent`` are the session keys this searcher shares with its
+        peer and with the parent (:mod:`ma2k_bus.proto.auth`)."""
         self.bus, self.req, self.prefix = bus, req, prefix
         self.model = model
+        self._to_peer, self._to_parent = to_peer, to_parent
         self.role = req.role
         self.peer_role = Y if req.role == X else X
         self.t0 = time.perf_counter()
         self.deadline = time.monotonic() + req.timeout_s
         s = req.session
         accept = self._accept
-        self.batches = Inbox(bus, keys.batch(s, self.peer_role, prefix), accept=accept, on_drop=on_drop)
-        self.terms = Inbox(bus, keys.term(s, self.peer_role, prefix), accept=accept, on_drop=on_drop)
+        from_peer = lambda key, payload, attachment: verify(to_peer, payload, attachment)  # noqa: E731
+        self.batches = Inbox(bus, keys.batch(s, self.peer_role, prefix), accept=accept, on_drop=on_drop,
+                             verify=from_peer)
+        self.terms = Inbox(bus, keys.term(s, self.peer_role, prefix), accept=accept, on_drop=on_drop,
+                           verify=from_peer)
+        self._on_drop = on_drop
         self.pub_batch = publisher(bus, keys.batch(s, self.role, prefix))
         self.pub_term = publisher(bus, keys.term(s, self.role, prefix))
         self.pub_half = publisher(bus, keys.half(s, self.role, prefix))
@@ -151,14 +169,18 @@ class PlanRun:
                 self._check_alive()
                 continue
             assert isinstance(msg, NodeBatch)
+            if msg.seq < self.expect:  # an authentic batch again (a replay): nothing new
+                self._on_drop(keys.batch(self.req.session, self.peer_role, self.prefix),
+                              f"duplicate: batch {msg.seq} again (expected {self.expect})")
+                continue
             if msg.seq != self.expect:
                 raise PeerLost(f"batch sequence gap: expected {self.expect}, got {msg.seq}")
             self.expect += 1
             return msg
 
-    def _publish(self, pub: zenoh.Publisher, msg: Message) -> None:
+    def _publish(self, pub: zenoh.Publisher, msg: Message, key: bytes) -> None:
         data = encode(msg)
-        pub.put(data)
+        pub.put(data, attachment=tag(key, data))
         self.bytes_sent += len(data)
 
     def _send_batch(self, core: Searcher, status: str = "") -> None:
@@ -171,7 +193,8 @@ class PlanRun:
         hi = tuple(int(v) for v in self._hi) if self._hi is not None else (0, 0, 0)
         self._publish(self.pub_batch, NodeBatch(
             session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
-            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status))  # type: ignore[arg-type]
+            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status),  # type: ignore[arg-type]
+            self._to_peer)
         self.seq += 1
         self.batches_sent += 1
 
@@ -222,7 +245,7 @@ class PlanRun:
                 assert m is not None
                 self._publish(self.pub_term, Termination(session=self.req.session, role=self.role,
                                                          own=m.own, theirs=m.opposite, round=m.round,
-                                                         cost=m.cost))
+                                                         cost=m.cost), self._to_peer)
             self._send_batch(core, mine.value if mine is not None else "")
             if mine is not None:
                 break
@@ -270,15 +293,19 @@ class PlanRun:
                 path = core.half_path(node).astype(np.int32)
             except Ma2kError as exc:
                 status, reason = "aborted", f"the meeting node is not in this tree: {exc}"
-        msg = HalfPath(session=self.req.session, role=self.role, status=status, reason=reason, path=path,
+        counts = core.stats(None, 0.0) if core is not None else None
+        msg = HalfPath(session=self.req.session, role=self.role, status=status, reason=reason[:4096], path=path,
                        meeting_own=m.own if m else None, meeting_theirs=m.opposite if m else None,
                        meeting_side=m.side if m else None,
                        nodes_generated=core.generated if core else 0,
                        nodes_expanded=core.expanded if core else 0,
                        rounds=core.rounds_run if core else 0, batches_sent=self.batches_sent,
-                       bytes_sent=self.bytes_sent, wall_time_s=time.perf_counter() - self.t0)
+                       bytes_sent=self.bytes_sent, wall_time_s=time.perf_counter() - self.t0,
+                       nodes_stored=counts.nodes_stored if counts else 0, repeats=counts.repeats if counts else 0,
+                       redirects=counts.redirects if counts else 0,
+                       revised_descendants=counts.revised_descendants if counts else 0)
         try:
-            self._publish(self.pub_half, msg)
+            self._publish(self.pub_half, msg, self._to_parent)
         except Exception as exc:  # the bus may be going away with the parent
             log.warning("could not send the half path: %s", exc)
 
@@ -303,17 +330,20 @@ class SearcherService:
         self._worker: threading.Thread | None = None
         self.session = ""
         self.plans_served = 0
-        self.dropped = 0
+        self._drops = Drops(log, "message")
+        self.keys = KeyPair()  # this process's: its public half is in every Announce
         self._closed = False
         self._status_q = bus.declare_queryable(keys.searcher_status(self.id, prefix), self._on_status)
         self._request_q = bus.declare_queryable(keys.searcher_request(self.id, prefix), self._on_request)
         # declared last: once the token is seen, the queryables answer
         self._token = bus.liveliness().declare_token(keys.searcher_token(self.id, prefix))
 
+    @property
+    def dropped(self) -> int:
+        return self._drops.count
+
     def _drop(self, key: str, why: str) -> None:
-        with self._lock:
-            self.dropped += 1
-        log.warning("dropped a message on %s: %s", key, why)
+        self._drops(key, why)
 
     def announce(self) -> Announce:
         with self._lock:
@@ -322,13 +352,14 @@ class SearcherService:
     def _announce(self, busy: bool) -> Announce:  # with the lock held
         return Announce(searcher=self.id, state="busy" if busy else "idle",
                         session=self.session if busy else "", plans_served=self.plans_served,
-                        dropped=self.dropped)
+                        dropped=self.dropped, key=self.keys.public)
 
     def _on_status(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, encode(self.announce()))
 
     def _refuse(self, query: zenoh.Query, session: str, code: str, message: str, parameter: str = "") -> None:
-        query.reply_err(encode(Error(session=session, code=code, message=message, parameter=parameter)))
+        query.reply_err(encode(Error(session=session[:64], code=code, message=message[:400],
+                                     parameter=parameter[:64])))
 
     def _on_request(self, query: zenoh.Query) -> None:
         try:
@@ -340,8 +371,20 @@ class SearcherService:
         if not isinstance(req, PlanRequest):
             self._drop(str(query.key_expr), f"not a plan request: {type(req).__name__}")
             return self._refuse(query, "", "bad-request", "expected a plan request")
+        if not req.parent_key or not req.peer_key:
+            self._drop(str(query.key_expr), "a plan request without session keys")
+            return self._refuse(query, req.session, "bad-request", "the request carries no session keys "
+                                "(parent_key, peer_key): this searcher speaks protocol version 2", "parent_key")
+        try:
+            to_parent = self.keys.session_key(req.parent_key, req.session, parent_label(req.role))
+            to_peer = self.keys.session_key(req.peer_key, req.session, PEERS)
+        except ValueError:
+            return self._refuse(query, req.session, "bad-request", "a session key is not a valid public key",
+                                "peer_key")
         try:
             model = _collision_model(req)  # checks the arm and the world; the plan uses it
+        except ProtocolError as exc:
+            return self._refuse(query, req.session, "bad-request", str(exc), exc.field or "arm")
         except Ma2kError as exc:
             return self._refuse(query, req.session, "bad-request", str(exc), "arm")
         with self._lock:
@@ -349,7 +392,8 @@ class SearcherService:
                 return self._refuse(query, req.session, "closing", "the searcher is stopping")
             if self._worker is not None and self._worker.is_alive():
                 return self._refuse(query, req.session, "busy", f"serving session {self.session}")
-            run = PlanRun(self.bus, req, self.prefix, self._drop, model)
+            run = PlanRun(self.bus, req, self.prefix, self._drop, to_peer=to_peer, to_parent=to_parent,
+                          model=model)
             self.session = req.session
             self._worker = threading.Thread(target=self._serve, args=(run,), name=f"plan-{req.session}",
                                             daemon=True)
