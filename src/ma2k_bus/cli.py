@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ma2k_bus.arm.model import load_arm
-from ma2k_bus.errors import Ma2kError
+from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
@@ -139,7 +139,9 @@ def parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("robotd", help="run the robot daemon (owns one controller) until stopped")
     rd.add_argument("--robot-id", default="ma2000")
     rd.add_argument("--arm", help="arm model TOML file")
-    rd.add_argument("--scenario", help="re-check every micro-step against this scenario's obstacles")
+    rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles")
+    rd.add_argument("--max-command-s", type=float, default=600.0,
+                    help="the longest motion one command may run, seconds (default 600)")
     _add_parent_watch(rd)
     _add_bus(rd)
     rec = sub.add_parser("record", help="record every sample on the key space to an MCAP file")
@@ -250,7 +252,7 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
     """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
     import time as _time
     from ma2k_bus.bus import open_session
-    from ma2k_bus.robotd.client import RobotRefused, execute, progress_bar
+    from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
     bus = open_session(_bus_options(args, connect_timeout_s=args.find_timeout))
     try:
         session = f"exec-{int(_time.time() * 1000) % 10**9}"
@@ -260,6 +262,9 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
                 final = execute(bus, args.robot_id, result.micro_steps, session=session,
                                 prefix=args.prefix, on_progress=None if args.json else progress_bar)
                 break
+            except RobotLost as exc:
+                print(f"\nma2k plan: execution failed: {exc}", file=sys.stderr)
+                return 1
             except RobotRefused as exc:
                 if "no robot daemon" not in str(exc) or _time.monotonic() > deadline:
                     print(f"ma2k plan: execution refused: {exc}", file=sys.stderr)
@@ -397,6 +402,10 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     from ma2k_bus.robotd.safety import Limits
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     arm = load_arm(args.arm)
+    try:
+        limits = Limits.of(arm, max_command_s=args.max_command_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     motion_free = None
     if args.scenario:
         from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel
@@ -406,7 +415,7 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     sim.start()
     bus = open_session(_bus_options(args))
     try:
-        with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=Limits.of(arm),
+        with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
                          prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
             _until_signalled(stdin_eof=args.exit_with_parent)

@@ -74,7 +74,7 @@ def test_a_second_daemon_for_the_same_robot_refuses_to_start(rig: Rig) -> None:
 
 @pytest.mark.parametrize("steps, words", [
     (line(5) + [0, 0, 0, 0, 0, 600], "outside"),
-    (np.array([[500, 500, 167, 500, 500, 500], [530, 500, 167, 500, 500, 500]]), "speed limit"),
+    (np.array([[500, 500, 167, 500, 500, 500], [530, 500, 167, 500, 500, 500]]), "per-micro-step limit"),
     (line(5) + [0, 40, 0, 0, 0, 0], "move the arm to the start"),
 ])
 def test_unsafe_plans_are_refused_with_the_reason(rig: Rig, steps, words: str) -> None:
@@ -172,3 +172,122 @@ def test_runs_a_sequence_and_refuses_a_broken_one(rig: Rig) -> None:
     assert st.progress == 3 and st.gripper_closed and rig.sim.outputs == 0b0001
     with pytest.raises(RobotRefused, match="bad sequence"):
         rig.cmd(command="sequence", sequence="MA2K-SEQUENCE 1\nSTEP 0 RATE 12\nEND\n")
+
+
+def test_a_daemon_lost_mid_execution_is_noticed_within_a_second(rig: Rig) -> None:
+    import threading
+
+    from ma2k_bus.robotd.client import RobotLost
+    outcome: dict[str, object] = {}
+
+    def run() -> None:
+        try:
+            outcome["final"] = execute(rig.client, "r1", line(60, step=5), session="lost", prefix="rt")
+        except RobotLost as exc:
+            outcome["lost"] = (exc, time.monotonic())
+    t = threading.Thread(target=run)
+    t.start()
+    deadline = time.monotonic() + 10
+    while rig.cmd(command="status").state != "moving" or rig.cmd(command="status").session != "lost":
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    rig.daemon.close()  # its token goes, its status stops
+    gone = time.monotonic()
+    t.join(timeout=10)
+    exc, when = outcome["lost"]  # type: ignore[misc]
+    assert "robot daemon r1 was lost mid-execute" in str(exc)
+    assert when - gone < 1.0
+
+
+def test_hold_and_resume_at_the_last_micro_step_arrive_without_a_fault(rig: Rig) -> None:
+    steps = line(12, step=7)
+    rig.cmd(command="execute", micro_steps=steps, session="last")
+    deadline = time.monotonic() + 10
+    while rig.cmd(command="status").progress < 12:  # every micro-step sent: the arm still lags
+        assert time.monotonic() < deadline
+        time.sleep(0.005)
+    assert rig.cmd(command="hold").state == "holding"
+    time.sleep(0.3)
+    rig.cmd(command="resume")
+    deadline = time.monotonic() + 10
+    while (st := rig.cmd(command="status")).state != "idle":
+        assert st.state != "fault", st
+        assert time.monotonic() < deadline, st
+        time.sleep(0.05)
+    assert max(abs(p - t) for p, t in zip(st.positions, steps[-1])) <= 3 and not st.fault
+
+
+def test_stop_ends_the_motion_and_a_new_command_is_taken(rig: Rig) -> None:
+    rig.cmd(command="execute", micro_steps=line(60, step=5), session="long")
+    time.sleep(0.3)
+    with pytest.raises(RobotRefused, match="busy: moving"):  # one motion at a time, refused not dropped
+        rig.cmd(command="execute", micro_steps=line(3), session="other")
+    st = rig.cmd(command="stop")
+    assert st.state == "idle"
+    time.sleep(0.3)
+    here = rig.cmd(command="status").positions
+    assert rig.cmd(command="status").state == "idle" and rig.cmd(command="status").progress < 60
+    final = execute(rig.client, "r1", np.array([here]), session="after", prefix="rt")
+    assert final.state == "idle"
+
+
+def test_after_a_lost_commander_resume_goes_on_and_a_new_command_is_taken(rig: Rig) -> None:
+    token = rig.client.liveliness().declare_token("rt/robot/r1/commander/gone")
+    rig.cmd(command="execute", micro_steps=line(40, step=5), session="c", commander="rt/robot/r1/commander/gone")
+    time.sleep(0.3)
+    token.undeclare()
+    deadline = time.monotonic() + 5
+    while (st := rig.cmd(command="status")).state != "holding":
+        assert time.monotonic() < deadline, st
+        time.sleep(0.02)
+    assert st.fault == "commander lost"
+    rig.cmd(command="resume")  # it goes on: the lost commander does not hold it again
+    deadline = time.monotonic() + 15
+    while (st := rig.cmd(command="status")).state != "idle":
+        assert st.state == "moving" and time.monotonic() < deadline, st
+        time.sleep(0.05)
+    assert st.progress == 40 and not st.fault
+    # and held again, a new command takes its place
+    token = rig.client.liveliness().declare_token("rt/robot/r1/commander/gone2")
+    rig.cmd(command="execute", micro_steps=line(40, step=-5) + [195, 0, 0, 0, 0, 0], session="d",
+            commander="rt/robot/r1/commander/gone2")
+    time.sleep(0.2)
+    token.undeclare()
+    deadline = time.monotonic() + 5
+    while rig.cmd(command="status").state != "holding":
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    rig.cmd(command="park")
+    deadline = time.monotonic() + 20
+    while (st := rig.cmd(command="status")).state != "idle":
+        assert st.state == "moving" and time.monotonic() < deadline, st
+        time.sleep(0.05)
+    assert max(abs(p - t) for p, t in zip(st.positions, PARK)) <= 3
+
+
+def test_every_motion_is_checked_whatever_command_brings_it() -> None:
+    from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel, load_scenario
+    r = Rig()
+    try:
+        r.daemon.close()  # the same rig, its daemon re-checking the wall of one-wall
+        states = WristCentreModel(ARM, load_scenario("one-wall").world)
+        r.daemon = RobotDaemon(r.bus, robot_id="r1", link=r.sim, clock=r.clock, limits=Limits.of(ARM),
+                               prefix="rt", park=PARK, motion_free=CertifiedMotionValidator(states).free)
+        inside = [460, 200, 140, 500, 500, 500]  # its wrist centre is inside the wall
+        with pytest.raises(RobotRefused, match="collides with a known obstacle"):
+            r.cmd(command="move", micro_steps=np.array([inside]))
+        with pytest.raises(RobotRefused, match="outside the joint limits"):
+            r.cmd(command="jog", increments=(600, 0, 0, 0, 0, 0))
+        from ma2k_bus.sequence import Sequence, Step, dumps, park_step
+        program = Sequence(steps=(park_step(PARK), Step(joints=tuple(inside))))
+        with pytest.raises(RobotRefused, match="sequence step 1 goes into a known obstacle"):
+            r.cmd(command="sequence", sequence=dumps(program))
+        assert r.cmd(command="status").state == "idle"
+        st = r.cmd(command="jog", increments=(14, 0, 0, 0, 0, 0))
+        deadline = time.monotonic() + 10
+        while (st := r.cmd(command="status")).state != "idle":
+            assert time.monotonic() < deadline, st
+            time.sleep(0.05)
+        assert abs(st.positions[0] - 514) <= 3
+    finally:
+        r.close()

@@ -10,13 +10,21 @@ from collections.abc import Callable
 import numpy as np
 import zenoh
 
-from ma2k_bus.bus import Inbox
+from ma2k_bus.bus import Inbox, Presence
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.proto import Error, RobotCommand, RobotStatus, decode, encode, keys
 
 
 class RobotRefused(Ma2kError):
     """The robot daemon refused the command (the message says why), or is not there."""
+
+
+class RobotLost(RobotRefused):
+    """The robot daemon disappeared (or went silent) while it was moving for us."""
+
+
+#: A daemon streams its status ten times a second: this long without one, it is lost.
+SILENCE_S = 1.0
 
 
 def progress_bar(status: RobotStatus) -> None:
@@ -59,6 +67,8 @@ def _run(bus: zenoh.Session, robot: str, what: str, micro_steps: np.ndarray, ses
          interval_s: float, on_progress: Callable[[RobotStatus], None] | None) -> RobotStatus:
     commander = f"{keys.robot_token(robot, prefix)}/commander/{uuid.uuid4().hex[:12]}"
     token = bus.liveliness().declare_token(commander)
+    daemon = keys.robot_token(robot, prefix)
+    presence = Presence(bus, daemon)
     statuses = Inbox(bus, keys.robot_status(robot, prefix),
                      accept=lambda m: None if isinstance(m, RobotStatus) else "not a status")
     try:
@@ -67,8 +77,17 @@ def _run(bus: zenoh.Session, robot: str, what: str, micro_steps: np.ndarray, ses
                                              commander=commander), prefix=prefix)
         total = max(len(micro_steps), accepted.total)
         deadline = time.monotonic() + total * interval_s * 1.1 + 30.0
+        heard = time.monotonic()
         while time.monotonic() < deadline:
-            msg = statuses.get(0.2)
+            msg = statuses.get(0.05)
+            now = time.monotonic()
+            if msg is not None:
+                heard = now
+            # its token goes within milliseconds of its end; a frozen daemon stops talking
+            if daemon not in presence.alive() or now - heard > SILENCE_S:
+                why = "its liveliness token is gone" if daemon not in presence.alive() else \
+                    f"no status for {now - heard:.1f} s"
+                raise RobotLost(f"robot daemon {robot} was lost mid-{what} ({why}): the arm's state is unknown")
             if not isinstance(msg, RobotStatus) or msg.session != session:
                 continue
             if on_progress:
@@ -80,4 +99,5 @@ def _run(bus: zenoh.Session, robot: str, what: str, micro_steps: np.ndarray, ses
         raise RobotRefused(f"robot {robot} did not finish within the expected time")
     finally:
         statuses.close()
+        presence.close()
         token.undeclare()

@@ -2,47 +2,84 @@
 
 One daemon per robot id: a second one for the same id sees the first one's liveliness
 token and refuses to start. Commands arrive on a queryable and are each accepted (the
-answer is the daemon's status) or refused with an Error saying why; the status streams
-on the status key ten times a second and at every change of state.
+answer is the daemon's status) or refused with an Error saying why — never accepted and
+then dropped; the status streams on the status key ten times a second and at every
+change of state.
 
-Motion runs in a worker thread, tick by tick (20 ms): a *hold* takes effect within one
-tick — the references are set to where the arm is — and *resume* goes on from there.
-Policies (docs/ROBOTD.md): a continuous-path step is refused unless it passes
-:func:`~ma2k_bus.robotd.safety.check_continuous_path`; the watchdog (expected duration
-× 1.1 + 0.5 s) holds the arm and reports a fault; if the command's commander token
-disappears mid-motion the arm holds (state ``holding``, fault "commander lost").
+**Hold first.** The queryable's callback only decodes and sorts: ``hold`` and ``stop`` go
+to a queue of their own, served by a thread that does nothing else; ``status`` is answered
+at once from the last snapshot of the controller (no RAM access); every other command
+waits its turn on another thread. So a hold is never behind other messages: it takes one
+RAM access (references = positions) as soon as the controller releases the RAM.
+
+**Every motion is checked** before any of it is sent, whatever command brought it —
+execute, move, park, jog, or each step of a sequence — by
+:func:`~ma2k_bus.robotd.safety.check_continuous_path` (ranges, the per-micro-step
+increment limit, speed, the distance from where the arm is, the longest command, and
+with ``--scenario`` the obstacles), from where the arm is.
+
+Motion runs in a worker thread: references are written under one lock with the hold
+flag, so after a hold no reference of the motion reaches the controller until resume.
+The watchdog (expected duration × 1.1 + 0.5 s, restarted after a hold) holds the arm and
+reports a fault. If the command's commander token disappears mid-motion the arm holds
+(state ``holding``, fault "commander lost"); the motion then has no commander, and goes on
+at ``resume`` (whose own commander, if it names one, is watched from then on) or gives
+way to a new command. ``stop`` ends the motion where the arm is (state ``idle``).
+Policies: docs/ROBOTD.md.
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 import threading
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import zenoh
 
-from ma2k_bus.bus import Presence, publisher
+from ma2k_bus.bus import Drops, Presence, publisher
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.proto import Error, ProtocolError, RobotCommand, RobotStatus, decode, encode, keys
 from ma2k_bus.robotd.controller import TICK_S, Clock, ControllerLink
-from ma2k_bus.robotd.host import ControllerError, Robot  # noqa: F401  (ControllerError: _on_command)
-from ma2k_bus.robotd.safety import Limits, check_continuous_path, watchdog_s
+from ma2k_bus.robotd.host import ControllerError, MotionRefused, Robot, Snapshot
+from ma2k_bus.robotd.safety import NOMINAL_INTERVAL_S, Limits, check_continuous_path, watchdog_s
 
 log = logging.getLogger("ma2k.robotd")
+
+URGENT = ("hold", "stop")
+QUEUED_COMMANDS = 64   # commands waiting their turn; beyond, a command is refused at once
 
 
 class RobotBusy(Ma2kError):
     """Another daemon already owns this robot."""
 
 
-class _HoldingClock:
-    """The daemon's clock as the robot layer sees it while running a sequence: every wait
-    is cut into ticks, and while the daemon holds (or the commander is gone) time stands
-    still for the sequence — the arm is held where it is."""
+class _Cancelled(Exception):
+    """The motion was stopped or replaced (inside a sequence's waits)."""
 
-    def __init__(self, daemon: RobotDaemon, commander: str) -> None:
-        self.daemon, self.commander = daemon, commander
+
+@dataclass
+class _Job:
+    """One command's motion: references to send one every ``interval`` (or a sequence)."""
+
+    rows: list[tuple[int, ...]]
+    interval: float
+    commander: str
+    session: str
+    program: Any = None      # a Sequence, for the "sequence" command
+    progress: int = 0
+    cancelled: bool = False
+
+
+class _GuardedClock:
+    """The daemon's clock as a sequence's robot layer sees it: every wait is cut into
+    ticks; while the daemon holds (or the commander is gone) time stands still for the
+    sequence, and a stopped or replaced motion ends at its next wait."""
+
+    def __init__(self, daemon: RobotDaemon, job: _Job) -> None:
+        self.daemon, self.job = daemon, job
 
     def now(self) -> float:
         return self.daemon.clock.now()
@@ -50,23 +87,48 @@ class _HoldingClock:
     def sleep_until(self, t: float) -> None:
         d = self.daemon
         while True:
-            with d._lock:
-                if self.commander and self.commander not in d._presence.alive() and d.state == "moving":
-                    d.state, d.fault, d._hold = "holding", "commander lost", True
-                if d._hold:
-                    d._hold_here()
-                    start = d.clock.now()
-                    while d._hold and not d._closed:
-                        d._wake.wait(0.05)
-                    t += d.clock.now() - start  # the sequence's own timing resumes
+            d._watch_commander(self.job)
+            if self.job.cancelled:
+                raise _Cancelled()
+            if d._hold:
+                start = d.clock.now()
+                d._wait_while_held(self.job)
+                t += d.clock.now() - start  # the sequence's own timing resumes
+                continue
             now = d.clock.now()
             if now >= t or d._closed:
                 return
             d.clock.sleep_until(min(t, now + TICK_S))
 
 
+class _GuardedIo:
+    """The I/O layer as one job's robot layer sees it: the daemon's own, except that a
+    reference is written only while the daemon does not hold and the job has not ended
+    (the hold wins; the sequence's next wait holds too)."""
+
+    def __init__(self, daemon: RobotDaemon, job: _Job) -> None:
+        self._daemon, self._job = daemon, job
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._daemon.robot.io, name)
+
+    def put_references(self, refs: Any) -> None:
+        self._daemon._put(self._job, tuple(int(v) for v in refs))
+
+
+def _guarded_robot(daemon: RobotDaemon, job: _Job) -> Robot:
+    """The robot layer for one job: its waits through :class:`_GuardedClock`, its
+    references through :class:`_GuardedIo`, every motion through the daemon's checks."""
+    base = daemon.robot
+    robot = Robot(base.io.io.link, _GuardedClock(daemon, job), park=base.park_units, max_speed=base.max_speed)
+    robot.io = _GuardedIo(daemon, job)  # type: ignore[assignment]
+    robot.check_motion = daemon._check_or_raise
+    return robot
+
+
 class RobotDaemon:
-    """The daemon's body: token, command queryable, status stream, motion worker."""
+    """The daemon's body: token, command queryable, status stream, the hold server, the
+    command server and the motion worker."""
 
     def __init__(self, bus: zenoh.Session, *, robot_id: str, link: ControllerLink, clock: Clock,
                  limits: Limits, prefix: str = keys.DEFAULT_PREFIX,
@@ -79,139 +141,244 @@ class RobotDaemon:
         self.limits = limits
         self.motion_free = motion_free
         self.robot = Robot(link, clock, park=park, max_speed=limits.speed)
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()          # the state below
         self._wake = threading.Condition(self._lock)
+        self._ref_lock = threading.Lock()       # a reference write and the hold flag, together
         self.state = "idle"
         self.session = ""
         self.fault = ""
         self.progress = self.total = 0
         self._hold = False
-        self._job: list[tuple[int, ...]] | None = None
-        self._interval = 0.06
-        self._commander = ""
-        self._program: Any = None  # a Sequence to run, for the "sequence" command
+        self._job: _Job | None = None
         self._closed = False
-        self.dropped = 0
+        self._drops = Drops(log, "command")
         self.robot.init()
+        self._snap: Snapshot = self.robot.io.snapshot()
+        self._changed = threading.Event()
+        self._urgent: queue.SimpleQueue[tuple[zenoh.Query, RobotCommand]] = queue.SimpleQueue()
+        self._queued: queue.Queue[tuple[zenoh.Query, RobotCommand]] = queue.Queue(QUEUED_COMMANDS)
         self._status_pub = publisher(bus, keys.robot_status(robot_id, prefix))
         self._presence = Presence(bus, f"{prefix}/**")
-        self._worker = threading.Thread(target=self._work, name=f"robotd-{robot_id}", daemon=True)
-        self._worker.start()
-        self._ticker = threading.Thread(target=self._stream, name="robotd-status", daemon=True)
-        self._ticker.start()
+        self._threads = [threading.Thread(target=body, name=f"robotd-{name}", daemon=True)
+                         for name, body in (("urgent", self._serve_urgent), ("commands", self._serve_commands),
+                                            ("motion", self._work), ("status", self._stream))]
+        for t in self._threads:
+            t.start()
         self._queryable = bus.declare_queryable(keys.robot_command(robot_id, prefix), self._on_command)
         self._token = bus.liveliness().declare_token(token_key)
 
+    @property
+    def dropped(self) -> int:
+        return self._drops.count
+
     # --- status ---------------------------------------------------------------------------
     def status(self) -> RobotStatus:
+        """The status from the last snapshot of the controller (no RAM access)."""
+        snap = self._snap
         with self._lock:
-            pos = self.robot.io.positions()
-            err = self.robot.io.position_errors()
-            pwr = self.robot.io.motor_powers()
-            ev = self.robot.io.events()
-            return RobotStatus(robot=self.id, state=self.state, session=self.session, positions=pos,
-                               errors=tuple(max(-999, min(999, e)) for e in err), powers=pwr,
-                               gripper_closed=ev.gripper_closed, progress=self.progress,
-                               total=self.total, fault=self.fault)
-
-    def _publish_status(self) -> None:
-        try:
-            self._status_pub.put(encode(self.status()))
-        except Exception as exc:  # the bus going away at shutdown
-            log.debug("status not published: %s", exc)
+            return RobotStatus(robot=self.id, state=self.state, session=self.session[:4096],
+                               positions=snap.positions, errors=tuple(max(-999, min(999, e)) for e in snap.errors),
+                               powers=snap.powers, gripper_closed=snap.gripper_closed, progress=self.progress,
+                               total=self.total, fault=self.fault[:4096], dropped=self.dropped)
 
     def _stream(self) -> None:
-        stop = threading.Event()
         while not self._closed:
-            self._publish_status()
-            stop.wait(0.1)
+            try:
+                self._snap = self.robot.io.snapshot()
+                self._status_pub.put(encode(self.status()))
+            except Exception as exc:  # the bus going away at shutdown, a controller hiccup
+                log.debug("status not published: %s", exc)
+            self._changed.wait(0.1)
+            self._changed.clear()
+
+    def _set(self, **fields: Any) -> None:
+        """Change the state (with the lock held) and have the status published now."""
+        for name, value in fields.items():
+            setattr(self, name, value)
+        self._changed.set()
 
     # --- commands -------------------------------------------------------------------------
     def _refuse(self, query: zenoh.Query, message: str, parameter: str = "") -> None:
-        query.reply_err(encode(Error(session="", code="rejected", message=message, parameter=parameter)))
+        query.reply_err(encode(Error(session="", code="rejected", message=message[:400], parameter=parameter[:64])))
 
     def _on_command(self, query: zenoh.Query) -> None:
+        """Decode and sort only: nothing here waits for the controller."""
         try:
             cmd = decode(query.payload.to_bytes() if query.payload is not None else b"")
         except ProtocolError as exc:
-            with self._lock:
-                self.dropped += 1
+            self._drops(str(query.key_expr), f"malformed: {exc}")
             return self._refuse(query, f"malformed command: {exc}", exc.field or "")
         if not isinstance(cmd, RobotCommand) or cmd.robot != self.id:
-            with self._lock:
-                self.dropped += 1
+            self._drops(str(query.key_expr), f"not a command for this robot: {type(cmd).__name__}")
             return self._refuse(query, "not a command for this robot")
-        try:
-            reason = self._apply(cmd)
-        except (ControllerError, ValueError) as exc:
-            reason = str(exc)
-        if reason is not None:
-            return self._refuse(query, reason)
-        query.reply(query.key_expr, encode(self.status()))
+        if cmd.command in URGENT:
+            self._urgent.put((query, cmd))
+        elif cmd.command == "status":
+            query.reply(query.key_expr, encode(self.status()))
+        else:
+            try:
+                self._queued.put_nowait((query, cmd))
+            except queue.Full:
+                self._refuse(query, f"busy: {QUEUED_COMMANDS} commands are already waiting")
+
+    def _serve_urgent(self) -> None:
+        while not self._closed:
+            try:
+                query, cmd = self._urgent.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            try:
+                self.hold(stop=cmd.command == "stop")
+                query.reply(query.key_expr, encode(self.status()))
+            except Exception as exc:  # a controller error: say so, keep serving
+                self._refuse(query, f"{cmd.command} failed: {exc}")
+            finally:
+                query.drop()  # the answer is complete: the asker stops waiting now
+
+    def _serve_commands(self) -> None:
+        while not self._closed:
+            try:
+                query, cmd = self._queued.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            try:
+                reason = self._apply(cmd)
+            except (ControllerError, ValueError) as exc:
+                reason = str(exc)
+            try:
+                if reason is not None:
+                    self._refuse(query, reason)
+                else:
+                    query.reply(query.key_expr, encode(self.status()))
+            finally:
+                query.drop()  # the answer is complete: the asker stops waiting now
+
+    def hold(self, *, stop: bool = False) -> None:
+        """Stop where the arm is, now: references = positions in one RAM access. With
+        ``stop`` the motion also ends (state idle); without it, ``resume`` goes on."""
+        with self._ref_lock:
+            with self._lock:
+                job = self._job
+                if stop:
+                    if job is not None:
+                        job.cancelled = True
+                    self._job = None
+                    self._set(_hold=False, state="idle" if self.state != "fault" else "fault",
+                              fault="" if self.state != "fault" else self.fault)
+                else:
+                    self._hold = True
+                    if self.state == "moving":
+                        self._set(state="holding")
+                self._wake.notify_all()
+            here = self.robot.io.hold_here()
+        self._snap = Snapshot(references=here, errors=(0,) * 6, positions=here, powers=self._snap.powers,
+                              gripper_closed=self._snap.gripper_closed)
 
     def _apply(self, cmd: RobotCommand) -> str | None:
-        with self._lock:
-            if cmd.command == "status":
-                return None
-            if cmd.command == "hold":
-                self._hold = True
-                if self.state == "moving":
-                    self.state = "holding"
-                self._hold_here()  # now, not at the worker's next tick
-                return None
-            if cmd.command == "resume":
+        if cmd.command == "resume":
+            with self._lock:
                 if self.state == "fault":
                     return f"the robot is in fault ({self.fault}); send a new command"
-                self._hold = False
+                if self._job is not None and cmd.commander:
+                    self._job.commander = cmd.commander  # the resumer's token is watched now
+                self._set(_hold=False, state="moving" if self._job is not None else "idle",
+                          fault="" if self.fault == "commander lost" else self.fault)
+                self._wake.notify_all()
+            return None
+        with self._lock:
+            if self.state == "moving":
+                return (f"busy: moving ({self.progress}/{self.total} of session {self.session or '-'}); "
+                        "hold or stop it first")
+        if cmd.command == "gripper":
+            with self._lock:
                 if self.state == "holding":
-                    self.state = "moving" if self._job else "idle"
-                self._wake.notify_all()
-                return None
-            if self.state in ("moving", "holding") and self._job:
-                return f"busy: {self.state} ({self.progress}/{self.total} of session {self.session or '-'})"
-            if cmd.command == "gripper":
-                self.robot.io.gripper(cmd.closed)
-                return None
-            if cmd.command == "sequence":
-                from ma2k_bus.sequence import loads
-                try:
-                    program = loads(cmd.sequence)
-                except Ma2kError as exc:
-                    return f"bad sequence: {exc}"
-                self._program = program
-                self._job, self._commander, self.session = [], cmd.commander, cmd.session
-                self.progress, self.total, self.fault, self._hold = 0, len(program.steps), "", False
-                self.state = "moving"
-                self._wake.notify_all()
-                return None
-            if cmd.command in ("park", "move"):
-                if cmd.command == "move" and len(cmd.micro_steps) != 1:
-                    return "move takes exactly one target configuration"
-                target = self.robot.park_units if cmd.command == "park" else \
-                    tuple(int(v) for v in cmd.micro_steps[0])
-                if any(not lo <= t <= hi for t, lo, hi in zip(target, self.limits.lo, self.limits.hi)):
-                    return f"target {list(target)} is outside the joint limits"
-                steps = self._ptp_steps(target, cmd.interval_s)
-            else:
-                steps = [tuple(int(v) for v in row) for row in cmd.micro_steps.tolist()]
-                why = check_continuous_path(np.array(steps, dtype=np.int64).reshape(-1, 6),
-                                            current=self.robot.io.positions(), interval_s=cmd.interval_s,
-                                            limits=self.limits, motion_free=self.motion_free)
-                if why is not None:
-                    return why
-            self._job, self._interval = steps, cmd.interval_s
-            self._commander, self.session = cmd.commander, cmd.session
-            self.progress, self.total, self.fault, self._hold = 0, len(steps), "", False
-            self.state = "moving"
-            self._wake.notify_all()
+                    return "the arm is holding a motion: stop it before the gripper changes"
+            self.robot.io.gripper(cmd.closed)
+            self._changed.set()
+            return None
+        snap = self.robot.io.snapshot()  # fresh: where the arm is now
+        here = snap.positions
+        if cmd.command == "sequence":
+            return self._start_sequence(cmd, here)
+        if cmd.command == "execute":
+            rows = [tuple(int(v) for v in row) for row in cmd.micro_steps.tolist()]
+            interval = cmd.interval_s
+        else:
+            target = self._target(cmd, snap)
+            if isinstance(target, str):
+                return target
+            rows, interval = self._ptp_rows(snap.references, target), NOMINAL_INTERVAL_S
+        why = self._check(rows, interval, here)
+        if why is not None:
+            return why
+        self._start(_Job(rows=rows, interval=interval, commander=cmd.commander, session=cmd.session))
         return None
 
-    def _ptp_steps(self, target: tuple[int, ...], interval_s: float) -> list[tuple[int, ...]]:
-        here = np.array(self.robot.io.references())
-        goal = np.array(target)
-        per_step = np.array(self.limits.speed) * interval_s * 0.9
-        n = max(1, int(np.ceil((np.abs(goal - here) / per_step).max())))
-        return [tuple(int(v) for v in np.round(here + (goal - here) * k / n)) for k in range(1, n + 1)]
+    def _target(self, cmd: RobotCommand, snap: Snapshot) -> tuple[int, ...] | str:
+        """Where a move, park or jog goes; a string says why it cannot."""
+        if cmd.command == "park":
+            target = tuple(self.robot.park_units)
+        elif cmd.command == "move":
+            if len(cmd.micro_steps) != 1:
+                return "move takes exactly one target configuration"
+            target = tuple(int(v) for v in cmd.micro_steps[0])
+        else:  # jog: from where the arm is commanded to be
+            target = tuple(r + d for r, d in zip(snap.references, cmd.increments))
+        if any(not lo <= t <= hi for t, lo, hi in zip(target, self.limits.lo, self.limits.hi)):
+            return f"target {list(target)} is outside the joint limits"
+        return target
+
+    def _ptp_rows(self, here: tuple[int, ...], target: tuple[int, ...]) -> list[tuple[int, ...]]:
+        """A straight joint motion from ``here`` to ``target``, one row per nominal interval,
+        at 90 % of the per-micro-step limit."""
+        start, goal = np.array(here), np.array(target)
+        per_step = np.maximum(1, np.floor(self.limits.max_increment * 0.9))
+        n = max(1, int(np.ceil((np.abs(goal - start) / per_step).max())))
+        return [tuple(int(v) for v in np.floor(start + (goal - start) * k / n + 0.5)) for k in range(1, n + 1)]
+
+    def _check(self, rows: list[tuple[int, ...]], interval: float, here: tuple[int, ...]) -> str | None:
+        return check_continuous_path(np.array(rows, dtype=np.int64).reshape(-1, 6), current=here,
+                                     interval_s=interval, limits=self.limits, motion_free=self.motion_free)
+
+    def _check_or_raise(self, rows: list[tuple[int, ...]], interval: float) -> None:
+        """The same checks for a sequence's step, from where the arm is now."""
+        why = self._check(rows, interval, self.robot.io.positions())
+        if why is not None:
+            raise MotionRefused(why)
+
+    def _start_sequence(self, cmd: RobotCommand, here: tuple[int, ...]) -> str | None:
+        from ma2k_bus.sequence import loads
+        try:
+            program = loads(cmd.sequence)
+        except Ma2kError as exc:
+            return f"bad sequence: {str(exc)[:300]}"
+        # what can be told before moving: every absolute target inside the limits and free
+        for k, step in enumerate(program.steps):
+            if step.mode != 2:
+                continue
+            targets = [step.joints, *step.micro_steps]
+            for t in targets:
+                if any(not lo <= v <= hi for v, lo, hi in zip(t, self.limits.lo, self.limits.hi)):
+                    return f"sequence step {k}: {list(t)} is outside the joint limits"
+            if self.motion_free is not None:
+                pts = np.array([t[:3] for t in targets], dtype=np.float64)
+                if not self.motion_free(pts, pts).all():
+                    return f"sequence step {k} goes into a known obstacle"
+        self._start(_Job(rows=[], interval=NOMINAL_INTERVAL_S, commander=cmd.commander, session=cmd.session,
+                         program=program))
+        with self._lock:
+            self.total = len(program.steps)
+        return None
+
+    def _start(self, job: _Job) -> None:
+        with self._lock:
+            old = self._job
+            if old is not None:  # a held motion gives way to the new one
+                old.cancelled = True
+            self._job = job
+            self._set(session=job.session, progress=0, total=len(job.rows), fault="", _hold=False,
+                      state="moving")
+            self._wake.notify_all()
 
     # --- motion ---------------------------------------------------------------------------
     def _work(self) -> None:
@@ -221,89 +388,143 @@ class RobotDaemon:
                     self._wake.wait(0.1)
                 if self._closed:
                     return
-                steps, interval, commander = self._job, self._interval, self._commander
-            assert steps is not None
-            if self._program is not None:
-                self._run_program(commander)
-            else:
-                self._run(steps, interval, commander)
+                job = self._job
+            assert job is not None
+            try:
+                if job.program is not None:
+                    self._run_program(job)
+                else:
+                    self._run(job)
+            except _Cancelled:
+                pass
+            except Ma2kError as exc:  # a controller error mid-motion: hold, say so
+                self._fault(job, f"{exc}")
+            with self._lock:
+                if self._job is job and not job.cancelled and self.state == "moving":
+                    self._job = None  # (a finished job ends itself; this is a defect's net)
+                    self._set(state="idle")
 
-    def _run_program(self, commander: str) -> None:
-        """Run a sequence; a hold (or a lost commander) stops it within a tick, since every
-        wait of the robot layer goes through :class:`_HoldingClock`."""
-        program, self._program = self._program, None
-        robot = Robot(self.robot.io.io.link, _HoldingClock(self, commander), park=self.robot.park_units,
-                      max_speed=self.robot.max_speed)
-        robot.io = self.robot.io  # the same I/O layer, so RAM sessions stay serialised
-        try:
-            done = robot.run_sequence(program)
-            state, fault = "idle", ""
-            with self._lock:
-                self.progress = len(done)
-        except Ma2kError as exc:
-            state, fault = "fault", str(exc)
-            with self._lock:
-                self._hold_here()
+    def _fault(self, job: _Job, why: str) -> None:
+        with self._ref_lock:
+            if not job.cancelled:
+                self.robot.io.hold_here()
+        self._snap = self.robot.io.snapshot()  # the status that says so says where the arm is
         with self._lock:
-            self.state, self.fault, self._job = state, fault, None
-        self._publish_status()
+            if self._job is job:
+                self._job = None
+                self._set(state="fault", fault=why[:4096])
 
-    def _hold_here(self) -> None:
-        """Stop where the arm is: references = positions, within this tick."""
-        self.robot.io.put_references(self.robot.io.positions())
+    def _finish(self, job: _Job, state: str, fault: str = "") -> None:
+        self._snap = self.robot.io.snapshot()  # the status that says so says where the arm is
+        with self._lock:
+            if self._job is job and not job.cancelled:
+                self._job = None
+                self._set(state=state, fault=fault)
 
-    def _run(self, steps: list[tuple[int, ...]], interval: float, commander: str) -> None:
-        deadline = self.clock.now() + watchdog_s(len(steps), interval)
-        due = self.clock.now()  # when the next micro-step is sent: on a fixed schedule
-        k = self.progress
-        while k < len(steps):
+    def _watch_commander(self, job: _Job) -> None:
+        """Hold when the job's commander token is gone; the job then has no commander."""
+        if job.commander and job.commander not in self._presence.alive():
             with self._lock:
-                if self._closed:
-                    return
-                if commander and commander not in self._presence.alive() and self.state == "moving":
-                    self.state, self.fault, self._hold = "holding", "commander lost", True
-                if self._hold:
-                    self._hold_here()
-                    while self._hold and not self._closed:
-                        self._wake.wait(0.05)
-                    due = self.clock.now()
-                    deadline = due + watchdog_s(len(steps) - k, interval)
-                    continue
-                self.robot.io.put_references(steps[k])
-            due += interval
-            while self.clock.now() < due and not self._hold:  # react to hold within one tick
-                self.clock.sleep_until(min(due, self.clock.now() + TICK_S))
+                if self._job is job and self.state == "moving":
+                    job.commander = ""
+                    self._set(state="holding", fault="commander lost")
+            if self._job is job:
+                self.hold()
+
+    def _wait_while_held(self, job: _Job) -> None:
+        with self._lock:
+            while self._hold and not self._closed and not job.cancelled:
+                self._wake.wait(0.05)
+        if job.cancelled:
+            raise _Cancelled()
+
+    def _put(self, job: _Job, refs: tuple[int, ...]) -> bool:
+        """Write ``refs`` unless the arm holds or the job ended; whether it was written."""
+        with self._ref_lock:
+            if self._hold or job.cancelled or self._closed:
+                return False
+            self.robot.io.put_references(refs)
+            return True
+
+    def _approach(self, job: _Job, target: tuple[int, ...]) -> None:
+        """After a hold: back to ``target`` from where the arm stopped, within the limits."""
+        here = self.robot.io.positions()
+        rows = self._ptp_rows(here, target)[:-1]
+        why = self._check(rows + [target], NOMINAL_INTERVAL_S, here)
+        if why is not None:
+            raise MotionRefused(f"cannot resume: {why}")
+        for row in rows:
+            if not self._put(job, row):
+                return
+            self._sleep(job, self.clock.now() + NOMINAL_INTERVAL_S)
+
+    def _sleep(self, job: _Job, until: float) -> None:
+        """Wait until ``until`` tick by tick; returns early on a hold or the job's end."""
+        while self.clock.now() < until and not self._hold and not job.cancelled and not self._closed:
+            self.clock.sleep_until(min(until, self.clock.now() + TICK_S))
+
+    def _run(self, job: _Job) -> None:
+        steps, interval = job.rows, job.interval
+        deadline = self.clock.now() + watchdog_s(len(steps), interval)
+        k, resumed = job.progress, False
+        while k < len(steps):
+            if job.cancelled or self._closed:
+                return
+            self._watch_commander(job)
             if self._hold:
+                self._wait_while_held(job)
+                resumed = True
                 continue
+            if resumed:
+                self._approach(job, steps[k])
+                deadline = self.clock.now() + watchdog_s(len(steps) - k, interval)
+                resumed = False
+                continue
+            if not self._put(job, steps[k]):
+                continue
+            self._sleep(job, self.clock.now() + interval)
+            if self._hold or job.cancelled:
+                continue  # steps[k] again after resume: the hold may have cut it short
             k += 1
             with self._lock:
-                self.progress = k
+                job.progress = k
+                if self._job is job:
+                    self.progress = k
             if self.clock.now() > deadline:
-                with self._lock:
-                    self._hold_here()
-                    self.state, self.fault = "fault", "watchdog: the motion overran its deadline"
-                    self._job = None
-                self._publish_status()
+                self._fault(job, "watchdog: the motion overran its deadline")
                 return
-        final_state, fault = self._await_arrival(steps[-1], deadline)
-        with self._lock:
-            self.state, self.fault, self._job = final_state, fault, None
-        self._publish_status()
+        self._await_arrival(job, steps[-1], deadline, interval)
 
-    def _await_arrival(self, target: tuple[int, ...], deadline: float,
-                       tolerance: int = 3) -> tuple[str, str]:
-        """Wait for the arm to arrive; past the watchdog's deadline hold it and fault."""
+    def _await_arrival(self, job: _Job, target: tuple[int, ...], deadline: float, interval: float,
+                       tolerance: int = 3) -> None:
+        """Wait for the arm to arrive (holding when told, going back to the target after a
+        resume); past the watchdog's deadline hold it and fault."""
         while True:
-            with self._lock:
-                pos = self.robot.io.positions()
+            if job.cancelled or self._closed:
+                return
+            self._watch_commander(job)
+            if self._hold:
+                self._wait_while_held(job)
+                self._approach(job, target)
+                self._put(job, target)
+                deadline = self.clock.now() + watchdog_s(1, interval)
+                continue
+            pos = self.robot.io.positions()
             if max(abs(p - t) for p, t in zip(pos, target)) <= tolerance:
-                return "idle", ""
+                return self._finish(job, "idle")
             if self.clock.now() > deadline:
-                with self._lock:
-                    self._hold_here()
-                return "fault", (f"watchdog: the motion overran its deadline, the arm did not reach "
-                                 f"{list(target)} (at {list(pos)})")
+                return self._fault(job, f"watchdog: the motion overran its deadline, the arm did not reach "
+                                        f"{list(target)} (at {list(pos)})")
             self.clock.sleep_until(self.clock.now() + TICK_S)
+
+    def _run_program(self, job: _Job) -> None:
+        """Run a sequence: every motion checked, a hold (or a lost commander) stops it
+        within a tick, a stop ends it (every wait goes through :class:`_GuardedClock`)."""
+        done = _guarded_robot(self, job).run_sequence(job.program)
+        with self._lock:
+            if self._job is job:
+                self.progress = len(done)
+        self._finish(job, "idle")
 
     def close(self) -> None:
         with self._lock:
@@ -311,10 +532,11 @@ class RobotDaemon:
                 return
             self._closed = True
             self._wake.notify_all()
+        self._changed.set()
         self._token.undeclare()
         self._queryable.undeclare()
-        self._worker.join(timeout=2)
-        self._ticker.join(timeout=2)
+        for t in self._threads:
+            t.join(timeout=2)
         self._presence.close()
         self._status_pub.undeclare()
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import struct
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -47,6 +47,21 @@ class Events:
     gripper_closed: bool
     run_switch: bool
     shared_flag: bool
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the shared RAM says at one moment, and the gripper."""
+
+    references: tuple[int, ...]
+    errors: tuple[int, ...]
+    positions: tuple[int, ...]
+    powers: tuple[int, ...]
+    gripper_closed: bool
+
+
+class MotionRefused(Ma2kError):
+    """A motion failed the checks the robot layer was given (:attr:`Robot.check_motion`)."""
 
 
 class Io8255:
@@ -127,6 +142,27 @@ class IoRobot:
     def references(self) -> tuple[int, ...]:
         return self._read(REFS, "<6H")
 
+    def snapshot(self) -> Snapshot:
+        """References, errors, positions and motor powers in one RAM access (the
+        controller releases the RAM once a tick: four accesses would take four ticks),
+        and the gripper from latch B."""
+        with self.io.ram() as r:
+            raw = r.read_ram(REFS, POWERS + 6 - REFS)
+        refs = struct.unpack_from("<6H", raw, 0)
+        errors = struct.unpack_from("<6h", raw, ERRORS - REFS)
+        positions = struct.unpack_from("<6H", raw, POSITIONS - REFS)
+        powers = struct.unpack_from("<6b", raw, POWERS - REFS)
+        return Snapshot(references=refs, errors=errors, positions=positions, powers=powers,
+                        gripper_closed=self.events().gripper_closed)
+
+    def hold_here(self) -> tuple[int, ...]:
+        """References = positions, in one RAM access: the arm stops where it is. Returns
+        the positions."""
+        with self.io.ram() as r:
+            here = struct.unpack("<6H", r.read_ram(POSITIONS, 12))
+            r.write_ram(REFS, struct.pack("<6H", *here))
+        return here
+
     def position_errors(self) -> tuple[int, ...]:
         return self._read(ERRORS, "<6h")
 
@@ -173,6 +209,9 @@ class Robot:
             tuple(float(v) for v in load_arm().max_speed_units_per_s())
         self.settle_timeout_s = settle_timeout_s
         self._outputs = 0
+        #: called with every motion's references and their interval before any is sent;
+        #: raises :class:`MotionRefused` to refuse it (the daemon's safety checks)
+        self.check_motion: Callable[[list[tuple[int, ...]], float], None] | None = None
 
     def init(self) -> tuple[int, ...]:
         """Default gains, references = where the arm is (so it does not jump), motors on."""
@@ -204,9 +243,11 @@ class Robot:
         fraction = rate / 9.0
         duration = max(abs(t - s) / (v * fraction) for s, t, v in zip(start, target, self.max_speed))
         ticks = max(1, math.ceil(duration / TICK_S))
+        rows = [tuple(round(s + (t - s) * k / ticks) for s, t in zip(start, target)) for k in range(1, ticks + 1)]
+        if self.check_motion is not None:
+            self.check_motion(rows, TICK_S)
         t0 = self.clock.now()
-        for k in range(1, ticks + 1):
-            ref = [round(s + (t - s) * k / ticks) for s, t in zip(start, target)]
+        for k, ref in enumerate(rows, start=1):
             self.io.put_references(ref)
             self.clock.sleep_until(t0 + k * TICK_S)
         return self.wait_arrival(target)
@@ -219,6 +260,8 @@ class Robot:
         """Send each micro-step as the references, one every ``interval_s``; then wait for
         the arm to arrive at the last one."""
         steps = [_six("micro-step", row) for row in np.asarray(micro_steps).tolist()]
+        if self.check_motion is not None:
+            self.check_motion(steps, interval_s)
         t0 = self.clock.now()
         for k, row in enumerate(steps):
             self.io.put_references(row)

@@ -1,11 +1,22 @@
 """What the robot daemon checks before it moves the arm, as trusted controllers do.
 
-:func:`check_continuous_path` answers, for a continuous-path step, the reason to refuse
-it or None: every reference inside 0..999 and the joint limits, no micro-step whose
-largest increment exceeds what the joints can do in one interval, the first micro-step
-close to where the arm is (start-state tolerance), and optionally every motion free of
-the known obstacles. :func:`watchdog_s` is the execution deadline (expected duration
-× 1.1 + 0.5 s, as MoveIt's trajectory execution manager allows by default).
+:func:`check_continuous_path` answers, for any motion the daemon is about to run (a
+plan's micro-steps, or the references it makes itself for a move, a park, a jog or a
+sequence's step), the reason to refuse it or None:
+
+- every reference inside 0..999 and the joint limits;
+- no increment between two references above the joint's *per-micro-step limit*, what it
+  travels at its speed limit in :data:`NOMINAL_INTERVAL_S` (60 ms), whatever the
+  interval: a reference far ahead of the arm is a jump the servo makes at full power;
+- no increment above what the joint travels at its speed limit in one interval;
+- the first reference close to where the arm is (start-state tolerance), and the motion
+  from there to it counted as the motion's first;
+- the whole motion no longer than :attr:`Limits.max_command_s`;
+- optionally, every motion between consecutive references free of the known obstacles.
+
+Increments are whole units, so a limit of x units per interval admits ceil(x).
+:func:`watchdog_s` is the execution deadline (expected duration × 1.1 + 0.5 s, as
+MoveIt's trajectory execution manager allows by default).
 """
 
 from __future__ import annotations
@@ -21,6 +32,10 @@ from ma2k_bus.arm.model import JOINT_NAMES, ArmModel
 
 #: How far (units, any joint) the first micro-step may be from the arm's position.
 START_TOLERANCE = 10
+#: The interval the per-micro-step increment limit is measured over (the default one).
+NOMINAL_INTERVAL_S = 0.06
+#: The longest motion one command may run (seconds; ``ma2k robotd --max-command-s``).
+MAX_COMMAND_S = 600.0
 WATCHDOG_FACTOR = 1.1
 WATCHDOG_MARGIN_S = 0.5
 
@@ -33,12 +48,27 @@ class Limits:
     hi: tuple[int, ...]
     speed: tuple[float, ...]
     start_tolerance: int = START_TOLERANCE
+    max_command_s: float = MAX_COMMAND_S
+
+    def __post_init__(self) -> None:
+        if not self.max_command_s > 0 or not math.isfinite(self.max_command_s):
+            raise ValueError(f"the longest command must be a positive number of seconds, not {self.max_command_s}")
 
     @classmethod
-    def of(cls, arm: ArmModel, *, start_tolerance: int = START_TOLERANCE) -> Limits:
+    def of(cls, arm: ArmModel, *, start_tolerance: int = START_TOLERANCE,
+           max_command_s: float = MAX_COMMAND_S) -> Limits:
         return cls(lo=(0,) * 6, hi=(arm.units_max,) * 6,
                    speed=tuple(float(v) for v in arm.max_speed_units_per_s()),
-                   start_tolerance=start_tolerance)
+                   start_tolerance=start_tolerance, max_command_s=max_command_s)
+
+    def per_interval(self, interval_s: float) -> NDArray[np.int64]:
+        """The largest increment (units) each joint may make in ``interval_s``."""
+        return np.ceil(np.array(self.speed) * interval_s - 1e-9).astype(np.int64)
+
+    @property
+    def max_increment(self) -> NDArray[np.int64]:
+        """The per-micro-step limit: each joint's increment at its speed over 60 ms."""
+        return self.per_interval(NOMINAL_INTERVAL_S)
 
 
 def check_continuous_path(steps: ArrayLike, *, current: ArrayLike, interval_s: float, limits: Limits,
@@ -58,6 +88,9 @@ def check_continuous_path(steps: ArrayLike, *, current: ArrayLike, interval_s: f
         k, j = map(int, np.argwhere(bad)[0])
         return (f"micro-step {k}: {JOINT_NAMES[j]} reference {int(s[k, j])} is outside "
                 f"{limits.lo[j]}..{limits.hi[j]}")
+    if len(s) * interval_s > limits.max_command_s:
+        return (f"{len(s)} micro-steps at {interval_s * 1000:.0f} ms take {len(s) * interval_s:.0f} s, longer "
+                f"than one command may run ({limits.max_command_s:g} s)")
     here = np.asarray(current)
     gap = np.abs(s[0] - here)
     if gap.max() > limits.start_tolerance:
@@ -66,17 +99,18 @@ def check_continuous_path(steps: ArrayLike, *, current: ArrayLike, interval_s: f
                 f"(tolerance {limits.start_tolerance}): move the arm to the start first")
     if len(s) > 1:
         inc = np.abs(np.diff(s, axis=0))
-        allowed = np.array(limits.speed) * interval_s
-        over = inc > allowed + 1e-9
-        if over.any():
-            k, j = map(int, np.argwhere(over)[0])
-            return (f"micro-step {k + 1}: {JOINT_NAMES[j]} moves {int(inc[k, j])} units in "
-                    f"{interval_s * 1000:.0f} ms, above its speed limit ({allowed[j]:.1f} units)")
-        if motion_free is not None:
-            arm3 = s[:, :3].astype(np.float64)
-            free = motion_free(arm3[:-1], arm3[1:])
-            if not free.all():
-                return f"micro-step {int(np.argmin(free)) + 1} collides with a known obstacle"
+        for allowed, what in ((limits.max_increment, "the per-micro-step limit"),
+                              (limits.per_interval(interval_s), "its speed limit")):
+            over = inc > allowed
+            if over.any():
+                k, j = map(int, np.argwhere(over)[0])
+                return (f"micro-step {k + 1}: {JOINT_NAMES[j]} moves {int(inc[k, j])} units in "
+                        f"{interval_s * 1000:.0f} ms, above {what} ({int(allowed[j])} units)")
+    if motion_free is not None:  # from where the arm is, through every micro-step
+        arm3 = np.vstack([here[None, :3], s[:, :3]]).astype(np.float64)
+        free = motion_free(arm3[:-1], arm3[1:])
+        if not free.all():
+            return f"micro-step {int(np.argmin(free))} collides with a known obstacle"
     return None
 
 

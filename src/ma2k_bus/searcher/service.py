@@ -51,6 +51,8 @@ log = logging.getLogger("ma2k.searcher")
 
 #: How long a side waits for the peer's last batch and termination once it has ended.
 ENDGAME_S = 10.0
+#: How long a searcher that accepted a request waits to see the parent's token.
+PARENT_GRACE_S = 2.0
 _SLICE_S = 0.05
 
 
@@ -123,8 +125,9 @@ class PlanRun:
         self.ready_token = bus.liveliness().declare_token(keys.ready(s, self.role, prefix))
         self.peer_ready = keys.ready(s, self.peer_role, prefix)
         self.parent_key = keys.parent(s, prefix)
-        # the parent's token may reach us a moment after its request did
-        self._parent_grace = time.monotonic() + 5.0
+        # the parent's token may reach us a moment after its request did; a request with
+        # no parent behind it (anyone may send one on an open bus) holds us no longer
+        self._parent_grace = time.monotonic() + PARENT_GRACE_S
         self._parent_seen = False
         self.batches_sent = 0
         self.bytes_sent = 0
