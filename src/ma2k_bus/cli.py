@@ -346,24 +346,49 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _until_signalled(*, stdin_eof: bool = False) -> None:
-    """Block until SIGINT or SIGTERM, or with ``stdin_eof`` until standard input ends."""
-    import signal
-    import threading
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    if stdin_eof:
-        def watch() -> None:
+class _Stopper:
+    """SIGINT and SIGTERM, from construction on, end :meth:`wait` (at once when one came
+    before it); with ``stdin_eof`` so does the end of standard input.
+
+    The waiting is the main thread's own: a ``select`` on standard input and on the signals'
+    wake-up pipe. A helper thread reading ``sys.stdin`` would hold the stdin buffer's lock
+    while it waits; at interpreter shutdown, closing ``sys.stdin`` waits a second for that
+    lock and then aborts the process with "Fatal Python error: _enter_buffered_busy".
+    """
+
+    def __init__(self) -> None:
+        import os
+        import signal
+        self._stopped = False
+        self._r, self._w = os.pipe()
+        for fd in (self._r, self._w):
+            os.set_blocking(fd, False)
+        signal.set_wakeup_fd(self._w)  # a signal's number is written here, ending a select
+        for sig in (signal.SIGINT, signal.SIGTERM):  # and, after the wait, ignored while stopping
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, *_: object) -> None:
+        self._stopped = True
+
+    def wait(self, *, stdin_eof: bool = False) -> None:
+        import os
+        import select
+        watched = [self._r]
+        if stdin_eof:
             try:
-                while sys.stdin.buffer.read(4096):
-                    pass
-            except (OSError, ValueError):
-                pass
-            stop.set()
-        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-    while not stop.wait(0.5):
-        pass
+                watched.append(sys.stdin.fileno())
+            except (AttributeError, OSError, ValueError):  # no standard input: its end is now
+                return
+        while not self._stopped:
+            ready, _, _ = select.select(watched, [], [])
+            if self._r in ready:
+                os.read(self._r, 512)
+            if len(watched) > 1 and watched[1] in ready:
+                try:
+                    if not os.read(watched[1], 4096):
+                        return
+                except OSError:
+                    return
 
 
 def cmd_searcher(args: argparse.Namespace) -> int:
@@ -372,10 +397,11 @@ def cmd_searcher(args: argparse.Namespace) -> int:
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     bus = open_session(_bus_options(args))
+    stopper = _Stopper()  # before the token: a stop that comes as soon as it is seen is kept
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
             logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)
-            _until_signalled(stdin_eof=args.exit_with_parent)
+            stopper.wait(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
     return 0
@@ -386,9 +412,10 @@ def cmd_router(args: argparse.Namespace) -> int:
     if not args.listen and not args.config:
         args.listen = [DEFAULT_ENDPOINT]
     bus = open_session(_bus_options(args, mode="router", default_connect=False))
+    stopper = _Stopper()
     print(f"ma2k router listening on {', '.join(args.listen or ['(from the config)'])}", flush=True)
     try:
-        _until_signalled()
+        stopper.wait()
     finally:
         bus.close()
     return 0
@@ -414,11 +441,12 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
     bus = open_session(_bus_options(args))
+    stopper = _Stopper()
     try:
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
                          prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
-            _until_signalled(stdin_eof=args.exit_with_parent)
+            stopper.wait(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
         sim.close()
@@ -440,7 +468,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             if args.duration is not None:
                 threading.Event().wait(args.duration)
             else:
-                _until_signalled()
+                _Stopper().wait()
         finally:
             rec.close()
         print(f"ma2k record: {rec.count} samples", flush=True)
