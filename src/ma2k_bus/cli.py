@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -19,48 +20,115 @@ from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
 
+#: defaults of the plan options that only some plans use (None in the parser, so that an
+#: option given where it does nothing can be refused)
+_PLAN_DEFAULTS: dict[str, Any] = {"mode": "lockstep", "k3": 1.0, "k4": 100.0, "k5": 4, "find_timeout": 10.0,
+                                  "robot_id": "ma2000"}
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan a collision-free continuous-path step")
+    p = sub.add_parser("plan", help="plan a collision-free continuous-path step",
+                       description="Plan a collision-free continuous-path step for the arm: sequential A* "
+                                   "by default, both searchers in this process with --bidirectional, two "
+                                   "searcher processes over the bus with --distributed; --execute runs it "
+                                   "on a robot daemon.")
     p.add_argument("--scenario", required=True, help=f"a shipped name ({', '.join(SHIPPED)}) or a file")
     p.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
-    p.add_argument("--heuristic", choices=sorted(HEURISTICS), help="the seed's K1/K2 pairs A, B, C")
+    p.add_argument("--heuristic", choices=sorted(HEURISTICS),
+                   help="K1 and K2 of the original thesis's heuristics: A (1, 1), B (1, 1.668), C (1, 100)")
     p.add_argument("--k1", type=float, help="weight of the deviation term (default: scenario's)")
     p.add_argument("--k2", type=float, help="weight of the distance term (default: scenario's)")
     p.add_argument("--step", type=int, help="micro-step amplitude, units (default: scenario's)")
-    p.add_argument("--triad", choices=("variable", "fixed"), default="variable")
+    p.add_argument("--triad", choices=("variable", "fixed"), default="variable",
+                   help="the production rules' directions: variable (E1 towards the goal from each node, "
+                        "the default) or fixed (E1 along the start-goal line)")
     p.add_argument("--repeat-tol", type=int, help="repeat tolerance, units (default: step - 1)")
-    p.add_argument("--max-nodes", type=int, default=1_000_000, help="limit on nodes generated")
-    p.add_argument("--timeout", type=float, help="limit on planning time, seconds")
+    p.add_argument("--max-nodes", type=int, default=1_000_000,
+                   help="limit on nodes generated (default 1000000)")
+    p.add_argument("--timeout", type=float,
+                   help="limit on planning time, seconds (default: none; 60 with --distributed)")
     p.add_argument("--no-shortcut", dest="shortcut", action="store_false",
-                   help="follow the search's nodes (the seed's micro-steps) instead of the shortcut route")
+                   help="follow the search's nodes instead of the shortcut route")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
-    p.add_argument("--plot", help="draw the seed's figure 6.6 for the plan (PNG/SVG/PDF)")
+    p.add_argument("--plot", help="draw the plan: joints, wrist-centre path among the obstacles, "
+                                  "clearance (.png, .svg or .pdf)")
     b = p.add_argument_group("bidirectional search")
     b.add_argument("--bidirectional", action="store_true",
                    help="both searchers in this process, lockstep (the distributed run's reference)")
     b.add_argument("--distributed", action="store_true", help="two searcher processes over Zenoh")
     b.add_argument("--spawn", action="store_true",
-                   help="with --distributed: run an embedded router and two searchers, then stop them")
-    b.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
-    b.add_argument("--k3", type=float, default=1.0, help="weight of the distance to the other tree")
-    b.add_argument("--k4", type=float, default=100.0, help="weight of the other tree's g")
-    b.add_argument("--k5", type=int, default=4, help="expansions between exchanges")
-    b.add_argument("--find-timeout", type=float, default=10.0, help="seconds to wait for searchers")
+                   help="run an embedded router and what the plan needs on it (two searchers with "
+                        "--distributed, a robot daemon with --execute), then stop them")
+    b.add_argument("--mode", choices=("lockstep", "free"),
+                   help="with --distributed: lockstep (the default: the sides exchange batches in step, "
+                        "the result is repeatable) or free (poll, never wait; not repeatable)")
+    b.add_argument("--k3", type=float, help="weight of the distance to the other tree (default 1)")
+    b.add_argument("--k4", type=float, help="weight of the nearest opposite node's depth (default 100)")
+    b.add_argument("--k5", type=int, help="expansions between exchanges (default 4)")
+    b.add_argument("--find-timeout", type=float,
+                   help="seconds to wait for two searchers or for the robot daemon (default 10)")
     b.add_argument("--execute", action="store_true",
                    help="hand the micro-steps to the robot daemon and report the final position error")
-    b.add_argument("--robot-id", default="ma2000", help="the robot daemon to execute on")
+    b.add_argument("--robot-id", help="with --execute: the robot daemon to execute on (default ma2000)")
     b.add_argument("--no-speedup", action="store_true",
                    help="skip the sequential run that the speedup in the stats is measured against")
     _add_bus(p)
 
 
+def plan_usage(args: argparse.Namespace) -> None:
+    """:class:`ConfigError` for plan options that contradict each other or would be ignored;
+    then the defaults of the options left out are filled in."""
+    bidirectional = args.bidirectional or args.distributed
+    bus = args.distributed or args.execute
+    given = {name for name in _PLAN_DEFAULTS if getattr(args, name) is not None}
+    problem = None
+    if args.bidirectional and args.distributed:
+        problem = ("--bidirectional runs both searchers in this process, --distributed runs them as two "
+                   "processes over the bus: give one of them")
+    elif args.spawn and not bus:
+        problem = ("--spawn starts what the plan needs on the bus (searchers for --distributed, a robot "
+                   "daemon for --execute): add one of them or leave --spawn out")
+    elif args.spawn and (args.connect or args.listen or args.config):
+        problem = "--spawn runs its own router on loopback: --connect, --listen and --config have no use with it"
+    elif args.heuristic and (args.k1 is not None or args.k2 is not None):
+        problem = f"--heuristic {args.heuristic} sets both K1 and K2: give it or --k1/--k2, not both"
+    elif args.bidirectional and args.mode == "free":
+        problem = "--mode free needs --distributed: the in-process --bidirectional run is lockstep only"
+    elif not args.distributed and "mode" in given:
+        problem = "--mode is the exchange of the distributed searchers: add --distributed"
+    elif not bidirectional and (given & {"k3", "k4", "k5"} or args.no_speedup):
+        opt = next(f"--{k}" for k in ("k3", "k4", "k5") if k in given) if given & {"k3", "k4", "k5"} \
+            else "--no-speedup"
+        problem = f"{opt} is an option of the bidirectional search: add --bidirectional or --distributed"
+    elif not args.execute and "robot_id" in given:
+        problem = "--robot-id names the robot daemon that --execute hands the plan to: add --execute"
+    elif not bus and "find_timeout" in given:
+        problem = "--find-timeout bounds the wait for searchers (--distributed) or a robot daemon (--execute)"
+    elif not bus and (args.connect or args.listen or args.config):
+        problem = "the bus options (--connect, --listen, --config) are for --distributed and --execute"
+    if problem:
+        raise ConfigError(problem)
+    for name, value in _PLAN_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    _positive(args, "find_timeout")
+
+
+def _positive(args: argparse.Namespace, *names: str) -> None:
+    """:class:`ConfigError` unless each option named is (absent or) a finite number > 0."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"--{name.replace('_', '-')} must be a positive number, not {value:g}")
+
+
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="benchmarks")
     p.add_argument("--vs", choices=("ompl",), help="compare with OMPL's RRTConnect (needs the ompl extra)")
-    p.add_argument("--seeds", type=int, default=10, help="with --vs ompl: OMPL runs per scenario")
-    p.add_argument("--json", action="store_true", help="with --vs ompl: one JSON object per line")
+    p.add_argument("--seeds", type=int, help="with --vs ompl: OMPL runs per scenario (default 10)")
+    p.add_argument("--json", dest="vs_json", action="store_true", help="with --vs ompl: one JSON object per line")
     which = p.add_subparsers(dest="which")
     s = which.add_parser("sequential", help="scenarios × heuristics A/B/C, and the repeat tolerance")
     s.add_argument("--json", action="store_true", help="one JSON object per line")
@@ -127,7 +195,8 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--scenario", default="one-wall")
     sw.add_argument("--quick", action="store_true", help="a small grid (a smoke run)")
     res = sub.add_parser("results", help="run the studies and the OMPL comparison, write docs/RESULTS.md")
-    res.add_argument("--docs", default="docs", help="where RESULTS.md and results/ go")
+    res.add_argument("--docs", help="where RESULTS.md and results/ go (default: docs, the project's "
+                     "page; with --quick: out/results)")
     res.add_argument("--quick", action="store_true", help="small grids and few seeds (a smoke run)")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
@@ -159,6 +228,12 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def results_folder(args: argparse.Namespace) -> str:
+    """Where ``ma2k results`` writes: ``--docs``, else the project's docs/ for the documented
+    regeneration and out/results for a smoke run (--quick), which must not overwrite them."""
+    return args.docs or ("out/results" if args.quick else "docs")
+
+
 def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) -> None:
     from ma2k_bus.sequence import Sequence, Step, continuous_path_step, park_step, write_sequence
     assert result.start_units is not None
@@ -171,6 +246,10 @@ def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) ->
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from ma2k_bus.outputs import check_writable
+    plan_usage(args)
+    if args.plot:  # its format and matplotlib, before any folder is made for it
+        from ma2k_bus.plot import check_plot_target
+        check_plot_target(args.plot)
     arm = load_arm(args.arm)
     scenario = load_scenario(args.scenario)
     for what, path in (("the sequence", args.out), ("the JSON", args.json_out), ("the plot", args.plot)):
@@ -180,10 +259,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
+    if args.distributed:  # the searchers would judge these only after the wait for them
+        from ma2k_bus.planner import search_config
+        from ma2k_bus.search.bidirectional import BiConfig
+        BiConfig(search=search_config(scenario, arm, options), k3=args.k3, k4=args.k4, k5=args.k5)
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
-        spawned = Spawned(args.prefix, robot=args.robot_id)
+        spawned = Spawned(args.prefix, robot=args.robot_id, searchers=2 if args.distributed else 0)
         args.connect, args.spawn = [spawned.endpoint], False
     try:
         return _plan_and_report(args, arm, scenario, options)
@@ -295,8 +378,15 @@ def _emit(rows: list[dict[str, Any]], as_json: bool, table: Any) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from ma2k_bus.studies import bench
+    _positive(args, "seeds", "repeats")
+    if args.vs and args.which:
+        raise ConfigError(f"--vs ompl is a benchmark of its own: give it or {args.which}, not both")
+    if not args.vs and (args.seeds is not None or args.vs_json):
+        raise ConfigError("--seeds and --json before a benchmark's name are options of --vs ompl "
+                          "(a benchmark's own --json comes after its name)")
     if args.vs == "ompl":
-        return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
+        return _emit(bench.vs_ompl(seeds=10 if args.seeds is None else args.seeds), args.vs_json,
+                     bench.format_vs_ompl)
     if args.which is None:
         print("ma2k bench: say which benchmark (sequential, memory, distributed, bus, controller, report) "
               "or --vs ompl", file=sys.stderr)
@@ -458,6 +548,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
     from ma2k_bus.outputs import check_writable
     from ma2k_bus.bus.record import Recorder, session_keys
+    _positive(args, "duration")
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
     check_writable(args.out, "recording")               # before waiting for the bus
     bus = open_session(_bus_options(args))
@@ -480,6 +571,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
     from ma2k_bus.bus.record import check, replay
+    _positive(args, "speed")
     check(args.file)  # a broken recording is reported before the bus is joined
     bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
@@ -501,14 +593,17 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_searcher(args)
         if args.command == "results":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.studies.results import write_results
-            check_folder(args.docs, "the results")
-            print(write_results(args.docs, quick=args.quick,
+            from ma2k_bus.studies.results import needs, write_results
+            needs()  # before the folder is made
+            check_folder(results_folder(args), "the results")
+            print(write_results(results_folder(args), quick=args.quick,
                                 command="ma2k results" + (" --quick" if args.quick else "")))
             return 0
         if args.command == "sweep":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.studies.sweep import QUICK, Grid, sweep
+            from ma2k_bus.studies.sweep import QUICK, Grid, needs, sweep
+            needs()
+            load_scenario(args.scenario)  # a bad name is reported before the folder is made
             check_folder(args.out, "the studies")
             for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
                 print(path)

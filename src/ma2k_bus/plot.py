@@ -10,22 +10,32 @@ import numpy as np
 
 from ma2k_bus.arm.model import JOINT_NAMES, ArmModel
 from ma2k_bus.errors import ConfigError
+from ma2k_bus.extras import require
 from ma2k_bus.planner import PlanResult
 from ma2k_bus.world.collision import WristCentreModel
 from ma2k_bus.world.scenario import Scenario
 
 _VIEW = 700.0  # mm: half-width of the drawn workspace when a box is unbounded
+FORMATS = (".png", ".svg", ".pdf")  # what matplotlib writes by itself, told apart by the suffix
+
+
+def check_plot_target(path: str | Path) -> None:
+    """:class:`ConfigError` unless a plot can be drawn into ``path``: a suffix of
+    :data:`FORMATS` and matplotlib installed (judged before the plan is made)."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in FORMATS:
+        raise ConfigError(f"--plot {path}: the file's suffix says its format: {', '.join(FORMATS)}, not "
+                          f"{suffix or 'none'}")
+    require("plot", "--plot")
 
 
 def plot_plan(result: PlanResult, scenario: Scenario, arm: ArmModel, path: str | Path) -> Path:
     """Draw the figure for a solved plan into ``path`` (PNG, SVG or PDF by its suffix)."""
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib.patches import Rectangle
-    except ImportError as exc:
-        raise ConfigError("--plot needs matplotlib: pip install 'ma2k_bus[plot]'") from exc
+    check_plot_target(path)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
     if not result.solved:
         raise ConfigError(f"nothing to plot: the plan ended with {result.status.value}")
     steps = result.micro_steps

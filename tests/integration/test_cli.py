@@ -324,11 +324,14 @@ def test_a_goal_equal_to_the_start_is_a_plan_that_stays_put(tmp_path: Path) -> N
 def test_plan_refuses_an_unwritable_output_before_planning(tmp_path: Path, option: str, what: str) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    for target in (blocker / "out", tmp_path):  # below a file; a folder itself
+    folder = tmp_path / "a-folder.png"  # a name --plot would take, were it a file
+    folder.mkdir()
+    for target in (blocker / "out.png", folder):  # below a file; a folder itself
         p = ma2k("plan", "--scenario", "three-obstacles", option, str(target))
         assert p.returncode == 2 and f"cannot write {what}" in p.stderr, p.stderr
         assert p.stdout == ""  # nothing was planned
-    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file"]
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file", "a-folder.png"]
+    assert list(folder.iterdir()) == []
 
 
 def test_sweep_and_results_refuse_an_unwritable_folder(tmp_path: Path) -> None:
@@ -337,3 +340,69 @@ def test_sweep_and_results_refuse_an_unwritable_folder(tmp_path: Path) -> None:
     for args in (("sweep", "--quick", "--out"), ("results", "--quick", "--docs")):
         p = ma2k(*args, str(blocker / "inside"))
         assert p.returncode == 2 and "cannot write" in p.stderr, p.stderr
+
+
+# --- options that contradict each other or would be ignored ----------------------------------
+
+NO_ROUTER = ("--connect", "tcp/127.0.0.1:9")  # nothing listens there: a wait would end in "cannot join"
+
+
+@pytest.mark.parametrize("argv,says", [
+    (("--bidirectional", "--distributed"), "give one of them"),
+    (("--spawn",), "--spawn starts what the plan needs"),
+    (("--bidirectional", "--mode", "free"), "--mode free needs --distributed"),
+    (("--bidirectional", "--mode", "lockstep"), "--mode is the exchange of the distributed searchers"),
+    (("--plot", "out.xyz"), "not .xyz"),
+    (("--plot", "figure"), "not none"),
+    (("--k3", "2"), "--k3 is an option of the bidirectional search"),
+    (("--k5", "2"), "--k5 is an option of the bidirectional search"),
+    (("--no-speedup",), "--no-speedup is an option of the bidirectional search"),
+    (("--robot-id", "r1"), "--robot-id names the robot daemon"),
+    (("--heuristic", "A", "--k2", "5"), "--heuristic A sets both K1 and K2"),
+    (("--find-timeout", "5"), "--find-timeout bounds the wait"),
+    (NO_ROUTER, "the bus options"),
+    (("--distributed", "--spawn", *NO_ROUTER), "--spawn runs its own router"),
+    (("--execute", "--spawn", "--config", "x.json5"), "--spawn runs its own router"),
+    (("--distributed", "--find-timeout", "0", *NO_ROUTER), "--find-timeout must be a positive number"),
+    (("--distributed", "--k5", "200", "--find-timeout", "1", *NO_ROUTER), "k5 must be an integer 1..100"),
+    (("--distributed", "--k4", "-1", "--find-timeout", "1", *NO_ROUTER), "k4 must be a finite number >= 0"),
+])
+def test_plan_refuses_contradictory_or_ignored_options_before_any_work(tmp_path, monkeypatch, capsys,
+                                                                       argv, says) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(["plan", "--scenario", "one-wall", "--out", "plan.ma2kseq", *argv])
+    err = capsys.readouterr()
+    assert code == 2, err
+    (line,) = err.err.splitlines()
+    assert line.startswith("ma2k plan: ") and says in line, line
+    assert "cannot join the bus" not in line and err.out == ""
+    assert list(tmp_path.iterdir()) == []  # nothing planned, nothing written
+
+
+@pytest.mark.parametrize("argv,says", [
+    (("bench", "--json", "sequential"), "a benchmark's own --json comes after its name"),
+    (("bench", "--seeds", "3", "sequential"), "--seeds and --json before a benchmark's name"),
+    (("bench", "--vs", "ompl", "sequential"), "give it or sequential, not both"),
+    (("bench", "sequential", "--repeats", "0"), "--repeats must be a positive number"),
+    (("bench", "--vs", "ompl", "--seeds", "0"), "--seeds must be a positive number"),
+    (("record", "--out", "x.mcap", "--duration", "0", *NO_ROUTER), "--duration must be a positive number"),
+    (("replay", str(Path(__file__).parents[1] / "data" / "one-wall-lockstep.mcap"), "--speed", "0", *NO_ROUTER),
+     "--speed must be a positive number"),
+])
+def test_other_commands_refuse_ignored_or_bad_options_before_any_work(tmp_path, monkeypatch, capsys,
+                                                                      argv, says) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(list(argv))
+    err = capsys.readouterr()
+    assert code == 2, err
+    (line,) = err.err.splitlines()
+    assert says in line, line
+    assert err.out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_spawn_with_execute_alone_plans_here_and_executes_on_a_spawned_robot_daemon() -> None:
+    # a valid use of --spawn without --distributed: the sequential plan, run on the arm
+    p = ma2k("plan", "--scenario", "one-wall", "--execute", "--spawn", "--json", timeout=120)
+    assert p.returncode == 0, p.stderr
+    out = one_json(p.stdout)
+    assert out["stats"]["executed"] is True and "nodes_x" not in out["stats"]

@@ -1,8 +1,20 @@
-"""ma2k results writes its page and figures (on small grids here)."""
+"""ma2k results writes its page and figures (on small grids here), and judges what it
+needs before it runs anything."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ma2k_bus import cli
+from ma2k_bus.extras import install_command
 from ma2k_bus.studies.results import write_results
+
+PROJECT = Path(__file__).parents[2]
 
 
 def test_results_page_has_the_tables_figures_and_explanation(tmp_path) -> None:
@@ -15,4 +27,51 @@ def test_results_page_has_the_tables_figures_and_explanation(tmp_path) -> None:
     for name in ("sequential_k1_k2.png", "parallel_k1_k5.png", "parallel_k3_k4.png", "trees.png"):
         assert (tmp_path / "results" / name).read_bytes()[:4] == b"\x89PNG"
         assert f"results/{name}" in text
-    assert not list((tmp_path / "results").glob("*.csv"))
+    # the studies' CSVs were written elsewhere: the page and its figures are all there is
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["RESULTS.md", "results"]
+    assert sorted(p.suffix for p in (tmp_path / "results").iterdir()) == [".png"] * 4
+
+
+@pytest.mark.parametrize("argv,folder", [(["results"], "docs"), (["results", "--quick"], "out/results"),
+                                         (["results", "--quick", "--docs", "docs"], "docs"),
+                                         (["results", "--docs", "elsewhere"], "elsewhere")])
+def test_only_the_documented_regeneration_writes_docs_by_default(argv, folder) -> None:
+    assert cli.results_folder(cli.parser().parse_args(argv)) == folder
+
+
+def _without(module: str, where: Path) -> dict[str, str]:
+    """An environment in which ``module`` cannot be imported (a package of that name that
+    refuses to load shadows the real one)."""
+    (where / module).mkdir(parents=True)
+    (where / module / "__init__.py").write_text(f"raise ImportError('No module named {module}')\n")
+    return {**os.environ, "PYTHONPATH": str(where)}
+
+
+@pytest.mark.parametrize("argv,module,extra", [
+    (["results", "--quick"], "ompl", "ompl"),
+    (["results"], "matplotlib", "plot"),
+    (["sweep", "--quick"], "matplotlib", "plot"),
+    (["bench", "--vs", "ompl", "--seeds", "1"], "ompl", "ompl"),
+    (["plan", "--scenario", "one-wall", "--plot", "out/plan.png"], "matplotlib", "plot"),
+])
+def test_a_missing_extra_is_named_with_its_install_command_before_any_work(tmp_path, argv, module, extra) -> None:
+    work = tmp_path / "work"
+    work.mkdir()
+    p = subprocess.run([sys.executable, "-m", "ma2k_bus.cli", *argv], capture_output=True, text=True,
+                       cwd=work, env=_without(module, tmp_path / "shadow"), timeout=60)
+    assert p.returncode == 2, p.stderr
+    (line,) = p.stderr.splitlines()
+    pip = Path(sys.executable).with_name("pip")
+    assert f"needs {module}, which is not installed" in line
+    assert line.endswith(f"install it with {pip} install -e '{PROJECT.resolve()}[{extra}]'"), line
+    assert p.stdout == "" and list(work.iterdir()) == []  # nothing planned, nothing written
+
+
+def test_the_install_command_is_the_readmes_from_the_project_folder(monkeypatch) -> None:
+    readme = (PROJECT / "README.md").read_text()
+    assert ".venv/bin/pip install -q -e '.[plot]'" in readme
+    monkeypatch.chdir(PROJECT)
+    got = install_command("ompl")
+    assert got.endswith("pip install -e '.[ompl]'"), got
+    if Path(sys.executable).parent == PROJECT / ".venv" / "bin":  # the README's own set-up
+        assert got == ".venv/bin/pip install -e '.[ompl]'"

@@ -174,10 +174,10 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
 
 
 class Spawned:
-    """An embedded router, two searcher subprocesses and, with ``robot``, a robot daemon
-    subprocess for that robot id; all stopped on close."""
+    """An embedded router, ``searchers`` searcher subprocesses and, with ``robot``, a robot
+    daemon subprocess for that robot id; all stopped on close."""
 
-    def __init__(self, prefix: str, *, robot: str | None = None) -> None:
+    def __init__(self, prefix: str, *, robot: str | None = None, searchers: int = 2) -> None:
         self.endpoint = free_tcp_endpoint()
         self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
         self.procs = []
@@ -185,7 +185,7 @@ class Spawned:
         # each child's stdin is a pipe this process never writes to: when this process ends,
         # however it ends, the pipe closes and the child stops (--exit-with-parent)
         common = ["--connect", self.endpoint, "--prefix", prefix, "--exit-with-parent"]
-        for _ in range(2):
+        for _ in range(searchers):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + common,
                                                stdin=subprocess.PIPE))

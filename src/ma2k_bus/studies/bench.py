@@ -418,18 +418,16 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
     ``ceil(Chebyshev / step)``. (The wrist's own change sets a floor on a plan's micro-steps
     that no route changes; it is left out so that the routes are compared.)
     OMPL runs ``seeds`` times from one fixed seed (its generator is seeded once, so the
-    whole run repeats); ours are deterministic and timed ``repeats`` times. Needs ``pip install 'ma2k_bus[ompl]'``.
+    whole run repeats); ours are deterministic and timed ``repeats`` times. Needs the ``ompl`` extra.
     """
     import math
     import statistics
 
-    try:
-        from ompl import base as ob
-        from ompl import geometric as og
-        from ompl import util as ou
-    except ImportError as exc:
-        from ma2k_bus.errors import ConfigError
-        raise ConfigError("the OMPL comparison needs OMPL: pip install 'ma2k_bus[ompl]'") from exc
+    from ma2k_bus.extras import require
+    require("ompl", "the comparison with OMPL")
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
     from ma2k_bus.planner import Task, plan_bidirectional, prepare
     from ma2k_bus.search.shortcut import path_cost
     ou.setLogLevel(ou.LOG_NONE)

@@ -20,7 +20,6 @@ Each study writes a CSV (one row per run) and a PNG figure into the output folde
 from __future__ import annotations
 
 import csv
-import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ma2k_bus.arm.model import load_arm
-from ma2k_bus.errors import ConfigError
+from ma2k_bus.extras import require
 from ma2k_bus.planner import PlanOptions, plan, plan_bidirectional, speedup
 from ma2k_bus.world.scenario import load_scenario
 
@@ -94,11 +93,15 @@ def _heatmaps(path: Path, rows: list[dict[str, Any]], x: str, y: str, values: Se
     plt.close(fig)
 
 
+def needs() -> None:
+    """:class:`ConfigError` when what ``ma2k sweep`` needs (matplotlib) is not installed."""
+    require("plot", "drawing the figures")
+
+
 def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
           progress: Callable[[int, int, str], None] | None = _bar) -> dict[str, Path]:
     """Run the three studies on ``scenario``; returns the files written."""
-    if importlib.util.find_spec("matplotlib") is None:
-        raise ConfigError("ma2k sweep draws figures: pip install 'ma2k_bus[plot]'")
+    needs()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     arm = load_arm()
