@@ -267,30 +267,65 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
         spawned = Spawned(args.prefix, robot=args.robot_id, searchers=2 if args.distributed else 0)
+        _say("plan", f"started a router on {spawned.endpoint}" + (", two searchers" if args.distributed else "")
+             + f" and a robot daemon for robot {args.robot_id}")
         args.connect, args.spawn = [spawned.endpoint], False
     try:
-        return _plan_and_report(args, arm, scenario, options)
+        return _plan_and_report(args, arm, scenario, options, spawned=spawned is not None)
     finally:
         if spawned is not None:
             spawned.close()
 
 
-def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options: PlanOptions) -> int:
+def _say(command: str, line: str) -> None:
+    """A line for the user on stderr, at once: what the command waits for or is doing."""
+    print(f"ma2k {command}: {line}", file=sys.stderr, flush=True)
+
+
+def _where(options: Any) -> str:
+    """The endpoints a session connects to, in words."""
+    return ", ".join(options.connect) or f"the endpoints in {options.config_file}"
+
+
+def _join(args: argparse.Namespace, *, hint: str, connect_timeout_s: float | None = None) -> Any:
+    """The session of a command that joins the bus; a wait for the router is said at once,
+    with ``hint`` (what the user can do about it)."""
+    from ma2k_bus.bus import open_session
+    options = _bus_options(args, connect_timeout_s=connect_timeout_s)
+    return open_session(options, on_wait=lambda: _say(
+        args.command, f"waiting for the router at {_where(options)} ({hint})…"))
+
+
+def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options: PlanOptions, *,
+                     spawned: bool) -> int:
     if args.distributed:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
-                                  timeout_s=args.timeout or 60.0,
-                                  notify=lambda line: print(f"ma2k plan: {line}", file=sys.stderr))
+                                  timeout_s=args.timeout or 60.0, notify=lambda line: _say("plan", line),
+                                  **({"searchers_hint": "the searchers --spawn started are coming up"}
+                                     if spawned else {}))
         result = plan_distributed(scenario, options=options, distributed=dist)
     elif args.bidirectional:
         from ma2k_bus.planner import plan_bidirectional
         result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
     else:
         result = plan(scenario, arm=arm, options=options)
+    if result.solved and not args.json:  # what was planned, before the arm moves
+        s = result.stats
+        ratio = lambda v: "–" if v is None else f"{v:.4f}"  # noqa: E731  (none when no node was generated)
+        print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
+              f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
+              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
+              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms", flush=True)
+        if "nodes_x" in result.extra:
+            e = result.extra
+            print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}, "
+                  f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""),
+                  flush=True)
     # the arm goes first: the sequential run that the speedup is measured against can wait
-    code = _execute(args, result) if args.execute and result.solved else 0
+    code = _execute(args, result, spawned=spawned) if args.execute and result.solved else 0
     if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
         from ma2k_bus.planner import speedup
         sequential = plan(scenario, arm=arm, options=options)
@@ -298,6 +333,9 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
             t = sequential.stats.nodes_generated
             result.extra.update(sequential_nodes=t, speedup=speedup(t, result.extra["nodes_x"],
                                                                     result.extra["nodes_y"]))
+            if not args.json and result.extra["speedup"] is not None:
+                print(f"  speedup {result.extra['speedup']:.2f} over the sequential search on the same task "
+                      f"(T = {t} nodes generated)")
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
@@ -311,36 +349,44 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     if args.plot:
         from ma2k_bus.plot import plot_plan
         plot_plan(result, scenario, arm, args.plot)
-    if code:
-        return code
     if not args.json:
-        s = result.stats
-        ratio = lambda v: "–" if v is None else f"{v:.4f}"  # noqa: E731  (none when no node was generated)
-        print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
-              f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
-              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
-              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms")
-        if "nodes_x" in result.extra:
-            e = result.extra
-            speed = f", speedup {e['speedup']:.2f}" if e.get("speedup") is not None else ""
-            print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}{speed}, "
-                  f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""))
         for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):
             if value:
                 print(f"  {label}: {value}")
-    return 0
+    return code
 
 
-def _execute(args: argparse.Namespace, result: PlanResult) -> int:
+def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool) -> int:
     """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
     import time as _time
-    from ma2k_bus.bus import open_session
+    from ma2k_bus.bus import Presence
+    from ma2k_bus.proto import keys
     from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
-    bus = open_session(_bus_options(args, connect_timeout_s=args.find_timeout))
+    hint = "the robot daemon --spawn started is coming up" if spawned else "start `ma2k robotd` there, or use --spawn"
     try:
+        bus = _join(args, hint="start `ma2k router` there, or use --spawn", connect_timeout_s=args.find_timeout)
+    except ConfigError as exc:  # the plan is still written out
+        print(f"ma2k plan: execution failed: {exc}", file=sys.stderr)
+        return 2
+    try:
+        where = _where(_bus_options(args))
+        token = keys.robot_token(args.robot_id, args.prefix)
+        presence = Presence(bus, token)
+        try:
+            if not presence.wait(lambda alive: token in alive, timeout=0.3):
+                _say("plan", f"waiting up to {args.find_timeout:g} s for a robot daemon for robot {args.robot_id} "
+                             f"on {where} ({hint})…")
+                if not presence.wait(lambda alive: token in alive, timeout=args.find_timeout):
+                    print(f"ma2k plan: execution refused: no robot daemon for robot {args.robot_id} on {where} "
+                          f"within {args.find_timeout:g} s (start `ma2k robotd --robot-id {args.robot_id}` "
+                          "there, or use --spawn)", file=sys.stderr)
+                    return 1
+        finally:
+            presence.close()
         session = f"exec-{int(_time.time() * 1000) % 10**9}"
         deadline = _time.monotonic() + args.find_timeout
-        while True:  # the daemon may still be starting: ask again until it answers
+        _say("plan", f"robot {args.robot_id}: moving to the start, then the {len(result.micro_steps)} micro-steps")
+        while True:  # its token is up: its command queryable follows at once
             try:
                 final = execute(bus, args.robot_id, result.micro_steps, session=session,
                                 prefix=args.prefix, on_progress=None if args.json else progress_bar)
@@ -352,6 +398,7 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
                 if "no robot daemon" not in str(exc) or _time.monotonic() > deadline:
                     print(f"ma2k plan: execution refused: {exc}", file=sys.stderr)
                     return 1
+                _time.sleep(0.05)
     finally:
         bus.close()
     error = max(abs(p - t) for p, t in zip(final.positions, result.micro_steps[-1].tolist()))
@@ -460,9 +507,12 @@ class _Stopper:
     def _on_signal(self, *_: object) -> None:
         self._stopped = True
 
-    def wait(self, *, stdin_eof: bool = False) -> None:
+    def wait(self, *, stdin_eof: bool = False, timeout: float | None = None) -> None:
+        """Until a stop (or ``timeout`` seconds, when given)."""
         import os
         import select
+        import time
+        end = None if timeout is None else time.monotonic() + timeout
         watched = [self._r]
         if stdin_eof:
             try:
@@ -470,7 +520,10 @@ class _Stopper:
             except (AttributeError, OSError, ValueError):  # no standard input: its end is now
                 return
         while not self._stopped:
-            ready, _, _ = select.select(watched, [], [])
+            left = None if end is None else end - time.monotonic()
+            if left is not None and left <= 0:
+                return
+            ready, _, _ = select.select(watched, [], [], left)
             if self._r in ready:
                 os.read(self._r, 512)
             if len(watched) > 1 and watched[1] in ready:
@@ -483,10 +536,9 @@ class _Stopper:
 
 def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
-    from ma2k_bus.bus import open_session
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    bus = open_session(_bus_options(args))
+    bus = _join(args, hint="start `ma2k router` there")
     stopper = _Stopper()  # before the token: a stop that comes as soon as it is seen is kept
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
@@ -513,7 +565,6 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def cmd_robotd(args: argparse.Namespace) -> int:
     import logging
-    from ma2k_bus.bus import open_session
     from ma2k_bus.robotd.controller import RealClock, SimulatedController
     from ma2k_bus.robotd.daemon import RobotDaemon
     from ma2k_bus.robotd.safety import Limits
@@ -530,7 +581,7 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     clock = RealClock()
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
-    bus = open_session(_bus_options(args))
+    bus = _join(args, hint="start `ma2k router` there")
     stopper = _Stopper()
     try:
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
@@ -544,22 +595,23 @@ def cmd_robotd(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    import threading
-    from ma2k_bus.bus import open_session
+    import time
     from ma2k_bus.outputs import check_writable
     from ma2k_bus.bus.record import Recorder, session_keys
     _positive(args, "duration")
+    end = None if args.duration is None else time.monotonic() + args.duration  # the wait for the router too
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
     check_writable(args.out, "recording")               # before waiting for the bus
-    bus = open_session(_bus_options(args))
+    try:
+        bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=args.duration)
+    except ConfigError as exc:  # only a bounded wait ends here
+        raise ConfigError(f"nothing recorded in the {args.duration:g} s of --duration: {exc}") from None
+    stopper = _Stopper()
     try:
         rec = Recorder(bus, args.out, key_expr=key_expr)
         print(f"ma2k record: recording {key_expr} to {args.out}", flush=True)
         try:
-            if args.duration is not None:
-                threading.Event().wait(args.duration)
-            else:
-                _Stopper().wait()
+            stopper.wait(timeout=None if end is None else max(0.0, end - time.monotonic()))
         finally:
             rec.close()
         print(f"ma2k record: {rec.count} samples", flush=True)
@@ -569,11 +621,10 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from ma2k_bus.bus import open_session
     from ma2k_bus.bus.record import check, replay
     _positive(args, "speed")
     check(args.file)  # a broken recording is reported before the bus is joined
-    bus = open_session(_bus_options(args, connect_timeout_s=10.0))
+    bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=10.0)
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:

@@ -243,7 +243,8 @@ def test_no_router_is_a_clear_error_within_the_find_timeout() -> None:
     done = subprocess.run(CLI + ["plan", "--scenario", "one-wall", "--distributed", "--connect", port,
                                  "--find-timeout", "2"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
-    assert "cannot join the bus" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    waiting, error = done.stderr.strip().splitlines()  # what it waited for, then why it gave up
+    assert waiting.startswith(f"ma2k plan: waiting for the router at {port}") and "cannot join the bus" in error
     assert time.monotonic() - t0 < 20
 
 

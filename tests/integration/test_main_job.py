@@ -25,9 +25,20 @@ def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> Non
     assert (tmp_path / "one-wall.ma2kseq").stat().st_size > 0
     assert (tmp_path / "one-wall.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "executed on robot" in done.stdout
-    # nothing left running: no searcher or daemon of ours outlives the command
+    # what it does is said as it goes: the processes started, the wait for them, the plan,
+    # the plan's summary before the arm moves, then the arm
+    said = done.stderr.replace("\r", "\n")
+    steps = ["ma2k plan: started a router on", "two idle searchers", "ma2k plan: planning on searchers",
+             "ma2k plan: robot ma2000: moving to the start", "executing ["]
+    assert all(s in said for s in steps), said[-2000:]
+    assert [said.index(s) for s in steps] == sorted(said.index(s) for s in steps), said[-2000:]
+    assert done.stdout.index("one-wall: solved") < done.stdout.index("executed on robot")
+    assert done.stdout.index("executed on robot") < done.stdout.index("speedup")
+    # nothing left running: no searcher or daemon of ours (on the router it started: other
+    # work on this machine may run its own) outlives the command
+    endpoint = re.search(r"started a router on (\S+),", said).group(1)
     leftovers = [line for line in _command_lines()
-                 if "ma2k_bus.cli" in line and ("searcher --id spawned-" in line or " robotd " in line)]
+                 if "ma2k_bus.cli" in line and f"--connect {endpoint} " in line]
     assert not leftovers, leftovers
 
 

@@ -24,6 +24,8 @@ from ma2k_bus.errors import ConfigError
 from ma2k_bus.proto import Message, ProtocolError, decode
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: seconds after which a session still opening is a wait worth telling the user about
+WAIT_NOTICE_S = 0.3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,9 +107,11 @@ def zenoh_config(options: BusOptions) -> zenoh.Config:
     return config
 
 
-def open_session(options: BusOptions) -> zenoh.Session:
+def open_session(options: BusOptions, *, on_wait: Callable[[], None] | None = None) -> zenoh.Session:
     """Open a Zenoh session; :class:`ConfigError` when the configuration is refused or, with
-    a connect timeout, when no router answered in time."""
+    a connect timeout, when no router answered in time. ``on_wait`` is called once, on this
+    thread, when the session is not open after :data:`WAIT_NOTICE_S` (no router yet): to
+    say what the process waits for."""
     config = zenoh_config(options)
     opened: dict[str, Any] = {}
 
@@ -120,8 +124,12 @@ def open_session(options: BusOptions) -> zenoh.Session:
     # keeps Ctrl-C working (KeyboardInterrupt reaches the caller; the thread is abandoned)
     opener = threading.Thread(target=work, name="zenoh-open", daemon=True)
     opener.start()
+    notice = time.monotonic() + WAIT_NOTICE_S
     while opener.is_alive():
-        opener.join(0.1)
+        opener.join(0.05)
+        if on_wait is not None and opener.is_alive() and time.monotonic() >= notice:
+            on_wait()
+            on_wait = None
     try:
         if "error" in opened:
             raise opened["error"]

@@ -74,8 +74,11 @@ class DistributedOptions:
     find_timeout_s: how long to wait for two idle searchers on the bus.
     spawn: start an embedded router and two searcher subprocesses.
     timeout_s: the plan's time limit, retries included.
-    notify: called with a line for the user when the plan is tried again (a searcher
-        lost, a path refused, the router lost).
+    notify: called with a line for the user when the plan waits (for the router, for
+        searchers), starts on a pair of searchers, or is tried again (a searcher lost, a
+        path refused, the router lost).
+    searchers_hint: what the user can do while the plan waits for searchers (said with the
+        wait; with ``spawn``, that they are starting).
     """
 
     k3: float = 1.0
@@ -88,6 +91,7 @@ class DistributedOptions:
     prefix: str = keys.DEFAULT_PREFIX
     timeout_s: float = 60.0
     notify: Callable[[str], None] = field(default=lambda line: None, compare=False)
+    searchers_hint: str = "start `ma2k searcher` on two hosts, or use --spawn"
 
 
 @dataclass(frozen=True)
@@ -150,6 +154,7 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
     prefix_len = len(keys.searchers(opts.prefix)) - 1
     wait = opts.find_timeout_s if timeout_s is None else timeout_s
     end = time.monotonic() + wait
+    told = False
     while True:
         ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
         idle: list[_Searcher] = []
@@ -164,11 +169,17 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
             if status.state == "idle" and status.searcher == sid and status.key:
                 idle.append(_Searcher(sid, status.key))
             if len(idle) == 2:
+                opts.notify(f"planning on searchers {idle[0].id} (X) and {idle[1].id} (Y), {opts.mode}…")
                 return idle[0], idle[1]
         left = end - time.monotonic()
+        if not told and left > 0:
+            where = ", ".join(opts.bus.connect) or "the bus"
+            hint = "the searchers it started are coming up" if opts.spawn else opts.searchers_hint
+            opts.notify(f"waiting up to {left:.0f} s for two idle searchers on {where} ({hint})…")
+            told = True
         if left <= 0:
             skipped = f", {len(exclude)} left out after a failure" if exclude else ""
-            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:g} s "
+            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:.3g} s "
                            f"(searchers up: {', '.join(ids) or 'none'}{skipped})")
         presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
 
@@ -217,9 +228,13 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
     if isinstance(task, PlanResult):
         return task
     spawned = Spawned(opts.prefix) if opts.spawn else None
-    bus_opts = BusOptions(connect=(spawned.endpoint,)) if spawned else opts.bus
+    if spawned:
+        opts.notify(f"started a router on {spawned.endpoint} and two searcher processes")
+        opts = replace(opts, bus=BusOptions(connect=(spawned.endpoint,)))
+    where = ", ".join(opts.bus.connect) or "the endpoints of the bus configuration"
     try:
-        bus = open_session(bus_opts)
+        bus = open_session(opts.bus, on_wait=lambda: opts.notify(
+            f"waiting for the router at {where} (start `ma2k router` there, or use --spawn)…"))
         try:
             return _run(bus, task, opts)
         finally:
