@@ -17,6 +17,7 @@ a bad one is refused naming who sent it.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -234,7 +235,9 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         # the search checked its last gap to the goal through arc_points: the route's too
         full = path if np.array_equal(path[-1], goal_u[:3]) else np.vstack([path, goal_u[None, :3]])
         route = shortcut(full, step=config.step, motion_free=task.motions.free)
-        extra.update(search_cost_micro_steps=path_cost(full, config.step),
+        # the micro-steps of the plan through the search's own nodes (what --no-shortcut
+        # gives): one per amplitude along each arc, and the start
+        extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1,
                      route_vertices=len(route))
     extra["shortcut"] = task.shortcut
     # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
@@ -276,13 +279,34 @@ def speedup(sequential_nodes: int, nodes_x: int, nodes_y: int) -> float | None:
     return sequential_nodes / biggest if biggest else None
 
 
-def bidirectional_extra(*, nodes_x: int, nodes_y: int, half_x: int, half_y: int) -> dict[str, Any]:
-    """The bidirectional statistics: nodes per side and the two parallelisation factors;
-    ``half_x``/``half_y`` are the half paths' node counts."""
+#: The counters of one search tree, named alike in :class:`SearchStats` and a half path.
+COUNTERS = ("nodes_generated", "nodes_expanded", "nodes_stored", "repeats", "redirects", "revised_descendants")
+
+
+def side_counts(side: Any) -> dict[str, int]:
+    """The :data:`COUNTERS` of one side (a :class:`SearchStats` or a half path)."""
+    return {name: int(getattr(side, name)) for name in COUNTERS}
+
+
+def bidirectional_stats(x: Mapping[str, int], y: Mapping[str, int], *, path_length: int, step: int,
+                        wall_time_s: float) -> SearchStats:
+    """The statistics of a bidirectional plan: each counter is the sum over both trees;
+    ``cost`` is the path's, ``step × path_length``, as for the sequential search."""
+    return SearchStats(**{name: x[name] + y[name] for name in COUNTERS}, path_length=path_length,
+                       cost=float(step * path_length), wall_time_s=wall_time_s)
+
+
+def bidirectional_extra(*, x: Mapping[str, int], y: Mapping[str, int], half_x: int,
+                        half_y: int) -> dict[str, Any]:
+    """The bidirectional statistics: each side's counters (``per_side``, ``nodes_x`` and
+    ``nodes_y`` its nodes generated) and the two parallelisation factors; ``half_x``/``half_y``
+    are the half paths' node counts."""
     from ma2k_bus.search.outcome import parallelisation_factors
+    nodes_x, nodes_y = x["nodes_generated"], y["nodes_generated"]
     computational, longitudinal = parallelisation_factors(nodes_x, nodes_y, max(0, half_x - 1),
                                                           max(0, half_y - 1))
     out: dict[str, Any] = {"nodes_x": nodes_x, "nodes_y": nodes_y,
+                           "per_side": {"X": dict(x), "Y": dict(y)},
                            "parallelisation_computational": computational,
                            "parallelisation_longitudinal": longitudinal}
     return out
@@ -328,13 +352,11 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
                      config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
                      clearance=task.states.clearance, motion_free=task.motions.free,
                      should_stop=deadline(timeout_s))
-    length = max(0, len(r.path) - 1)
-    stats = SearchStats(nodes_generated=r.nodes_x + r.nodes_y, nodes_expanded=r.expanded_x + r.expanded_y,
-                        nodes_stored=0, repeats=0, redirects=0, revised_descendants=0,
-                        path_length=length, cost=float(task.config.step * length),
-                        wall_time_s=time.perf_counter() - t0)
-    extra = {**bidirectional_extra(nodes_x=r.nodes_x, nodes_y=r.nodes_y, half_x=len(r.half_x),
-                                   half_y=len(r.half_y)),
+    assert r.stats_x is not None and r.stats_y is not None
+    x, y = side_counts(r.stats_x), side_counts(r.stats_y)
+    stats = bidirectional_stats(x, y, path_length=max(0, len(r.path) - 1), step=task.config.step,
+                                wall_time_s=time.perf_counter() - t0)
+    extra = {**bidirectional_extra(x=x, y=y, half_x=len(r.half_x), half_y=len(r.half_y)),
              "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
              "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None}
     if r.status is not Status.SOLVED:

@@ -95,7 +95,7 @@ def test_no_shortcut_follows_the_search_nodes(plain_json):
     d = one_json(p.stdout)
     assert d["stats"]["shortcut"] is False and plain_json["stats"]["shortcut"] is True
     assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
-    assert len(d["micro_steps"]) - 1 == plain_json["stats"]["search_cost_micro_steps"]
+    assert len(d["micro_steps"]) == plain_json["stats"]["micro_steps_without_shortcut"]
     assert len(plain_json["micro_steps"]) < len(d["micro_steps"])
     assert d["micro_steps"][0] == plain_json["micro_steps"][0] and d["micro_steps"][-1] == d["goal"]
 
@@ -104,6 +104,24 @@ def test_plan_is_repeatable_across_processes(plain_json, with_files):
     d, _, _ = with_files
     assert d["micro_steps"] == plain_json["micro_steps"]
     assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
+
+
+def test_bidirectional_json_reports_each_sides_counters_and_their_sums(plain_json):
+    p = ma2k("plan", "--scenario", "one-wall", "--json", "--bidirectional", "--no-speedup")
+    assert p.returncode == 0, p.stderr
+    out = one_json(p.stdout)
+    stats = out["stats"]
+    sides = stats["per_side"]
+    assert sorted(sides) == ["X", "Y"]
+    assert (sides["X"]["nodes_generated"], sides["Y"]["nodes_generated"]) == (stats["nodes_x"], stats["nodes_y"])
+    for key in ("nodes_generated", "nodes_expanded", "nodes_stored", "repeats", "redirects", "revised_descendants"):
+        assert stats[key] == sides["X"][key] + sides["Y"][key], key
+        assert sides["X"][key] > 0 and sides["Y"][key] > 0, key  # real counts, as the sequential run has
+        assert plain_json["stats"][key] > 0, key
+    for side in sides.values():  # a tree stores at most the nodes it generated, and its root
+        assert side["nodes_stored"] <= side["nodes_generated"] + 1
+    assert stats["cost"] == out["step"] * stats["path_length"]  # one meaning: the search path's g
+    assert "per_side" not in plain_json["stats"]
 
 
 def test_out_writes_a_sequence(with_files):

@@ -90,8 +90,12 @@ def test_lockstep_over_the_bus_reproduces_the_in_process_run(bus: Bus) -> None:
         got = plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4, mode="lockstep"))
         assert got.solved, got.reason
         np.testing.assert_array_equal(got.micro_steps, reference.micro_steps)
-        for key in ("nodes_x", "nodes_y", "rounds"):  # messages: the bus adds the loser's "stopped" batch
+        for key in ("nodes_x", "nodes_y", "rounds", "per_side"):  # messages: the bus adds the loser's "stopped" batch
             assert got.extra[key] == reference.extra[key], key
+        # each side's counters came in its half path: the totals are counts, not zeros
+        for key in ("nodes_generated", "nodes_expanded", "nodes_stored", "repeats", "redirects",
+                    "revised_descendants", "path_length", "cost"):
+            assert getattr(got.stats, key) == getattr(reference.stats, key), key
         assert got.extra["messages"] > 0 and got.extra["bytes"] > 0
     assert bus.status("sa").plans_served >= 2 and bus.status("sa").state == "idle"
 

@@ -315,7 +315,7 @@ def test_shortcut_route_is_shorter_and_the_seed_route_follows_every_node(name, a
     assert np.array_equal(seed.path, short.path)  # the same search either way
     assert short.extra["shortcut"] is True and seed.extra["shortcut"] is False
     assert len(short.micro_steps) < len(seed.micro_steps)
-    assert short.extra["search_cost_micro_steps"] == len(seed.micro_steps) - 1
+    assert short.extra["micro_steps_without_shortcut"] == len(seed.micro_steps)
     assert short.extra["route_vertices"] == len(short.route) < len(short.path)
     # without the shortcut the arm visits every node of the search path, in order
     arm_steps = [tuple(m) for m in seed.micro_steps[:, :3].tolist()]

@@ -37,12 +37,12 @@ import zenoh
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
 from ma2k_bus.errors import Ma2kError
-from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra, finish,
-                              prepare, route_problem)
+from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra,
+                              bidirectional_stats, finish, prepare, route_problem, side_counts)
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
 from ma2k_bus.proto import PlanResult as ResultMessage
 from ma2k_bus.proto.auth import KeyPair, parent_label, verify
-from ma2k_bus.search import SearchStats, Status
+from ma2k_bus.search import Status
 from ma2k_bus.search.bidirectional import join_halves
 from ma2k_bus.world.scenario import Scenario
 
@@ -400,16 +400,14 @@ def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, st
     """The plan from the two half paths, checked; the attempt says who is at fault when it
     cannot be used."""
     by_role = {"X": ids[0], "Y": ids[1]}
-    extra = {**bidirectional_extra(nodes_x=hx.nodes_generated, nodes_y=hy.nodes_generated,
-                                   half_x=len(hx.path), half_y=len(hy.path)),
+    x, y = side_counts(hx), side_counts(hy)
+    extra = {**bidirectional_extra(x=x, y=y, half_x=len(hx.path), half_y=len(hy.path)),
              "rounds": max(hx.rounds, hy.rounds),
              "messages": hx.batches_sent + hy.batches_sent, "bytes": hx.bytes_sent + hy.bytes_sent,
              "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode,
              "meeting_side": hx.meeting_side, "searchers": list(ids)}
-    stats = SearchStats(nodes_generated=hx.nodes_generated + hy.nodes_generated,
-                        nodes_expanded=hx.nodes_expanded + hy.nodes_expanded, nodes_stored=0,
-                        repeats=0, redirects=0, revised_descendants=0, path_length=0, cost=0.0,
-                        wall_time_s=time.perf_counter() - t0)
+    stats = bidirectional_stats(x, y, path_length=0, step=task.config.step,
+                                wall_time_s=time.perf_counter() - t0)
     solved = (hx.status == "solved", hy.status == "solved")
     if solved[0] != solved[1]:  # the two sides end together: one cannot have met alone
         why = (f"the searchers disagree: {ids[0]} (X) says {hx.status}, {ids[1]} (Y) says {hy.status}")
