@@ -19,6 +19,20 @@ from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
+DESCRIPTION = """\
+Plan collision-free motions for the TecQuipment MA2000 arm and run them: an A* search in
+the arm's configuration space, sequential or as two searchers (in one process, or as two
+processes on any hosts exchanging node batches over a Zenoh bus), and a robot daemon that
+executes the plan on the arm's controller (a simulator)."""
+
+EPILOG = """\
+Start with: ma2k plan --scenario one-wall (add --distributed --spawn --execute for the
+whole system on this machine). Commands that join the bus connect to tcp/127.0.0.1:7447
+unless told otherwise (--connect, --config). Exit status: 0 success, 1 a plan or an
+execution that did not succeed, 2 bad usage or configuration (one line on stderr says why),
+130 interrupted.
+`ma2k COMMAND --help` tells each command's options."""
+
 
 #: defaults of the plan options that only some plans use (None in the parser, so that an
 #: option given where it does nothing can be refused)
@@ -125,33 +139,34 @@ def _positive(args: argparse.Namespace, *names: str) -> None:
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmarks")
+    p = sub.add_parser("bench", help="benchmarks (say which, or --vs ompl)")
     p.add_argument("--vs", choices=("ompl",), help="compare with OMPL's RRTConnect (needs the ompl extra)")
     p.add_argument("--seeds", type=int, help="with --vs ompl: OMPL runs per scenario (default 10)")
     p.add_argument("--json", dest="vs_json", action="store_true", help="with --vs ompl: one JSON object per line")
     which = p.add_subparsers(dest="which")
     s = which.add_parser("sequential", help="scenarios × heuristics A/B/C, and the repeat tolerance")
     s.add_argument("--json", action="store_true", help="one JSON object per line")
-    s.add_argument("--scenario", action="append", help="limit to these scenarios")
-    s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept")
+    s.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
+    s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept (default 3)")
     d = which.add_parser("distributed", help="the parallel experiment: scenarios × A/B/C × mode × placement")
     d.add_argument("--json", action="store_true", help="one JSON object per line")
-    d.add_argument("--scenario", action="append", help="limit to these scenarios")
+    d.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
-    d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept")
+    d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept (default 1)")
     b = which.add_parser("bus", help="one lockstep round over the bus, without the search")
     b.add_argument("--json", action="store_true", help="one JSON object per line")
-    b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time")
-    b.add_argument("--nodes", type=int, default=6, help="nodes per batch")
+    b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time (default 1000)")
+    b.add_argument("--nodes", type=int, default=6, help="nodes per batch (default 6)")
     _add_bus(b)
     c = which.add_parser("controller", help="the controller simulator: ticks/s and tracking error")
-    c.add_argument("--json", action="store_true")
-    r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
-    r.add_argument("--out", default="docs/BENCHMARKS.md")
-    r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
+    c.add_argument("--json", action="store_true", help="one JSON object per line")
+    r = which.add_parser("report", help="run every benchmark and write docs/BENCHMARKS.md")
+    r.add_argument("--out", default="docs/BENCHMARKS.md", help="the page to write (default docs/BENCHMARKS.md)")
+    r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run (default 1000000)")
     m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
-    m.add_argument("--nodes", type=int, default=1_000_000)
-    m.add_argument("--json", action="store_true")
+    m.add_argument("--nodes", type=int, default=1_000_000,
+                   help="nodes to generate before the search is stopped (default 1000000)")
+    m.add_argument("--json", action="store_true", help="one JSON object")
     m.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
 
 
@@ -163,10 +178,11 @@ def _add_parent_watch(p: argparse.ArgumentParser) -> None:
 
 def _add_bus(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("bus")
-    g.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
+    g.add_argument("--connect", action="append",
+                   help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)")
     g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     g.add_argument("--config", help="a Zenoh json5 configuration file")
-    g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
+    g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes (default ma2k)")
 
 
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
@@ -185,14 +201,18 @@ def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_conn
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ma2k", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    from ma2k_bus import __version__
+    ap = argparse.ArgumentParser(prog="ma2k", description=DESCRIPTION, epilog=EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"ma2k {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan(sub)
     _add_bench(sub)
     sub.add_parser("scenarios", help="list the shipped scenarios")
-    sw = sub.add_parser("sweep", help="the seed's parameter studies: CSV and PNG figures")
-    sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files")
-    sw.add_argument("--scenario", default="one-wall")
+    sw = sub.add_parser("sweep", help="the original thesis's parameter studies: CSV and PNG figures")
+    sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files (default out/sweep)")
+    sw.add_argument("--scenario", default="one-wall",
+                    help="the workspace of the K1-K5 studies and the trees (default one-wall)")
     sw.add_argument("--quick", action="store_true", help="a small grid (a smoke run)")
     res = sub.add_parser("results", help="run the studies and the OMPL comparison, write docs/RESULTS.md")
     res.add_argument("--docs", help="where RESULTS.md and results/ go (default: docs, the project's "
@@ -200,14 +220,16 @@ def parser() -> argparse.ArgumentParser:
     res.add_argument("--quick", action="store_true", help="small grids and few seeds (a smoke run)")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
-    srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+                      help="what it logs on stderr (default INFO)")
     _add_parent_watch(srch)
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
     rd = sub.add_parser("robotd", help="run the robot daemon (owns one controller) until stopped")
-    rd.add_argument("--robot-id", default="ma2000")
-    rd.add_argument("--arm", help="arm model TOML file")
+    rd.add_argument("--robot-id", default="ma2000",
+                    help="the name plans are executed on (plan --robot-id; default ma2000)")
+    rd.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
     rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles")
     rd.add_argument("--max-command-s", type=float, default=600.0,
                     help="the longest motion one command may run, seconds (default 600)")
@@ -219,7 +241,7 @@ def parser() -> argparse.ArgumentParser:
     rec.add_argument("--duration", type=float, help="stop after this many seconds (default: on a signal)")
     _add_bus(rec)
     rep = sub.add_parser("replay", help="publish a recording's samples again")
-    rep.add_argument("file")
+    rep.add_argument("file", help="the .mcap recording (ma2k record)")
     pace = rep.add_mutually_exclusive_group()
     pace.add_argument("--speed", type=float, default=1.0, help="pacing factor (2 = twice as fast)")
     pace.add_argument("--fast", action="store_true", help="as fast as possible")

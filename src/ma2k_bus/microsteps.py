@@ -1,4 +1,4 @@
-"""From a C-space path to a continuous-path step of micro-steps (seed §2.3, §5.2).
+"""From a C-space path to a continuous-path step of micro-steps (as the original thesis defines them).
 
 A *micro-step* is six integer joint references (0..units_max). The speed of a
 continuous-path step is set by the largest joint increment between consecutive

@@ -33,7 +33,7 @@ from ma2k_bus.search.shortcut import path_cost, shortcut
 from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.scenario import Scenario
 
-#: The seed's heuristics for the sequential search (thesis §6.4.2).
+#: The original thesis's heuristics for the sequential search.
 HEURISTICS: dict[str, tuple[float, float]] = {"A": (1.0, 1.0), "B": (1.0, 1.668), "C": (1.0, 100.0)}
 
 
@@ -45,7 +45,7 @@ class PlanOptions:
     current: the arm's current configuration (6 references) used to choose among the start
         pose's IK solutions; None means the arm model's park pose.
     shortcut: straighten the search's path before making micro-steps
-        (:mod:`ma2k_bus.search.shortcut`); False follows the search's nodes as the seed does.
+        (:mod:`ma2k_bus.search.shortcut`); False follows the search's nodes as the original thesis does.
     """
 
     k1: float | None = None
@@ -327,7 +327,7 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
     return finish(task, result.path, result.stats)
 
 
-#: The seed's parallel heuristics (thesis §9.4), used with K1 = 1, K2 = 100.
+#: The original thesis's parallel heuristics, used with K1 = 1, K2 = 100.
 BI_HEURISTICS: dict[str, tuple[float, float]] = {"A": (1.0, 12.92), "B": (1.0, 100.0), "C": (100.0, 1.0)}
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 from importlib import resources
@@ -424,3 +425,50 @@ def test_spawn_with_execute_alone_plans_here_and_executes_on_a_spawned_robot_dae
     assert p.returncode == 0, p.stderr
     out = one_json(p.stdout)
     assert out["stats"]["executed"] is True and "nodes_x" not in out["stats"]
+
+
+# --- the words a user reads -------------------------------------------------------------------
+
+def _all_parsers() -> dict[str, argparse.ArgumentParser]:
+    out = {"ma2k": cli.parser()}
+    for name, sub in _subparsers(out["ma2k"]).items():
+        out[f"ma2k {name}"] = sub
+        nested = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
+        if nested:
+            out |= {f"ma2k {name} {k}": v for k, v in nested[0].choices.items()}
+    return out
+
+
+def test_every_option_of_every_command_says_what_it_does() -> None:
+    missing = [f"{label} {a.option_strings[0] if a.option_strings else a.dest}"
+               for label, p in _all_parsers().items() for a in p._actions
+               if a.help != argparse.SUPPRESS and not isinstance(a, argparse._SubParsersAction)
+               and not (a.help or "").strip()]
+    assert not missing, f"options without help text: {missing}"
+
+
+# the project speaks of itself: the original work is "the original thesis", said once in the
+# README with what it is; no internal names, no section signs (a random seed is fine)
+WORDS_NOT_FOR_USERS = re.compile(r"\bseed\b|\bseed's\b|\bSPEC\b|§|PVM tag")
+
+
+def test_help_readme_and_docs_use_no_word_a_user_was_never_told() -> None:
+    root = Path(__file__).parents[2]
+    texts = {label: p.format_help() for label, p in _all_parsers().items()}
+    texts |= {str(f.relative_to(root)): f.read_text() for f in [root / "README.md", *(root / "docs").glob("*.md")]}
+    found = {label: sorted(set(WORDS_NOT_FOR_USERS.findall(text))) for label, text in texts.items()}
+    assert not {k: v for k, v in found.items() if v}, found
+    readme = texts["README.md"]
+    assert readme.count("doctoral thesis") == 1 and "*the original thesis*" in readme
+    assert "tcp/127.0.0.1:7447" in readme and "[--scenario NAME]..." in readme
+
+
+def test_help_opens_with_a_sentence_for_users_and_version_prints_the_version() -> None:
+    from ma2k_bus import __version__
+    p = ma2k("--help")
+    assert p.returncode == 0
+    first = p.stdout.split("\n\n")[1]  # after the usage line
+    assert first.startswith("Plan collision-free motions for the TecQuipment MA2000 arm")
+    assert "tcp/127.0.0.1:7447" in p.stdout
+    p = ma2k("--version")
+    assert p.returncode == 0 and p.stdout.strip() == f"ma2k {__version__}"

@@ -14,7 +14,7 @@ def test_quick_sweep_writes_every_study(tmp_path) -> None:
     trees = list(csv.DictReader((tmp_path / "trees.csv").open()))
     assert {r["expansions"] for r in trees} == {"10", "60", "90", "1000"}
     table = list(csv.DictReader((tmp_path / "heuristics.csv").open()))
-    assert len(table) == 3 * 4 and all(r["seed_nodes"] for r in table)
+    assert len(table) == 3 * 4 and all(r["thesis_nodes"] for r in table)
     limits = list(csv.DictReader((tmp_path / "limits.csv").open()))
     sequential = {r["workspace"]: r["nodes"] for r in table if r["run"] == "sequential C"}
     assert [r["workspace"] for r in limits] == list(sequential)

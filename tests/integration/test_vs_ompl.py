@@ -12,9 +12,9 @@ def test_ours_and_ompl_side_by_side_on_one_wall() -> None:
     for r in rows:
         assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["valid_exact"] <= 1.0
         if r["success_rate"]:
-            assert r["median_time_ms"] > 0 and r["median_cost_micro_steps"] > 0
+            assert r["median_time_ms"] > 0 and r["median_route_micro_steps"] > 0
     assert rows[1]["success_rate"] == 1.0            # ours solves one-wall
     assert "without the shortcut" in planners[2]
-    assert rows[1]["median_cost_micro_steps"] < rows[2]["median_cost_micro_steps"]
+    assert rows[1]["median_route_micro_steps"] < rows[2]["median_route_micro_steps"]
     table = format_vs_ompl(rows)
     assert "time/OMPL" in table and "ours, sequential" in table

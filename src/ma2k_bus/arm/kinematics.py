@@ -15,7 +15,7 @@ Conventions (docs/ARM.md has the figure-free description):
   - *roll*: turn of the gripper about ``a``; at roll 0 the Y6 axis (the jaws' closing
     direction) is horizontal, positive roll turns it right-handed about ``a``.
 
-  Equivalently ``R06 = Rz(azimuth) · Ry(90° + meridian) · Rz(roll)``. The seed's task has
+  Equivalently ``R06 = Rz(azimuth) · Ry(90° + meridian) · Rz(roll)``. The reference task has
   azimuth −90°, meridian 45°, roll 0°: the gripper points down at 45° towards −Y0.
 - Inverse kinematics returns every solution inside the joint limits, up to four: waist
   *front* (reaching over the wrist centre's side) or *back*, elbow *up* or *down*. For each

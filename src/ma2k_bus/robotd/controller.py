@@ -2,7 +2,7 @@
 
 The host reaches the controller through an 8255 PPI card: 128 bytes of shared RAM at
 0x00–0x7F and two latches at 0x80 (A) and 0x81 (B). :class:`ControllerLink` is that port
-(the seed's IO8255 layer); :class:`SimulatedController` implements it, and a hardware link
+(the original thesis's IO8255 layer); :class:`SimulatedController` implements it, and a hardware link
 can implement it later. The real layout is not public; this is the project's, documented
 here and in docs/CONTROLLER.md.
 
@@ -61,7 +61,7 @@ class AccessViolation(Ma2kError):
 
 
 class ControllerLink(Protocol):
-    """The host's port to the controller (the seed's IO8255 layer)."""
+    """The host's port to the controller (the original thesis's IO8255 layer)."""
 
     def read_latch(self, address: int) -> int: ...
     def write_latch(self, address: int, value: int) -> None: ...
@@ -118,7 +118,7 @@ def _linearity_error(u: float, channel: int) -> float:
 
 class SimulatedController:
     """The MA2000 controller in software: shared RAM, latches, the 20 ms six-channel PID
-    loop and a motor model that respects the arm's speed limits.
+    loop and a motor model that keeps to the arm's speed limits.
 
     With a :class:`VirtualClock` the simulation runs only as far as the host waits
     (:meth:`wait_release`, :meth:`run_for`), deterministically and faster than real time;

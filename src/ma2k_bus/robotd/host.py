@@ -1,6 +1,6 @@
-"""The host's control library over a :class:`ControllerLink`, in the seed's layers.
+"""The host's control library over a :class:`ControllerLink`, in the original thesis's layers.
 
-- :class:`Io8255` (the seed's IO8255): latches, shared RAM, waiting for the controller to
+- :class:`Io8255` (the original thesis's IO8255): latches, shared RAM, waiting for the controller to
   release the RAM, handing it back (clearing bit 7 of latch B). Every RAM access goes
   through :meth:`Io8255.ram`, which keeps the access protocol.
 - :class:`IoRobot` (IOROBOT): references, jog increments, gripper, process outputs,
@@ -39,7 +39,7 @@ class ControllerError(Ma2kError):
 
 @dataclass(frozen=True)
 class Events:
-    """Both latches read at once (the seed's REVENT)."""
+    """Both latches read at once (the original thesis's REVENT)."""
 
     inputs: tuple[bool, bool, bool, bool]
     key: int

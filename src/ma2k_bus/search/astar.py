@@ -1,4 +1,4 @@
-"""The seed's graph search (thesis §5.2, §6.3) as a pure core: numpy and the stdlib only.
+"""The original thesis's graph search as a pure core: numpy and the stdlib only.
 
 One direction of search is a :class:`Tree`: a root, a target and the six production rules.
 The sequential planner runs one tree from start to goal; the bidirectional searchers run
@@ -11,7 +11,7 @@ increment is exactly ``step``). The triad (E1, E2, E3) is *variable* by default:
 from q to the target; with θ the heading of E1 in the (w, s) plane, E2 = (−sin θ, cos θ, 0)
 and E3 = E1 × E2 (a Z-Y Euler construction; when E1 is along e, θ = 0). The *fixed* triad
 builds it once from the root → target direction. Precondition of a rule: the successor is
-inside 0..units_max and its state is free (the seed's precondition: these are the nodes
+inside 0..units_max and its state is free (the original thesis's precondition: these are the nodes
 generated, T). The motion from q to a successor is checked (by the injected
 ``motion_free`` callable) when the successor would become a new node; a successor within
 the repeat tolerance of a stored node is that node, whose own arcs were checked.
@@ -36,7 +36,7 @@ arc that is longer; micro-step generation splits such arcs).
 
 **Heuristic.** ``h = K1·|α| + K2·d`` with α the angle in degrees between root → node and
 root → target in C-space, and d the Chebyshev distance from the node to the *goal region*
-(the seed's h estimates the cost to reach "any of the goals"): ``max(0, d(n, target) −
+(the original thesis's h estimates the cost to reach "any of the goals"): ``max(0, d(n, target) −
 goal_radius)``. Shifting by the constant radius changes no order among nodes outside the
 region and makes K1 = 0, K2 = 1 admissible and consistent.
 
@@ -79,9 +79,9 @@ _NONE_RANK = int(np.iinfo(np.int64).max)
 class SearchConfig:
     """Parameters of one search, validated on construction.
 
-    step: micro-step amplitude in reference units (1..99, seed: 7).
-    k1, k2: heuristic weights (≥ 0; seed range 1..100).
-    triad: "variable" (seed's choice) or "fixed".
+    step: micro-step amplitude in reference units (1..99; the original thesis: 7).
+    k1, k2: heuristic weights (≥ 0; the original thesis's range 1..100).
+    triad: "variable" (the original thesis's choice) or "fixed".
     repeat_tolerance: Chebyshev distance (units) within which a successor is a repeat;
         None means step − 1. Must be below step, or successors would repeat their parent.
     goal_radius: the search ends below this Chebyshev distance to the target; None means
@@ -417,7 +417,7 @@ class Tree:
         """Apply the six rules to ``node`` (already CLOSED) and set the pointers.
 
         A successor meets the rule's precondition when it is inside the joint range and its
-        state is free (the seed's precondition); those are the generated nodes. The motion
+        state is free (the original thesis's precondition); those are the generated nodes. The motion
         to a successor is checked only when it could become a new node: a successor within
         the tolerance of a stored node is that node (its own arcs were checked), and a
         redirect checks the motion to the stored node itself.

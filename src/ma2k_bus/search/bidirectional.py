@@ -1,4 +1,4 @@
-"""The seed's parallel bidirectional search (thesis §7–§8) as a pure core.
+"""The original thesis's parallel bidirectional search as a pure core.
 
 Two identical production systems grow trees towards each other: X from the start towards
 the goal, Y from the goal towards the start. Each is a :class:`Searcher` — the sequential
@@ -7,14 +7,14 @@ the same for both roles; only the root and the target differ.
 
 **What each node knows of the other tree.** Its nearest opposite node (Chebyshev
 distance, and that node's g), found in an :class:`OppositeIndex`; the opposite root is
-known from the start (it is this tree's target, with g = 0). The heuristic is the seed's
+known from the start (it is this tree's target, with g = 0). The heuristic is the original thesis's
 ``h = K1·|α| + K2·d(n, goal region) + K3·dist(n, nearest opposite) + K4·depth(nearest
-opposite)``, the depth being g / step: the seed's code (its figure 8.3, ``coste_otro``,
+opposite)``, the depth being g / step: the original thesis's code (``coste_otro``,
 "the depth of the opposite node") weighs the opposite node's depth in arcs, not its g in
 units, so K4 = 100 weighs one arc of the other tree like one unit of distance weighted
 by K2 = 100.
 
-**The cycle** (seed §8.3), run by a driver in *rounds* of ``k5`` expansions:
+**The cycle** (the original thesis's), run by a driver in *rounds* of ``k5`` expansions:
 
 1. take in the opposite side's node batch (:meth:`Searcher.receive`): the new opposite
    nodes enter the index, every OPEN node's nearest opposite node is brought up to date
@@ -26,7 +26,7 @@ by K2 = 100.
    batch if none, because a lockstep receiver waits for it.
 
 A driver decides when batches move. :func:`run_lockstep` is the in-process reference of
-the seed's synchronous mode: in round r each side first takes the other's batch of round
+the original thesis's synchronous mode: in round r each side first takes the other's batch of round
 r − 1, so neither waits for a batch that has not been sent, and the result does not
 depend on timing. The distributed searchers run the same schedule over the bus.
 
@@ -61,9 +61,9 @@ class BiConfig:
     """Parameters of a bidirectional search: the sequential ones plus K3, K4, K5.
 
     k3: weight of the distance to the nearest opposite node (≥ 0).
-    k4: weight of the nearest opposite node's depth, g / step (≥ 0; the seed's code weights
+    k4: weight of the nearest opposite node's depth, g / step (≥ 0; the original thesis's code weights
         the opposite node's *depth*, ``coste_otro``, not its g in units).
-    k5: expansions between two exchanges (1..100; seed: 2..5, best 4).
+    k5: expansions between two exchanges (1..100; the original thesis: 2..5, best 4).
     meet_tolerance: Chebyshev distance (units) at which a node meets an opposite one;
         None means the repeat tolerance (step − 1).
     """
@@ -409,7 +409,7 @@ def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray
 
 def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, clearance: Clearance,
                  motion_free: MotionFree, should_stop: StopCondition | None = None) -> BiResult:
-    """Both searchers in one process on the seed's synchronous schedule (see module doc).
+    """Both searchers in one process on the original thesis's synchronous schedule (see module doc).
 
     The reference for the distributed lockstep mode: same requests, same bytes.
     ``should_stop`` is polled after every round (e.g. :func:`~ma2k_bus.search.astar.deadline`)

@@ -25,7 +25,7 @@ class Status(enum.Enum):
 
 
 def branching_factor(nodes: int, length: int) -> float | None:
-    """The effective branching factor B solving B + B² + … + B^L = T (seed §6.4.3).
+    """The effective branching factor B solving B + B² + … + B^L = T (the original thesis's measure).
 
     None when it is undefined (L = 0 or T = 0). Solved by bisection to 1e-12.
     """
@@ -58,7 +58,7 @@ def branching_factor(nodes: int, length: int) -> float | None:
 
 @dataclass(frozen=True, kw_only=True)
 class SearchStats:
-    """Counters of one search. ``nodes_generated`` is the seed's T: successors that met the
+    """Counters of one search. ``nodes_generated`` is the original thesis's T: successors that met the
     rules' precondition (in range, collision-free state and motion), repeats included."""
 
     nodes_generated: int
@@ -109,7 +109,7 @@ class SearchResult:
 
 def parallelisation_factors(nodes_x: int, nodes_y: int, length_x: int,
                             length_y: int) -> tuple[float | None, float | None]:
-    """The two parallelisation factors of a bidirectional run (after thesis §8.5, whose
+    """The two parallelisation factors of a bidirectional run (after the original thesis, whose
     formulas were lost; the definitions are this project's, docs/DISTRIBUTED.md).
 
     - computational: ``(nodes_x + nodes_y) / (2 · max(nodes_x, nodes_y))`` — the two

@@ -19,8 +19,8 @@ from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
 from ma2k_bus.world.geometry import World, hollow_box
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
-#: The seed's sequential counts (nodes generated, best heuristic C; thesis §6.4.3, §9.4).
-SEED_SEQUENTIAL_C = {"one-wall": 540, "two-obstacles": 2160, "three-obstacles": 4717}
+#: The original thesis's sequential counts (nodes generated, best heuristic C).
+THESIS_SEQUENTIAL_C = {"one-wall": 540, "two-obstacles": 2160, "three-obstacles": 4717}
 
 
 def _row(scenario: str, label: str, result: Any, **extra: Any) -> dict[str, Any]:
@@ -33,7 +33,7 @@ def _row(scenario: str, label: str, result: Any, **extra: Any) -> dict[str, Any]
             "penetration": s.penetration, "branching_factor": s.branching_factor,
             "cost": s.cost, "wall_time_s": s.wall_time_s, "nodes_per_second": s.nodes_per_second,
             "nodes_stored": s.nodes_stored,
-            "seed_nodes": SEED_SEQUENTIAL_C.get(scenario) if label == "C" and not extra else None,
+            "thesis_nodes": THESIS_SEQUENTIAL_C.get(scenario) if label == "C" and not extra else None,
             **extra}
 
 
@@ -108,17 +108,17 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
 def format_sequential(rows: list[dict[str, Any]]) -> str:
     """The rows as a fixed-width table."""
     head = (f"{'scenario':16} {'h':1} {'tol':>3} {'status':10} {'T':>8} {'exp':>7} {'L':>4} "
-            f"{'steps':>5} {'P':>7} {'B':>7} {'cost':>6} {'time ms':>8} {'nodes/s':>8} {'seed T':>6}")
+            f"{'steps':>5} {'P':>7} {'B':>7} {'cost':>6} {'time ms':>8} {'nodes/s':>8} {'thesis T':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         p = f"{r['penetration']:.4f}" if r["penetration"] is not None else "-"
         b = f"{r['branching_factor']:.4f}" if r["branching_factor"] is not None else "-"
         nps = f"{r['nodes_per_second']:.0f}" if r["nodes_per_second"] else "-"
-        seed = str(r["seed_nodes"]) if r["seed_nodes"] else "-"
+        thesis = str(r["thesis_nodes"]) if r["thesis_nodes"] else "-"
         lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['repeat_tolerance']:>3} "
                      f"{r['status']:10} {r['nodes_generated']:>8} {r['nodes_expanded']:>7} "
                      f"{r['path_length']:>4} {r['micro_steps']:>5} {p:>7} {b:>7} {r['cost']:>6.0f} "
-                     f"{r['wall_time_s'] * 1000:>8.1f} {nps:>8} {seed:>6}")
+                     f"{r['wall_time_s'] * 1000:>8.1f} {nps:>8} {thesis:>8}")
     return "\n".join(lines)
 
 
@@ -153,19 +153,19 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            "Heuristics A (K1 = 1, K2 = 1), B (1, 1.668), C (1, 100); step 7; repeat tolerance 6. "
            "T = nodes generated, L = path length (arcs), P = L/T, B = effective branching factor; "
            "time = the whole plan (kinematics, search, micro-steps), fastest of the runs. "
-           "The seed's column is its sequential count with heuristic C; its geometry was lost "
+           "The original thesis's column is its sequential count with heuristic C; its geometry was lost "
            "(docs/ARM.md, docs/SCENARIOS.md), so it is a reference, not a bar.", "",
-           "| scenario | h | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | seed T |",
+           "| scenario | h | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | thesis T |",
            "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
-    def fmt(v: Any, spec: str) -> str:
-        return "–" if v is None else format(v, spec)
+    def fmt(v: Any, form: str) -> str:
+        return "–" if v is None else format(v, form)
     for r in main:
         out.append(f"| {r['scenario']} | {r['heuristic']} | {r['status']} | {r['nodes_generated']} | "
                    f"{r['nodes_expanded']} | {r['path_length']} | {r['micro_steps']} | "
                    f"{fmt(r['penetration'], '.4f')} | {fmt(r['branching_factor'], '.4f')} | "
                    f"{r['cost']:.0f} | {r['wall_time_s'] * 1000:.1f} | {fmt(r['nodes_per_second'], '.0f')} | "
-                   f"{fmt(r['seed_nodes'], 'd')} |")
+                   f"{fmt(r['thesis_nodes'], 'd')} |")
     out += ["", "## Repeat tolerance (one-wall, heuristic C)", "",
             "A successor within this Chebyshev distance (units) of a stored node is a repeat of it. "
             "With exact equality (0) the variable triad's nodes almost never coincide and the search "
@@ -177,19 +177,19 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                    f"{r['wall_time_s'] * 1000:.1f} |")
     if distributed_rows:
         out += ["", "## Bidirectional search: in one process and as two processes over Zenoh", "",
-                "The seed's parallel heuristics A (K3 = 1, K4 = 12.92), B (1, 100), C (100, 1), with "
+                "The original thesis's parallel heuristics A (K3 = 1, K4 = 12.92), B (1, 100), C (100, 1), with "
                 "K1 = 1, K2 = 100, K5 = 4. Speedup = sequential T with heuristic C on the same "
-                "scenario / max(nodes_x, nodes_y); the seed's column is its larger side's nodes. "
+                "scenario / max(nodes_x, nodes_y); the original thesis's column is its larger side's nodes. "
                 "F_c, F_l: the computational and longitudinal parallelisation factors "
                 "(docs/DISTRIBUTED.md). Time: request to micro-steps, searchers already running "
                 "(warm); the sequential plan's time beside it. Lockstep runs give the same nodes "
                 "in one process and over the bus; free-running ones vary from run to run.", "",
-                "| scenario | h | mode | placement | status | nodes_x | nodes_y | speedup | seed | L | F_c | F_l | batches | time (ms) | sequential (ms) |",
+                "| scenario | h | mode | placement | status | nodes_x | nodes_y | speedup | thesis | L | F_c | F_l | batches | time (ms) | sequential (ms) |",
                 "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in distributed_rows:
             out.append(f"| {r['scenario']} | {r['heuristic']} | {r['mode']} | {r['placement']} | "
                        f"{r['status']} | {fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | "
-                       f"{fmt(r['speedup'], '.2f')} | {fmt(r['seed_nodes'], 'd')} | {r['path_length']} | "
+                       f"{fmt(r['speedup'], '.2f')} | {fmt(r['thesis_nodes'], 'd')} | {r['path_length']} | "
                        f"{fmt(r['parallelisation_computational'], '.2f')} | "
                        f"{fmt(r['parallelisation_longitudinal'], '.2f')} | {fmt(r['messages'], 'd')} | "
                        f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} |")
@@ -230,8 +230,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
     return "\n".join(out)
 
 
-#: The seed's parallel results (thesis §9.4): nodes of the larger side, heuristics A/B/C.
-SEED_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
+#: The original thesis's parallel results: nodes of the larger side, heuristics A/B/C.
+THESIS_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
                  "two-obstacles": {"A": 1908, "B": 809, "C": 2677},
                  "three-obstacles": {"A": 2483, "B": 1643, "C": 3489}}
 
@@ -239,7 +239,7 @@ SEED_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
 def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...] = ("A", "B", "C"),
                 modes: tuple[str, ...] = ("lockstep", "free"), processes: bool = True,
                 repeats: int = 1) -> list[dict[str, Any]]:
-    """The seed's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100,
+    """The original thesis's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100,
     K5 = 4) in-process (lockstep) and as two searcher processes over Zenoh on loopback
     (lockstep and free-running; the searchers are started once and stay warm). Speedup is
     against the sequential search with heuristic C on the same scenario."""
@@ -270,7 +270,7 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
                         "parallelisation_longitudinal": e.get("parallelisation_longitudinal"),
                         "messages": e.get("messages"), "bytes": e.get("bytes"),
                         "wall_time_s": wall, "sequential_nodes": seq.stats.nodes_generated,
-                        "sequential_ms": seq_ms, "seed_nodes": SEED_PARALLEL.get(name, {}).get(label)}
+                        "sequential_ms": seq_ms, "thesis_nodes": THESIS_PARALLEL.get(name, {}).get(label)}
             for label in heuristics:
                 k3, k4 = BI_HEURISTICS[label]
                 opts = PlanOptions(k1=1.0, k2=100.0)
@@ -355,13 +355,13 @@ def format_bus(rows: list[dict[str, Any]]) -> str:
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:
     head = (f"{'scenario':16} {'h':1} {'mode':8} {'placement':22} {'status':8} {'nodes_x':>7} {'nodes_y':>7} "
-            f"{'speedup':>7} {'seed':>5} {'L':>4} {'F_c':>5} {'F_l':>5} {'msgs':>5} {'ms':>7} {'seq ms':>7}")
+            f"{'speedup':>7} {'thesis':>6} {'L':>4} {'F_c':>5} {'F_l':>5} {'msgs':>5} {'ms':>7} {'seq ms':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        f = lambda v, form: "-" if v is None else format(v, form)  # noqa: E731
         lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['mode']:8} {r['placement']:22} {r['status'][:8]:8} "
                      f"{f(r['nodes_x'], 'd'):>7} {f(r['nodes_y'], 'd'):>7} {f(r['speedup'], '.2f'):>7} "
-                     f"{f(r['seed_nodes'], 'd'):>5} {r['path_length']:>4} "
+                     f"{f(r['thesis_nodes'], 'd'):>6} {r['path_length']:>4} "
                      f"{f(r['parallelisation_computational'], '.2f'):>5} "
                      f"{f(r['parallelisation_longitudinal'], '.2f'):>5} {f(r['messages'], 'd'):>5} "
                      f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f}")
@@ -412,9 +412,9 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
 
     OMPL gets our wrist-centre state check (the clearance's sign) and checks motions by
     sampling at 0.5 reference units; its simplified path is then checked again with our
-    exact motion check (``valid`` in the rows). Path cost is in micro-steps at the
+    exact motion check (``valid`` in the rows). A route's length is in micro-steps at the
     scenario's amplitude, for every planner the same way: each segment of the C-space route
-    (OMPL's simplified path; our route, shortcut unless the row says otherwise) costs
+    (OMPL's simplified path; our route, shortcut unless the row says otherwise) takes
     ``ceil(Chebyshev / step)``. (The wrist's own change sets a floor on a plan's micro-steps
     that no route changes; it is left out so that the routes are compared.)
     OMPL runs ``seeds`` times from one fixed seed (its generator is seeded once, so the
@@ -472,7 +472,7 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
             valid += int(task.motions.free(pts[:-1], pts[1:]).all())
         rows.append({"scenario": name, "planner": "OMPL RRTConnect + simplify", "runs": seeds,
                      "success_rate": solved / seeds, "median_time_ms": statistics.median(times) * 1000 if times else None,
-                     "median_cost_micro_steps": statistics.median(costs) if costs else None,
+                     "median_route_micro_steps": statistics.median(costs) if costs else None,
                      "valid_exact": valid / seeds})
         ours = [("ours, sequential (K1 = 1, K2 = 100)",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
@@ -487,14 +487,14 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
             rows.append({"scenario": name, "planner": label, "runs": repeats,
                          "success_rate": float(r.solved),
                          "median_time_ms": statistics.median(x.stats.wall_time_s for x in results) * 1000,
-                         "median_cost_micro_steps": path_cost(r.route, step) if r.solved else None,
+                         "median_route_micro_steps": path_cost(r.route, step) if r.solved else None,
                          "valid_exact": float(r.solved)})
     return rows
 
 
 def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'scenario':16} {'planner':40} {'success':>7} {'valid':>5} {'median ms':>10} {'cost':>6} "
-            f"{'time/OMPL':>9} {'cost/OMPL':>9}")
+    head = (f"{'scenario':16} {'planner':40} {'success':>7} {'valid':>5} {'median ms':>10} {'steps':>6} "
+            f"{'time/OMPL':>9} {'steps/OMPL':>10}")
     lines = [head, "-" * len(head)]
     base: dict[str, dict[str, Any]] = {}
     for r in rows:
@@ -503,10 +503,10 @@ def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         b = base.get(r["scenario"], {})
         tr = (r["median_time_ms"] / b["median_time_ms"]) if r["median_time_ms"] and b.get("median_time_ms") else None
-        cr = (r["median_cost_micro_steps"] / b["median_cost_micro_steps"]) \
-            if r["median_cost_micro_steps"] and b.get("median_cost_micro_steps") else None
-        f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        cr = (r["median_route_micro_steps"] / b["median_route_micro_steps"]) \
+            if r["median_route_micro_steps"] and b.get("median_route_micro_steps") else None
+        f = lambda v, form: "-" if v is None else format(v, form)  # noqa: E731
         lines.append(f"{r['scenario']:16} {r['planner']:40} {r['success_rate']:>7.2f} "
-                     f"{r['valid_exact']:>5.2f} {f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
-                     f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>9}")
+                     f"{r['valid_exact']:>5.2f} {f(r['median_time_ms'], '.1f'):>10} {f(r['median_route_micro_steps'], '.0f'):>6} "
+                     f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>10}")
     return "\n".join(lines)

@@ -1,17 +1,17 @@
-"""``ma2k sweep``: the seed's parameter studies (thesis §6.4, §9), in lockstep (reproducible).
+"""``ma2k sweep``: the original thesis's parameter studies, in lockstep (reproducible).
 
 Each study writes a CSV (one row per run) and a PNG figure into the output folder:
 
 - ``sequential_k1_k2``: sequential nodes generated and effective branching factor over a
-  K1 × K2 grid (seed figs 6.4, 6.5);
+  K1 × K2 grid (the original thesis's figures 6.4, 6.5);
 - ``parallel_k1_k5``: the larger side's nodes over K1 × K5, bidirectional lockstep with the
-  seed's heuristic B (fig 9.1);
+  original thesis's heuristic B (its figure 9.1);
 - ``parallel_k3_k4``: both parallelisation factors, path length and nodes over K3 × K4
   (figs 9.2–9.5);
 - ``trees``: the sequential exploration tree after 10, 60, 90 and 1000 expansions with
   heuristics A, B and C, in C-space and as wrist centres in the workspace (figs 6.7–6.10);
 - ``heuristics``: per workspace, the sequential C run and the bidirectional A/B/C runs
-  with their speedups (the tables of §9.4);
+  with their speedups (the original thesis's parallel tables);
 - ``limits``: per workspace, what bounds a lockstep speedup there: the sequential
   search's nodes from start to goal and from goal to start, and the best lockstep
   speedup over a K3 × K4 grid that includes 0 (no figure).
@@ -120,7 +120,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     _write_csv(written["sequential_k1_k2.csv"], rows)
     written["sequential_k1_k2.png"] = folder / "sequential_k1_k2.png"
     _heatmaps(written["sequential_k1_k2.png"], rows, "k2", "k1", ("nodes", "branching_factor"),
-              f"{scenario}: sequential search (seed figs 6.4, 6.5)")
+              f"{scenario}: sequential search over K1 and K2")
 
     rows = []
     runs5 = [(k1, k5) for k1 in grid.k1 for k5 in grid.k5]
@@ -135,7 +135,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     _write_csv(written["parallel_k1_k5.csv"], rows)
     written["parallel_k1_k5.png"] = folder / "parallel_k1_k5.png"
     _heatmaps(written["parallel_k1_k5.png"], rows, "k5", "k1", ("nodes_max",),
-              f"{scenario}: bidirectional, larger side's nodes (seed fig 9.1)")
+              f"{scenario}: bidirectional, larger side's nodes over K1 and K5")
 
     rows = []
     runs34 = [(k3, k4) for k3 in grid.k3 for k4 in grid.k4]
@@ -154,7 +154,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     written["parallel_k3_k4.png"] = folder / "parallel_k3_k4.png"
     _heatmaps(written["parallel_k3_k4.png"], rows, "k4", "k3",
               ("parallelisation_computational", "parallelisation_longitudinal", "path_length", "nodes_max"),
-              f"{scenario}: bidirectional over K3 and K4 (seed figs 9.2–9.5)")
+              f"{scenario}: bidirectional over K3 and K4")
     written.update(_trees(folder, sc, arm, tick))
     written.update(_heuristic_tables(folder, arm, tick, grid.max_nodes))
     written.update(_limits(folder, arm, tick, grid))
@@ -206,7 +206,7 @@ def _trees(folder: Path, sc: Any, arm: Any, tick: Callable[[int, int, str], None
                        xlabel=names[0], ylabel=names[1])
             done += 1
             tick(done, len(HEURISTICS) * len(EXPANSIONS), "trees")
-    fig.suptitle(f"{sc.name}: exploration trees (seed figs 6.7–6.10); colour = relative depth")
+    fig.suptitle(f"{sc.name}: exploration trees of the sequential search; colour = relative depth")
     fig.tight_layout(rect=(0, 0, 1, 0.98))
     out = {"trees.csv": folder / "trees.csv", "trees.png": folder / "trees.png"}
     fig.savefig(out["trees.png"], dpi=80)
@@ -217,7 +217,7 @@ def _trees(folder: Path, sc: Any, arm: Any, tick: Callable[[int, int, str], None
 
 def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], None],
                       max_nodes: int) -> dict[str, Path]:
-    from ma2k_bus.studies.bench import SEED_PARALLEL, SEED_SEQUENTIAL_C
+    from ma2k_bus.studies.bench import THESIS_PARALLEL, THESIS_SEQUENTIAL_C
     from ma2k_bus.planner import BI_HEURISTICS
     from ma2k_bus.world.scenario import SHIPPED
     rows: list[dict[str, Any]] = []
@@ -228,7 +228,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
         seq = plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))
         rows.append({"workspace": name, "run": "sequential C", "nodes": seq.stats.nodes_generated,
                      "speedup": 1.0, "path_length": seq.stats.path_length,
-                     "seed_nodes": SEED_SEQUENTIAL_C[name]})
+                     "thesis_nodes": THESIS_SEQUENTIAL_C[name]})
         done += 1
         tick(done, total, "A/B/C tables")
         for label, (k3, k4) in BI_HEURISTICS.items():
@@ -237,7 +237,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
             biggest = max(r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0))
             rows.append({"workspace": name, "run": f"bidirectional {label}", "nodes": biggest,
                          "speedup": speedup(seq.stats.nodes_generated, r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0)),
-                         "path_length": r.stats.path_length, "seed_nodes": SEED_PARALLEL[name][label]})
+                         "path_length": r.stats.path_length, "thesis_nodes": THESIS_PARALLEL[name][label]})
             done += 1
             tick(done, total, "A/B/C tables")
     path = folder / "heuristics.csv"

@@ -1,7 +1,7 @@
 """Obstacles: axis-aligned boxes, each side possibly unbounded, and the floor clearance.
 
-Boxes are closed: a point on a face is inside. Bounds may be ``±inf`` (the seed's wall is
-infinite along Y). All lengths in millimetres, in the arm's base frame (Z up).
+Boxes are closed: a point on a face is inside. Bounds may be ``±inf`` (the reference task's
+wall is infinite along Y). All lengths in millimetres, in the arm's base frame (Z up).
 """
 
 from __future__ import annotations
