@@ -99,6 +99,8 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
     g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     g.add_argument("--config", help="a Zenoh json5 configuration file")
     g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
+    g.add_argument("--secure", metavar="DIR",
+                   help="join with this role's credentials in DIR (ma2k certs), over TLS endpoints only")
 
 
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
@@ -111,6 +113,11 @@ def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_conn
         keys.robot_token(args.robot_id, args.prefix)
     if args.command == "searcher" and args.id:
         keys.searcher_token(args.id, args.prefix)
+    if args.secure:
+        from ma2k_bus.bus import secure
+        return secure.bus_options(args.secure, secure.COMMAND_ROLES[args.command], prefix=args.prefix,
+                                  connect=args.connect or (), listen=args.listen or (), config_file=args.config,
+                                  connect_timeout_s=connect_timeout_s)
     connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
     return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode,
                       connect_timeout_s=connect_timeout_s)
@@ -147,6 +154,14 @@ def parser() -> argparse.ArgumentParser:
     rec.add_argument("--session", help="record only this plan session")
     rec.add_argument("--duration", type=float, help="stop after this many seconds (default: on a signal)")
     _add_bus(rec)
+    ct = sub.add_parser("certs", help="make the secure profile's credentials: a CA, a key and certificate per role")
+    ct.add_argument("--out", required=True, help="folder to write them in (created)")
+    ct.add_argument("--host", action="append",
+                    help="a host name or IP address the router's certificate is valid for (repeatable; "
+                         "default: 127.0.0.1 and localhost)")
+    ct.add_argument("--days", type=int, default=365, help="validity of every certificate, days (1..3650)")
+    ct.add_argument("--force", action="store_true", help="replace the credentials already in --out")
+    ct.add_argument("--prefix", default="ma2k", help="key prefix of the access control in the written configurations")
     rep = sub.add_parser("replay", help="publish a recording's samples again")
     rep.add_argument("file")
     pace = rep.add_mutually_exclusive_group()
@@ -181,7 +196,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
-        spawned = Spawned(args.prefix, robot=args.robot_id)
+        spawned = Spawned(args.prefix, robot=args.robot_id, secure=args.secure)
         args.connect, args.spawn = [spawned.endpoint], False
     try:
         return _plan_and_report(args, arm, scenario, options)
@@ -195,6 +210,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
+                                  secure=args.secure,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
                                   timeout_s=args.timeout or 60.0)
         result = plan_distributed(scenario, options=options, distributed=dist)
@@ -377,10 +393,13 @@ def cmd_searcher(args: argparse.Namespace) -> int:
 
 def cmd_router(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import DEFAULT_ENDPOINT, open_session
-    if not args.listen and not args.config:
+    if not args.listen and not args.config and not args.secure:
         args.listen = [DEFAULT_ENDPOINT]
-    bus = open_session(_bus_options(args, mode="router", default_connect=False))
-    print(f"ma2k router listening on {', '.join(args.listen or ['(from the config)'])}", flush=True)
+    options = _bus_options(args, mode="router", default_connect=False)
+    bus = open_session(options)
+    where = ", ".join(options.listen or ["(from the config)"])
+    print(f"ma2k router listening on {where}" + (f" (secure profile, {args.secure})" if args.secure else ""),
+          flush=True)
     try:
         _until_signalled()
     finally:
@@ -439,6 +458,19 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    from ma2k_bus.bus import credentials, secure
+    from ma2k_bus.proto import keys
+    keys.everything(args.prefix)
+    hosts = args.host or list(credentials.DEFAULT_HOSTS)
+    written = secure.write_profile(args.out, hosts=hosts, days=args.days, force=args.force, prefix=args.prefix)
+    print(f"ma2k certs: wrote {len(written)} files in {args.out}: ca.pem, a key (owner-only) and a certificate "
+          f"for each of {', '.join(credentials.ROLES)}, and each role's Zenoh configuration\n"
+          f"  valid for {args.days} days; the router's certificate for {', '.join(hosts)}\n"
+          f"  copy to each host ca.pem and its role's .pem and .key; start each process with --secure DIR")
+    return 0
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
     from ma2k_bus.bus.record import check, replay
@@ -483,6 +515,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_robotd(args)
         if args.command == "replay":
             return cmd_replay(args)
+        if args.command == "certs":
+            return cmd_certs(args)
         for name in SHIPPED:
             print(f"{name:18} {load_scenario(name).description}")
         return 0

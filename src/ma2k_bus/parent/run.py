@@ -20,6 +20,7 @@ import numpy as np
 import zenoh
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
+from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.planner import PlanOptions, PlanResult, Task, bidirectional_extra, finish, prepare
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
@@ -43,6 +44,8 @@ class DistributedOptions:
     mode: "lockstep" (repeatable) or "free" (poll, never wait).
     find_timeout_s: how long to wait for two idle searchers on the bus.
     spawn: start an embedded router and two searcher subprocesses.
+    secure: with ``spawn``, run that bus in the secure profile with the credentials in this
+        folder (``ma2k certs``); without, ``bus`` says how to join.
     """
 
     k3: float = 1.0
@@ -54,6 +57,7 @@ class DistributedOptions:
     spawn: bool = False
     prefix: str = keys.DEFAULT_PREFIX
     timeout_s: float = 60.0
+    secure: str | None = None
 
 
 def _requests(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, str]) -> dict[str, PlanRequest]:
@@ -125,16 +129,29 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
 
 class Spawned:
     """An embedded router, two searcher subprocesses and, with ``robot``, a robot daemon
-    subprocess for that robot id; all stopped on close."""
+    subprocess for that robot id; all stopped on close. With ``secure`` (a folder of
+    credentials) the bus is the secure profile's: TLS, a certificate per role, the
+    router's access control."""
 
-    def __init__(self, prefix: str, *, robot: str | None = None) -> None:
+    def __init__(self, prefix: str, *, robot: str | None = None, secure: str | None = None) -> None:
+        self.prefix, self.secure = prefix, secure
         self.endpoint = free_tcp_endpoint()
-        self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
+        if secure:
+            self.endpoint = "tls/" + self.endpoint.partition("/")[2]
+            router = secure_profile.bus_options(secure, "router", prefix=prefix, listen=(self.endpoint,))
+            secure_profile.role_files(secure, "searcher")  # the children's, judged before they start
+            if robot is not None:
+                secure_profile.role_files(secure, "robotd")
+        else:
+            router = BusOptions(mode="router", listen=(self.endpoint,))
+        self.router = open_session(router)
         self.procs = []
         base = [sys.executable, "-m", "ma2k_bus.cli"]
         # each child's stdin is a pipe this process never writes to: when this process ends,
         # however it ends, the pipe closes and the child stops (--exit-with-parent)
         common = ["--connect", self.endpoint, "--prefix", prefix, "--exit-with-parent"]
+        if secure:
+            common += ["--secure", secure]
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + common,
@@ -142,6 +159,13 @@ class Spawned:
         if robot is not None:
             self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + common,
                                                stdin=subprocess.PIPE, stderr=subprocess.DEVNULL))
+
+    def client_options(self, connect_timeout_s: float | None = None) -> BusOptions:
+        """How a client of this process's role joins the spawned bus (as the parent)."""
+        if self.secure:
+            return secure_profile.bus_options(self.secure, "parent", prefix=self.prefix, connect=(self.endpoint,),
+                                              connect_timeout_s=connect_timeout_s)
+        return BusOptions(connect=(self.endpoint,), connect_timeout_s=connect_timeout_s)
 
     def close(self) -> None:
         for p in self.procs:
@@ -166,8 +190,8 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
     task = prepare(scenario, options=options)
     if isinstance(task, PlanResult):
         return task
-    spawned = Spawned(opts.prefix) if opts.spawn else None
-    bus_opts = BusOptions(connect=(spawned.endpoint,)) if spawned else opts.bus
+    spawned = Spawned(opts.prefix, secure=opts.secure) if opts.spawn else None
+    bus_opts = spawned.client_options() if spawned else opts.bus
     try:
         bus = open_session(bus_opts)
         try:

@@ -10,6 +10,7 @@ on one bus never see each other's messages::
     <prefix>/robot/<id>                     liveliness token of the daemon owning that robot
     <prefix>/robot/<id>/command             queryable: a RobotCommand, answered RobotStatus or Error
     <prefix>/robot/<id>/status              the daemon's RobotStatus stream
+    <prefix>/robot/<id>/commander/<name>    liveliness of a client commanding that robot
     <prefix>/session/<session>/batch/<role> node batches (tag 1) from that role
     <prefix>/session/<session>/term/<role>  termination (tag 2) from that role
     <prefix>/session/<session>/half/<role>  half path (tag 0) from that role to the parent
@@ -17,6 +18,10 @@ on one bus never see each other's messages::
     <prefix>/session/<session>/ready/<role> liveliness: that role subscribed and waiting
     <prefix>/session/<session>/result       the PlanResult, from the parent
     <prefix>/session/<session>/parent       liveliness of the parent running the plan
+
+Passing :data:`ANY` for an id or a role gives the key expression that matches every
+one (what the secure profile's access control is written in); no other value may hold a
+wildcard, so a key built from a command-line or wire value names exactly one thing.
 """
 
 from __future__ import annotations
@@ -28,7 +33,18 @@ from ma2k_bus.proto.messages import _ID, ROLES, ProtocolError, _check_id
 DEFAULT_PREFIX: Final = "ma2k"
 
 
+class _Any(str):
+    """The type of :data:`ANY`: told apart by identity, never by its text."""
+
+
+#: Stands for every id (or role) in a key: ``keys.batch(keys.ANY, keys.ANY)`` is
+#: ``ma2k/session/*/batch/*``.
+ANY: Final = _Any("*")
+
+
 def _chunk(name: str, value: str) -> str:
+    if value is ANY:
+        return value
     _check_id(name, value)
     return value
 
@@ -42,7 +58,7 @@ def _prefix(prefix: str) -> str:
 
 
 def _role(role: str) -> str:
-    if role not in ROLES:
+    if role is not ANY and role not in ROLES:
         raise ProtocolError(f"role must be X or Y, not {role!r}", field="role")
     return role
 
@@ -75,6 +91,17 @@ def robot_command(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
 
 def robot_status(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
     return f"{robot_token(robot, prefix)}/status"
+
+
+def robot_commander(robot: str, name: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Liveliness token of a client commanding ``robot``: the daemon holds the arm when
+    the token of a running command's commander goes."""
+    return f"{robot_token(robot, prefix)}/commander/{_chunk('commander', name)}"
+
+
+def robot_commanders(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Matches every commander token of ``robot`` (what its daemon watches)."""
+    return robot_commander(robot, ANY, prefix)
 
 
 def session_root(session: str, prefix: str = DEFAULT_PREFIX) -> str:

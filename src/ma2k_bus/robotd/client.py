@@ -57,7 +57,7 @@ def execute(bus: zenoh.Session, robot: str, micro_steps: np.ndarray, *, session:
 
 def _run(bus: zenoh.Session, robot: str, what: str, micro_steps: np.ndarray, session: str, prefix: str,
          interval_s: float, on_progress: Callable[[RobotStatus], None] | None) -> RobotStatus:
-    commander = f"{keys.robot_token(robot, prefix)}/commander/{uuid.uuid4().hex[:12]}"
+    commander = keys.robot_commander(robot, uuid.uuid4().hex[:12], prefix)
     token = bus.liveliness().declare_token(commander)
     statuses = Inbox(bus, keys.robot_status(robot, prefix),
                      accept=lambda m: None if isinstance(m, RobotStatus) else "not a status")

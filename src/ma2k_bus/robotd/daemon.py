@@ -94,7 +94,7 @@ class RobotDaemon:
         self.dropped = 0
         self.robot.init()
         self._status_pub = publisher(bus, keys.robot_status(robot_id, prefix))
-        self._presence = Presence(bus, f"{prefix}/**")
+        self._presence = Presence(bus, keys.robot_commanders(robot_id, prefix))
         self._worker = threading.Thread(target=self._work, name=f"robotd-{robot_id}", daemon=True)
         self._worker.start()
         self._ticker = threading.Thread(target=self._stream, name="robotd-status", daemon=True)
