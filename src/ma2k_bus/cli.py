@@ -325,7 +325,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
-                               config_file=args.config, prefix=args.prefix), args.json, bench.format_bus)
+                               config_file=args.config, prefix=args.prefix, secure=args.secure),
+                     args.json, bench.format_bus)
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -473,9 +474,17 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
-    from ma2k_bus.bus.record import check, replay
+    from ma2k_bus.bus.record import check, replay, replayed_keys
     check(args.file)  # a broken recording is reported before the bus is joined
-    bus = open_session(_bus_options(args, connect_timeout_s=10.0))
+    if args.secure:  # each key published by the role that owns it, with its credentials
+        from ma2k_bus.bus import secure
+        from ma2k_bus.proto import keys
+        keys.everything(args.prefix)  # the prefix and the endpoints, judged first
+        secure.check_endpoints(args.connect or (), "--connect")
+        bus: Any = secure.RoleSessions(args.secure, replayed_keys(args.file, args.keys), prefix=args.prefix,
+                                       connect=args.connect or (), config_file=args.config, connect_timeout_s=10.0)
+    else:
+        bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -105,21 +105,43 @@ def _await_subscribers(pub: zenoh.Publisher, timeout_s: float) -> None:
         time.sleep(0.002)
 
 
-def replay(bus: zenoh.Session, path: str | Path, *, speed: float | None = 1.0,
+def replayed_keys(path: str | Path, key_filter: str | None = None) -> set[str]:
+    """The keys whose samples :func:`replay` would publish."""
+    check_filter(key_filter)
+    return {frame.key for frame in read(path) if _selected(frame.key, key_filter)}
+
+
+def check_filter(key_filter: str | None) -> None:
+    """:class:`ConfigError` unless ``key_filter`` is None or a key expression."""
+    if key_filter is not None:
+        try:
+            zenoh.KeyExpr(key_filter)
+        except Exception as exc:  # zenoh's own error type
+            raise ConfigError(f"--keys {key_filter!r} is not a key expression: {str(exc).split(' at /')[0]}") from None
+
+
+def _selected(key: str, key_filter: str | None) -> bool:
+    return key_filter is None or zenoh.KeyExpr(key_filter).intersects(zenoh.KeyExpr(key))
+
+
+def replay(bus: zenoh.Session | Callable[[str], zenoh.Session], path: str | Path, *, speed: float | None = 1.0,
            key_filter: str | None = None, match_timeout_s: float = 2.0) -> int:
     """Publish a recording's frames again on their keys; ``speed`` scales the original
     pacing (2 = twice as fast), None publishes as fast as possible. Each key's first
-    sample waits up to ``match_timeout_s`` for a subscriber. Returns the count."""
+    sample waits up to ``match_timeout_s`` for a subscriber. ``bus`` is the session to
+    publish on, or a function giving the session for a key (each key published by the
+    role that owns it, in the secure profile). Returns the count."""
     if speed is not None and not speed > 0:
         raise ConfigError(f"replay speed must be positive, not {speed}")
-    selector = zenoh.KeyExpr(key_filter) if key_filter else None
+    check_filter(key_filter)
+    session_for = bus if callable(bus) else lambda key: bus
     publishers: dict[str, zenoh.Publisher] = {}
     first: int | None = None
     start = time.monotonic()
     count = 0
     try:
         for frame in read(path):
-            if selector is not None and not selector.intersects(zenoh.KeyExpr(frame.key)):
+            if not _selected(frame.key, key_filter):
                 continue
             if speed is not None:
                 first = frame.time_ns if first is None else first
@@ -128,7 +150,7 @@ def replay(bus: zenoh.Session, path: str | Path, *, speed: float | None = 1.0,
                     time.sleep(wait)
             pub = publishers.get(frame.key)
             if pub is None:
-                pub = publishers[frame.key] = bus.declare_publisher(
+                pub = publishers[frame.key] = session_for(frame.key).declare_publisher(
                     frame.key, congestion_control=zenoh.CongestionControl.BLOCK,
                     reliability=zenoh.Reliability.RELIABLE)
                 _await_subscribers(pub, match_timeout_s)

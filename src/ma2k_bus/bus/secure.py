@@ -70,8 +70,9 @@ def grants(prefix: str = keys.DEFAULT_PREFIX) -> list[Grant]:
         Grant("parent", "ingress", ("query",), searcher_queries + robot_queries),
         Grant("parent", "egress", ("reply",), searcher_queries + robot_queries),
         Grant("parent", "ingress", ("put",), (keys.request(A, A, p), keys.result(A, p))),
-        # a publisher learns of the subscribers it serves (else it may send nothing)
-        Grant("parent", "egress", ("declare_subscriber",), (keys.request(A, A, p), keys.result(A, p))),
+        # a publisher learns of the subscribers it serves, else it sends them nothing; a
+        # recorder's subscription (all the keys) is among them
+        Grant("parent", "egress", ("declare_subscriber",), (keys.everything(p),)),
         Grant("parent", "ingress", ("declare_subscriber",), (keys.half(A, A, p), keys.robot_status(A, p))),
         Grant("parent", "egress", ("put",), (keys.half(A, A, p), keys.robot_status(A, p))),
         Grant("parent", "ingress", ("liveliness_token",), (keys.parent(A, p), keys.robot_commanders(A, p))),
@@ -82,7 +83,7 @@ def grants(prefix: str = keys.DEFAULT_PREFIX) -> list[Grant]:
         Grant("searcher", "ingress", ("declare_queryable", "reply"), searcher_queries),
         Grant("searcher", "egress", ("query",), searcher_queries),
         Grant("searcher", "ingress", ("put",), peer_stream + (keys.half(A, A, p),)),
-        Grant("searcher", "egress", ("declare_subscriber",), peer_stream + (keys.half(A, A, p),)),
+        Grant("searcher", "egress", ("declare_subscriber",), (keys.everything(p),)),
         Grant("searcher", "ingress", ("declare_subscriber",), peer_stream),
         Grant("searcher", "egress", ("put",), peer_stream),
         Grant("searcher", "ingress", ("liveliness_token",), (keys.searchers(p), keys.ready(A, A, p))),
@@ -93,7 +94,7 @@ def grants(prefix: str = keys.DEFAULT_PREFIX) -> list[Grant]:
         Grant("robotd", "ingress", ("declare_queryable", "reply"), robot_queries),
         Grant("robotd", "egress", ("query",), robot_queries),
         Grant("robotd", "ingress", ("put",), (keys.robot_status(A, p),)),
-        Grant("robotd", "egress", ("declare_subscriber",), (keys.robot_status(A, p),)),
+        Grant("robotd", "egress", ("declare_subscriber",), (keys.everything(p),)),
         Grant("robotd", "ingress", ("liveliness_token", "liveliness_query"), (keys.robot_token(A, p),)),
         Grant("robotd", "ingress", ("declare_liveliness_subscriber",), (keys.robot_commanders(A, p),)),
         Grant("robotd", "egress", ("liveliness_token",), (keys.robot_token(A, p), keys.robot_commanders(A, p))),
@@ -204,6 +205,18 @@ def bus_options(folder: str | Path, role: str, *, prefix: str = keys.DEFAULT_PRE
                       extra=settings(folder, role, prefix=prefix))
 
 
+def embedded_router(folder: str | Path | None, *, prefix: str = keys.DEFAULT_PREFIX) -> tuple[str, BusOptions]:
+    """A free loopback endpoint and the options of a router listening on it (one this
+    process runs for its children): the secure profile's with the credentials in
+    ``folder``, plain TCP without."""
+    from ma2k_bus.bus.session import free_tcp_endpoint
+    endpoint = free_tcp_endpoint()
+    if folder is None:
+        return endpoint, BusOptions(mode="router", listen=(endpoint,))
+    endpoint = "tls/" + endpoint.partition("/")[2]
+    return endpoint, bus_options(folder, "router", prefix=prefix, listen=(endpoint,))
+
+
 def _host_port(host: str, port: int) -> str:
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
@@ -262,6 +275,41 @@ def write_profile(folder: str | Path, *, hosts: Sequence[str], days: int, force:
         path.write_text(json5(folder, role, prefix=prefix, router_host=router_host))
         written.append(path)
     return written
+
+
+class RoleSessions:
+    """One bus session per role, each with that role's credentials: what ``ma2k replay
+    --secure`` publishes through, each key as the role allowed to publish it. Every
+    session is opened at once (and every key's role judged) so that a missing credential
+    is reported before anything is published; closed on :meth:`close`."""
+
+    def __init__(self, folder: str | Path, replayed: set[str], *, prefix: str = keys.DEFAULT_PREFIX,
+                 connect: Sequence[str] = (), config_file: str | None = None,
+                 connect_timeout_s: float | None = None) -> None:
+        from ma2k_bus.bus.session import open_session
+        self._role: dict[str, str] = {}
+        for key in sorted(replayed):
+            role = publisher_role(key, prefix)
+            if role is None:
+                raise ConfigError(f"no role of the secure profile may publish on {key}: leave it out with --keys")
+            self._role[key] = role
+        options = {role: bus_options(folder, role, prefix=prefix, connect=connect, config_file=config_file,
+                                     connect_timeout_s=connect_timeout_s) for role in sorted(set(self._role.values()))}
+        self._sessions: dict[str, Any] = {}
+        try:
+            for role, opts in options.items():
+                self._sessions[role] = open_session(opts)
+        except BaseException:
+            self.close()
+            raise
+
+    def __call__(self, key: str) -> Any:
+        return self._sessions[self._role[key]]
+
+    def close(self) -> None:
+        for session in self._sessions.values():
+            session.close()
+        self._sessions.clear()
 
 
 #: The shipped profile (deploy/secure/): the configurations ``ma2k certs`` writes for

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
+from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session
 from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.planner import PlanOptions, PlanResult, Task, bidirectional_extra, finish, prepare
@@ -135,15 +135,11 @@ class Spawned:
 
     def __init__(self, prefix: str, *, robot: str | None = None, secure: str | None = None) -> None:
         self.prefix, self.secure = prefix, secure
-        self.endpoint = free_tcp_endpoint()
-        if secure:
-            self.endpoint = "tls/" + self.endpoint.partition("/")[2]
-            router = secure_profile.bus_options(secure, "router", prefix=prefix, listen=(self.endpoint,))
-            secure_profile.role_files(secure, "searcher")  # the children's, judged before they start
+        self.endpoint, router = secure_profile.embedded_router(secure, prefix=prefix)
+        if secure:  # the children's credentials, judged before they start
+            secure_profile.role_files(secure, "searcher")
             if robot is not None:
                 secure_profile.role_files(secure, "robotd")
-        else:
-            router = BusOptions(mode="router", listen=(self.endpoint,))
         self.router = open_session(router)
         self.procs = []
         base = [sys.executable, "-m", "ma2k_bus.cli"]

@@ -302,28 +302,35 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
 
 
 def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), config_file: str | None = None,
-        prefix: str = "ma2k") -> list[dict[str, Any]]:
+        prefix: str = "ma2k", secure: str | None = None) -> list[dict[str, Any]]:
     """One lockstep round over the bus without the search (:mod:`ma2k_bus.studies.busprobe`): two
     probe processes, connected to ``connect`` (and/or as ``config_file`` says) or, with
-    neither, to a router embedded here on a free loopback port. One row per side."""
+    neither, to a router embedded here on a free loopback port. With ``secure`` (a folder
+    of credentials) the probes join as searchers in the secure profile, and an embedded
+    router is the secure profile's. One row per side."""
     import json
     import subprocess
     import sys
     import uuid
-    from ma2k_bus.bus import BusOptions, free_tcp_endpoint, open_session
+    from ma2k_bus.bus import open_session
+    from ma2k_bus.bus import secure as profile
     from ma2k_bus.errors import ConfigError
     if rounds < 2 or not 0 <= nodes <= 100_000:
         raise ConfigError(f"bench bus needs at least 2 rounds and 0..100000 nodes, not {rounds} and {nodes}")
     router = None
     endpoints = connect
+    if secure:
+        profile.bus_options(secure, "searcher", prefix=prefix, connect=connect)  # judged before anything starts
     if not endpoints and config_file is None:
-        endpoints = (free_tcp_endpoint(),)
-        router = open_session(BusOptions(mode="router", listen=endpoints))
+        endpoint, options = profile.embedded_router(secure, prefix=prefix)
+        endpoints = (endpoint,)
+        router = open_session(options)
     session = f"probe-{uuid.uuid4().hex[:12]}"
     procs: list[subprocess.Popen[str]] = []
     try:
         procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.studies.busprobe", role, session, str(rounds),
-                                   str(nodes), prefix, config_file or "-", *endpoints], stdout=subprocess.PIPE,
+                                   str(nodes), prefix, config_file or "-", secure or "-", *endpoints],
+                                  stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
                  for role in ("X", "Y")]
         rows = []

@@ -67,10 +67,16 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
 
 
 def main(argv: list[str]) -> int:
-    """``python -m ma2k_bus.studies.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- ENDPOINT...``"""
-    role, session, rounds, nodes, prefix, config, *endpoints = argv
-    options = BusOptions(connect=tuple(endpoints), config_file=None if config == "-" else config,
-                         connect_timeout_s=_WAIT_S)
+    """``python -m ma2k_bus.studies.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- SECURE|- ENDPOINT...``
+    (SECURE: a folder of credentials; the probe joins as a searcher in the secure profile)"""
+    role, session, rounds, nodes, prefix, config, secure, *endpoints = argv
+    config_file = None if config == "-" else config
+    if secure != "-":
+        from ma2k_bus.bus.secure import bus_options
+        options = bus_options(secure, "searcher", prefix=prefix, connect=endpoints, config_file=config_file,
+                              connect_timeout_s=_WAIT_S)
+    else:
+        options = BusOptions(connect=tuple(endpoints), config_file=config_file, connect_timeout_s=_WAIT_S)
     row = probe(options, session=session, role=role, rounds=int(rounds), nodes=int(nodes), prefix=prefix)
     print(json.dumps(row), flush=True)
     return 0
