@@ -7,92 +7,25 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
+from netns import HOSTS, Namespaces, needs_root
 
 from ma2k_bus.planner import plan_bidirectional
 from ma2k_bus.world import load_scenario
 
-HOSTS = {"r": "198.18.0.1", "p": "198.18.0.2", "x": "198.18.0.3", "y": "198.18.0.4", "d": "198.18.0.5"}
 REPO = Path(__file__).parents[2]
-
-needs_root = pytest.mark.skipif(
-    os.geteuid() != 0 and not os.environ.get("CI"),
-    reason="network namespaces need root (CI runs as root, where this test always runs)")
-
-
-def sh(*cmd: str) -> None:
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-
-
-class Namespaces:
-    def __init__(self) -> None:
-        tag = f"{os.getpid() % 100000}"
-        self.ns = {h: f"ma2k{tag}{h}" for h in (*HOSTS, "sw")}
-        self.created: list[str] = []
-        try:
-            for name in self.ns.values():
-                sh("ip", "netns", "add", name)
-                self.created.append(name)
-                sh("ip", "-n", name, "link", "set", "lo", "up")
-            sw = self.ns["sw"]
-            sh("ip", "-n", sw, "link", "add", "br0", "type", "bridge")
-            sh("ip", "-n", sw, "link", "set", "br0", "up")
-            for host, addr in HOSTS.items():
-                a, b = f"v{tag}{host}a", f"v{tag}{host}b"
-                sh("ip", "link", "add", a, "type", "veth", "peer", "name", b)
-                sh("ip", "link", "set", a, "netns", self.ns[host])
-                sh("ip", "link", "set", b, "netns", sw)
-                sh("ip", "-n", sw, "link", "set", b, "master", "br0")
-                sh("ip", "-n", sw, "link", "set", b, "up")
-                sh("ip", "-n", self.ns[host], "addr", "add", f"{addr}/24", "dev", a)
-                sh("ip", "-n", self.ns[host], "link", "set", a, "up")
-        except BaseException:
-            self.close()
-            raise
-
-    def popen(self, host: str, *args: str, **kw) -> subprocess.Popen:
-        return subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, "-m", "ma2k_bus.cli",
-                                 *args], stdin=subprocess.DEVNULL, **kw)
-
-    def close(self) -> None:
-        for name in reversed(self.created):
-            subprocess.run(["ip", "netns", "del", name], capture_output=True)
-        self.created.clear()
-
-
-@pytest.fixture
-def hosts() -> Iterator[Namespaces]:
-    if shutil.which("ip") is None:
-        pytest.fail("iproute2's ip command is missing: .ci/run installs it")
-    ns = Namespaces()
-    procs: list[subprocess.Popen] = []
-    ns.procs = procs  # type: ignore[attr-defined]
-    yield ns
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-    ns.close()
 
 
 @needs_root
 def test_a_plan_across_four_hosts_equals_the_in_process_lockstep_run(hosts: Namespaces) -> None:
     router = f"tcp/{HOSTS['r']}:7447"
-    procs = hosts.procs  # type: ignore[attr-defined]
-    procs.append(hosts.popen("r", "router", "--listen", router, stdout=subprocess.DEVNULL))
+    hosts.popen("r", "router", "--listen", router, stdout=subprocess.DEVNULL)
     for host in ("x", "y"):
-        procs.append(hosts.popen(host, "searcher", "--id", f"host-{host}", "--connect", router,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        hosts.popen(host, "searcher", "--id", f"host-{host}", "--connect", router,
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parent = hosts.popen("p", "plan", "--scenario", "one-wall", "--distributed", "--connect", router,
                          "--find-timeout", "60", "--json", "--no-speedup",
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -130,7 +63,7 @@ exec ip netns exec "$ns" bash -c "$*"
          "--robot", HOSTS["d"], HOSTS["r"], HOSTS["x"], HOSTS["y"],
          "--scenario", "one-wall", "--json", "--no-speedup", "--execute"],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    hosts.procs.append(launcher)  # type: ignore[attr-defined]
+    hosts.procs.append(launcher)
     out, err = launcher.communicate(timeout=180)
     assert launcher.returncode == 0, err
     got = json.loads(out)
@@ -141,3 +74,79 @@ exec ip netns exec "$ns" bash -c "$*"
     for name in hosts.ns.values():
         left = subprocess.run(["ip", "netns", "pids", name], capture_output=True, text=True).stdout.split()
         assert not left, f"processes left in {name}: {left}"
+
+
+@needs_root
+def test_in_the_secure_profile_the_plan_runs_and_executes_and_intruders_change_nothing(
+        hosts: Namespaces, tmp_path: Path) -> None:
+    """Router, parent, two searchers and the robot daemon on hosts of their own, all with
+    the secure profile; on a sixth host a client written apart from the project (Zenoh
+    and msgpack only, rogue.py) tries to join without credentials, and then, with a
+    searcher's credentials, to command the robot and to inject node batches and half
+    paths into the running plan."""
+    import numpy as np
+
+    from ma2k_bus.bus import credentials, secure
+    from ma2k_bus.proto import HalfPath, RobotCommand, encode
+
+    creds = tmp_path / "creds"
+    credentials.make_credentials(creds, hosts=[HOSTS["r"]])
+    router = f"tls/{HOSTS['r']}:7447"
+    common = ["--secure", str(creds), "--connect", router]
+    hosts.popen("r", "router", "--secure", str(creds), "--listen", f"tls/0.0.0.0:7447", stdout=subprocess.DEVNULL)
+    for host in ("x", "y"):
+        hosts.popen(host, "searcher", "--id", f"host-{host}", *common, stderr=subprocess.DEVNULL)
+    hosts.popen("d", "robotd", "--robot-id", "ma2000", "--scenario", "one-wall", *common, stderr=subprocess.DEVNULL)
+    reference = plan_bidirectional(load_scenario("one-wall"), k3=1.0, k4=100.0, k5=4)
+
+    def rogue(name: str, **plan) -> subprocess.Popen:
+        spec = tmp_path / f"{name}.json"
+        spec.write_text(json.dumps({"endpoint": router, "prefix": "ma2k", **plan}))
+        return hosts.run_python("a", str(Path(__file__).parent / "rogue.py"), str(spec),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def lines(proc: subprocess.Popen, n: int) -> list[dict]:
+        assert proc.stdout is not None
+        got = [json.loads(proc.stdout.readline() or "{}") for _ in range(n)]
+        assert all(got), f"the rogue client stopped: {proc.stderr.read() if proc.stderr else ''}"
+        return got
+
+    # no credentials, another deployment's, or plain TCP to the TLS port: no way in
+    other = tmp_path / "other"
+    credentials.make_credentials(other, hosts=[HOSTS["r"]])
+    tls = "transport/link/tls"
+    strangers = [rogue("bare", mode="join", settings={f"{tls}/root_ca_certificate": str(creds / "ca.pem")}),
+                 rogue("other", mode="join", settings={**secure.settings(other, "parent"),
+                                                       f"{tls}/root_ca_certificate": str(creds / "ca.pem")}),
+                 rogue("tcp", mode="join", settings={"connect/endpoints": [f"tcp/{HOSTS['r']}:7447"]})]
+    for proc in strangers:
+        (joined,) = lines(proc, 1)
+        assert joined["joined"] is False, joined
+
+    # a searcher's credentials: the robot never hears its command, the plan never takes its forgeries
+    far = RobotCommand(robot="ma2000", command="move", session="intruder",
+                       micro_steps=np.array([[100, 900, 900, 100, 100, 100]], dtype=np.int32), commander="")
+    start, goal = reference.micro_steps[0][:3], reference.micro_steps[-1][:3]
+    straight = np.linspace(start, goal, 5).round().astype(np.int32)  # through the wall
+    half = HalfPath(session="0" * 12, role="X", status="solved", reason="", path=straight,
+                    meeting_own=tuple(int(v) for v in goal), meeting_theirs=tuple(int(v) for v in goal),
+                    meeting_side="X", nodes_generated=1, nodes_expanded=1, rounds=1, batches_sent=1,
+                    bytes_sent=1, wall_time_s=0.0)
+    attacker = rogue("attack", mode="attack", robot="ma2000", settings=secure.settings(creds, "searcher"),
+                     watch=secure.settings(creds, "observer"), command=encode(far).hex(), half=encode(half).hex())
+    robot, ready = lines(attacker, 2)
+    assert robot["replies"] == 0
+    assert robot["after"] == robot["before"] and robot["before"]["state"] == "idle", robot
+    assert ready == {"phase": "ready"}
+    parent = hosts.popen("p", "plan", "--scenario", "one-wall", "--distributed", "--execute", *common,
+                         "--find-timeout", "60", "--json", "--no-speedup",
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = parent.communicate(timeout=120)
+    (injected,) = lines(attacker, 1)
+    assert injected["sent"] == 8, injected
+    assert parent.returncode == 0, err
+    got = json.loads(out)
+    assert got["status"] == "solved" and got["micro_steps"] == reference.micro_steps.tolist()
+    assert (got["stats"]["nodes_x"], got["stats"]["nodes_y"]) == (reference.extra["nodes_x"],
+                                                                 reference.extra["nodes_y"])
+    assert got["stats"]["executed"] is True and got["stats"]["final_position_error_units"] <= 10
