@@ -100,7 +100,8 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
     g.add_argument("--config", help="a Zenoh json5 configuration file")
     g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
     g.add_argument("--secure", metavar="DIR",
-                   help="join with this role's credentials in DIR (ma2k certs), over TLS endpoints only")
+                   help="join in the secure profile with this command's role's credentials from DIR (ma2k certs); "
+                        "TLS endpoints only")
 
 
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,

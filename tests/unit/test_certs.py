@@ -197,7 +197,8 @@ def test_secure_endpoints_are_tls_and_credentials_must_be_there(tmp_path: Path) 
 def test_every_bus_command_takes_secure_and_refuses_a_missing_folder(tmp_path: Path, capsys) -> None:
     missing = str(tmp_path / "none")
     for argv in (["searcher"], ["router"], ["robotd"], ["record", "--out", str(tmp_path / "r.mcap")],
-                 ["plan", "--scenario", "one-wall", "--distributed"], ["bench", "bus"]):
+                 ["plan", "--scenario", "one-wall", "--distributed"], ["bench", "bus"],
+                 ["replay", str(Path(__file__).parents[1] / "data" / "one-wall-lockstep.mcap")]):
         assert cli.main([*argv, "--secure", missing]) == 2, argv
         err = capsys.readouterr().err
         assert "no ca.pem there" in err and err.count("\n") == 1, (argv, err)
