@@ -25,9 +25,10 @@ def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> Non
     assert (tmp_path / "one-wall.ma2kseq").stat().st_size > 0
     assert (tmp_path / "one-wall.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "executed on robot" in done.stdout
-    # nothing left running: no searcher or daemon of ours outlives the command
-    leftovers = [line for line in _command_lines()
-                 if "ma2k_bus.cli" in line and ("searcher --id spawned-" in line or " robotd " in line)]
+    # nothing left running: no searcher or daemon of ours outlives the command (ours: run by
+    # this interpreter; other checkouts on the machine may be running their own)
+    leftovers = [line for line in _command_lines() if line.startswith(f"{sys.executable} -m ma2k_bus.cli ")
+                 and ("searcher --id spawned-" in line or " robotd " in line)]
     assert not leftovers, leftovers
 
 
