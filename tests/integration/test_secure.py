@@ -78,6 +78,18 @@ def wait_for(predicate, what: str) -> None:
     time.sleep(SETTLE_S)
 
 
+def until(heard, say, what: str) -> None:
+    """``say()`` again and again until ``heard()``: the way to know that the declarations
+    a test relies on have reached the router (not a fixed sleep)."""
+    end = time.monotonic() + WAIT_S
+    while True:
+        say()
+        if heard():
+            return
+        assert time.monotonic() < end, f"{what} not heard within {WAIT_S:g} s"
+        time.sleep(0.05)
+
+
 def sid() -> str:
     return uuid.uuid4().hex[:12]
 
@@ -96,7 +108,14 @@ def test_only_the_role_that_owns_a_key_may_publish_on_it(net: Net) -> None:
     sub = receiver.declare_subscriber(keys.session_root(s) + "/**", on_sample)
     sub_robot = receiver.declare_subscriber(keys.robot_token(f"r{s}") + "/**", on_sample)
     senders = {role: net.join(role) for role in ("observer", "robotd", "searcher", "parent")}
-    time.sleep(0.2)  # the receiver's subscribers reach the router (no publisher to ask for matching)
+    probe = keys.result(f"probe{s}")  # under another session: not what the test counts
+    receiver_probe = receiver.declare_subscriber(probe, on_sample)
+    until(lambda: got, lambda: senders["parent"].put(probe, "parent"), "the parent's probe")
+    until(lambda: len(got) >= 2 and keys.robot_status(f"r{s}") in {k for k, _ in got},
+          lambda: senders["robotd"].put(keys.robot_status(f"r{s}"), "robotd"), "the robot daemon's probe")
+    receiver_probe.undeclare()
+    time.sleep(SETTLE_S)
+    got.clear()
     for role, session in senders.items():
         for key in targets:
             session.put(key, role)
@@ -120,7 +139,10 @@ def test_only_the_parent_may_ask_searchers_and_command_robots(net: Net) -> None:
                 robotd.declare_queryable(keys.robot_command(f"r{s}"), serve)]
     targets = [keys.searcher_request(s), keys.searcher_status(s), keys.robot_command(f"r{s}")]
     askers = {role: net.join(role) for role in ("parent", "searcher", "robotd", "observer")}
-    time.sleep(0.2)
+    for key in targets:  # every queryable known to the router before the test asks
+        until(lambda: any(r.ok is not None for r in askers["parent"].get(key, payload="probe", timeout=1.0)),
+              lambda: None, f"the queryable on {key}")
+    asked.clear()
     pending = [(role, key, session.get(key, payload=role, timeout=1.0))
                for role, session in askers.items() for key in targets]
     answered = {(role, key): [r.ok.payload.to_bytes() for r in handler if r.ok is not None]
@@ -142,8 +164,9 @@ def test_only_searchers_serve_searcher_keys_and_only_robot_daemons_robot_keys(ne
         for key in owners:
             served.append(session.declare_queryable(key, lambda q, role=role: q.reply(q.key_expr, role)))
     parent = net.join("parent")
-    time.sleep(0.2)
     for key, owner in owners.items():
+        until(lambda: any(r.ok is not None for r in parent.get(key, timeout=1.0)), lambda: None, f"{owner} on {key}")
+        time.sleep(SETTLE_S)  # the impostors declared theirs first: had they been let through, they are there too
         replies = parent.get(key, target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE,
                              timeout=WAIT_S)
         assert [r.ok.payload.to_bytes().decode() for r in replies if r.ok is not None] == [owner], key
@@ -173,19 +196,27 @@ def test_only_searchers_and_robot_daemons_announce_themselves_as_such(net: Net) 
         t.undeclare()
 
 
-def test_roles_receive_only_what_they_need(net: Net) -> None:
+def test_a_searcher_or_robot_daemon_cannot_listen_to_plan_requests(net: Net) -> None:
     s = sid()
     seen: dict[str, list[str]] = {"observer": [], "searcher": [], "robotd": []}
     subs = []
+    receivers = {role: net.join(role) for role in seen}
+    for role, session in receivers.items():
+        for key in (keys.session_root(s) + "/**", keys.request(s, keys.ANY)):
+            subs.append(session.declare_subscriber(key, lambda sample, role=role: seen[role].append(
+                str(sample.key_expr))))
+    # declared after those on the same link, so heard only once the router has seen them
+    batches: list[str] = []
+    subs.append(receivers["searcher"].declare_subscriber(keys.batch(s, keys.ANY),
+                                                         lambda sample: batches.append(str(sample.key_expr))))
+    parent, peer = net.join("parent"), net.join("searcher")
+    until(lambda: batches, lambda: peer.put(keys.batch(s, "Y"), b"a batch"), "the peer's batch")
+    time.sleep(SETTLE_S)
     for role in seen:
-        session = net.join(role)
-        subs.append(session.declare_subscriber(keys.session_root(s) + "/**",
-                                               lambda sample, role=role: seen[role].append(str(sample.key_expr))))
-    parent = net.join("parent")
-    time.sleep(0.2)
+        seen[role].clear()
     parent.put(keys.request(s, "X"), b"the plan request: a searcher must not learn sessions from it")
-    wait_for(lambda: seen["observer"], "the observer's sample")
-    assert seen == {"observer": [keys.request(s, "X")], "searcher": [], "robotd": []}
+    wait_for(lambda: len(seen["observer"]) == 2, "the observer's samples")
+    assert seen == {"observer": [keys.request(s, "X")] * 2, "searcher": [], "robotd": []}  # one per subscriber
     for sub in subs:
         sub.undeclare()
 
@@ -206,13 +237,10 @@ def test_a_client_without_the_deployments_credentials_cannot_join(net: Net, tmp_
         open_session(options).close()
 
 
-def test_a_secure_plan_runs_on_its_own_bus_and_executes() -> None:
-    pytest.importorskip("cryptography")
-    with __import__("tempfile").TemporaryDirectory() as folder:
-        make_credentials(folder)
-        done = subprocess.run(CLI + ["plan", "--scenario", "one-wall", "--distributed", "--spawn", "--execute",
-                                     "--secure", folder, "--json", "--no-speedup", "--find-timeout", "30"],
-                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+def test_a_secure_plan_runs_on_its_own_bus_and_executes(creds: Path) -> None:
+    done = subprocess.run(CLI + ["plan", "--scenario", "one-wall", "--distributed", "--spawn", "--execute",
+                                 "--secure", str(creds), "--json", "--no-speedup", "--find-timeout", "30"],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr
     got = json.loads(done.stdout)
     reference = plan_bidirectional(load_scenario("one-wall"), k3=1.0, k4=100.0, k5=4)
@@ -239,11 +267,35 @@ def test_record_and_replay_in_the_secure_profile_carry_every_frame(net: Net, tmp
     assert per_key(list(read(out))) == per_key(original)
 
 
-def test_bench_bus_probes_join_as_searchers() -> None:
-    with __import__("tempfile").TemporaryDirectory() as folder:
-        make_credentials(folder)
-        done = subprocess.run(CLI + ["bench", "bus", "--secure", folder, "--rounds", "20", "--json"],
-                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+def test_bench_bus_probes_join_as_searchers(creds: Path) -> None:
+    done = subprocess.run(CLI + ["bench", "bus", "--secure", str(creds), "--rounds", "20", "--json"],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr
     rows = [json.loads(line) for line in done.stdout.splitlines()]
     assert [(r["role"], r["rounds"]) for r in rows] == [("X", 19), ("Y", 19)]
+
+
+def test_the_configurations_ma2k_certs_writes_work_as_config_files(tmp_path: Path) -> None:
+    """For zenohd and --config users: the written json5 files alone are the profile."""
+    done = subprocess.run(CLI + ["certs", "--out", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    endpoint, _ = secure.embedded_router(tmp_path)  # a free port instead of the files' 7447
+    router = open_session(BusOptions(config_file=str(tmp_path / "zenoh-router.json5"), mode="router",
+                                     listen=(endpoint,)))
+    opened = {}
+    try:
+        for role in ("parent", "searcher", "observer"):
+            opened[role] = open_session(BusOptions(config_file=str(tmp_path / f"zenoh-{role}.json5"),
+                                                   connect=(endpoint,), connect_timeout_s=WAIT_S))
+        seen = Presence(opened["parent"], keys.searchers())
+        rogue = opened["observer"].liveliness().declare_token(keys.searcher_token("0-observer"))
+        real = opened["searcher"].liveliness().declare_token(keys.searcher_token("real"))
+        wait_for(lambda: keys.searcher_token("real") in seen.alive(), "the searcher's token")
+        assert seen.alive() == {keys.searcher_token("real")}
+        seen.close()
+        rogue.undeclare()
+        real.undeclare()
+    finally:
+        for session in opened.values():
+            session.close()
+        router.close()
