@@ -173,10 +173,9 @@ def test_a_searcher_lost_mid_plan_is_survived_in_this_process_when_no_pair_is_le
         outcome: dict[str, object] = {}
 
         def run() -> None:
-            try:  # a long plan: heuristic A on three-obstacles, tiny K5 so rounds are many
-                outcome["result"] = plan_distributed(
-                    load_scenario("three-obstacles"), options=PlanOptions(k1=1.0, k2=1.0),
-                    distributed=b.options(k3=0.0, k4=0.0, k5=1))
+            try:  # a long plan: three-obstacles, tiny K5 so rounds are many (3853)
+                outcome["result"] = plan_distributed(load_scenario("three-obstacles"),
+                                                     distributed=b.options(k3=0.0, k4=0.0, k5=1))
             except BusError as exc:
                 outcome["error"] = exc
         t = threading.Thread(target=run)
@@ -195,8 +194,7 @@ def test_a_searcher_lost_mid_plan_is_survived_in_this_process_when_no_pair_is_le
         attempts = result.extra["attempts"]  # type: ignore[attr-defined]
         assert "searcher la was lost" in attempts[0]["outcome"]
         assert attempts[-1]["searchers"] == ["in-process"] and result.extra["fallback"] == "in-process"  # type: ignore[attr-defined]
-        reference = plan_bidirectional(load_scenario("three-obstacles"), options=PlanOptions(k1=1.0, k2=1.0),
-                                       k3=0.0, k4=0.0, k5=1)
+        reference = plan_bidirectional(load_scenario("three-obstacles"), k3=0.0, k4=0.0, k5=1)
         np.testing.assert_array_equal(result.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
         # the survivor notices its peer is gone and becomes idle again
         deadline = time.monotonic() + 20
@@ -407,3 +405,63 @@ def test_ctrl_c_stops_a_plan_and_a_searcher_still_waiting_for_its_router() -> No
         for proc in (waiting, planning):
             if proc.poll() is None:
                 proc.kill()
+
+
+def test_a_router_restart_mid_plan_is_survived_within_the_time_limit() -> None:
+    import threading
+    b = Bus("t-restart")
+    try:
+        b.add_searcher("ra")
+        b.add_searcher("rb")
+        notes: list[str] = []
+        outcome: dict[str, object] = {}
+        opts = DistributedOptions(bus=BusOptions(connect=(b.endpoint,)), prefix=b.prefix, k3=0.0, k4=0.0, k5=1,
+                                  timeout_s=60.0, notify=notes.append)
+        sc = load_scenario("three-obstacles")  # a long plan: many small rounds (3853)
+        t = threading.Thread(target=lambda: outcome.update(r=plan_distributed(sc, distributed=opts)))
+        t.start()
+        deadline = time.monotonic() + 20
+        while b.status("ra").state != "busy":
+            assert time.monotonic() < deadline, "the plan never started"
+        b.router.kill()
+        b.router.wait()
+        down = time.monotonic()
+        b.router = start("router", "--listen", b.endpoint)  # the same endpoint, a moment later
+        t.join(timeout=90)
+        assert not t.is_alive()
+        r = outcome["r"]
+        assert r.solved, r.reason  # type: ignore[attr-defined]
+        attempts = r.extra["attempts"]  # type: ignore[attr-defined]
+        assert attempts[0]["outcome"].startswith("router lost") and len(attempts) == 2
+        assert any(n.startswith("router lost mid-plan") for n in notes)
+        reference = plan_bidirectional(sc, k3=0.0, k4=0.0, k5=1)
+        np.testing.assert_array_equal(r.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
+        assert time.monotonic() - down < 60
+    finally:
+        b.close()
+
+
+def test_a_searcher_lost_mid_plan_is_replaced_by_another_idle_one() -> None:
+    import threading
+    b = Bus("t-replace")
+    try:
+        for sid in ("pa", "pb", "pc"):
+            b.add_searcher(sid)
+        outcome: dict[str, object] = {}
+        sc = load_scenario("three-obstacles")
+        t = threading.Thread(target=lambda: outcome.update(
+            r=plan_distributed(sc, distributed=b.options(k3=0.0, k4=0.0, k5=1))))
+        t.start()
+        deadline = time.monotonic() + 20
+        while b.status("pa").state != "busy":
+            assert time.monotonic() < deadline, "the plan never started"
+        b.searchers["pa"].kill()
+        t.join(timeout=60)
+        r = outcome["r"]
+        assert r.solved, r.reason  # type: ignore[attr-defined]
+        attempts = r.extra["attempts"]  # type: ignore[attr-defined]
+        assert "searcher pa was lost" in attempts[0]["outcome"]
+        assert attempts[-1]["searchers"] == ["pb", "pc"] and "fallback" not in r.extra  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(r.micro_steps, plan_bidirectional(sc, k3=0.0, k4=0.0, k5=1).micro_steps)  # type: ignore[attr-defined]
+    finally:
+        b.close()

@@ -67,6 +67,10 @@ class RouterLost(BusError):
     """This process lost its link to the router mid-plan."""
 
 
+#: How long a retry looks for another idle pair before planning in this process.
+RETRY_FIND_S = 1.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class DistributedOptions:
     """k3, k4, k5: the bidirectional heuristic (the original's B: K3 = 1, K4 = 100, K5 = 4).
@@ -114,12 +118,6 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
 
 def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
     return _answer(key, list(bus.get(key, payload=payload, timeout=timeout)), timeout)
-
-
-def _ask_all(bus: zenoh.Session, queries: list[tuple[str, bytes]], timeout: float) -> list[Announce]:
-    """Several queries at once (all sent before any answer is awaited); the answers in order."""
-    pending = [(key, bus.get(key, payload=payload, timeout=timeout)) for key, payload in queries]
-    return [_answer(key, list(handler), timeout) for key, handler in pending]
 
 
 def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
@@ -260,7 +258,8 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
         try:
             if left <= 0:
                 raise BusError(f"the plan's time limit ({opts.timeout_s:g} s) passed while trying again")
-            find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, opts.find_timeout_s)
+            # a retry looks briefly: when no other pair is idle now, this process plans
+            find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, RETRY_FIND_S)
             result, attempt = _plan(bus, task, opts, session, exclude=frozenset(excluded), timeout_s=left,
                                     find_s=find_s)
         except SearcherBusy:
@@ -350,8 +349,17 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
             for role, req in requests.items():  # for recorders: the query itself is not a sample
                 bus.put(keys.request(session, role, opts.prefix), encode(req))
             # both at once: each side's set-up overlaps the other's
-            _ask_all(bus, [(keys.searcher_request(sid, opts.prefix), encode(requests[role]))
-                           for sid, role in zip(ids, ("X", "Y"))], 5.0)
+            pending = [(sid, bus.get(keys.searcher_request(sid, opts.prefix), payload=encode(requests[role]),
+                                     timeout=5.0)) for sid, role in zip(ids, ("X", "Y"))]
+            for sid, replies in pending:
+                try:
+                    _answer(keys.searcher_request(sid, opts.prefix), list(replies), 5.0)
+                except SearcherBusy:
+                    raise
+                except BusError as exc:  # no answer, or a refusal of a request we made well
+                    if not _router_up(bus):
+                        raise RouterLost("the link to the router closed") from None
+                    raise SearcherLost(f"searcher {sid} did not take the plan: {exc}", sid) from None
             got: dict[str, HalfPath] = {}
             tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
             end = time.monotonic() + timeout_s + 15.0
