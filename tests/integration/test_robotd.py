@@ -291,3 +291,10 @@ def test_every_motion_is_checked_whatever_command_brings_it() -> None:
         assert abs(st.positions[0] - 514) <= 3
     finally:
         r.close()
+
+
+def test_a_commander_the_daemon_cannot_watch_is_refused_before_anything_moves(rig: Rig) -> None:
+    for bad in ("somewhere/else", "rt/robot/r2/commander/x", "rt/robot/r1/commander/a/b"):
+        with pytest.raises(RobotRefused, match="the commander must be a liveliness token rt/robot/r1/commander/"):
+            rig.cmd(command="execute", micro_steps=line(3), commander=bad)
+    assert rig.cmd(command="status").state == "idle"

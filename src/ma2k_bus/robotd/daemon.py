@@ -274,7 +274,23 @@ class RobotDaemon:
         self._snap = Snapshot(references=here, errors=(0,) * 6, positions=here, powers=self._snap.powers,
                               gripper_closed=self._snap.gripper_closed)
 
+    def _commander_problem(self, commander: str) -> str | None:
+        """Why ``commander`` cannot be watched, or None ("" names no commander)."""
+        if not commander:
+            return None
+        base = keys.robot_commanders(self.id, self.prefix)[:-1]  # ".../commander/"
+        name = commander[len(base):] if commander.startswith(base) else ""
+        try:
+            if name and keys.robot_commander(self.id, name, self.prefix) == commander:
+                return None
+        except ProtocolError:
+            pass
+        return f"the commander must be a liveliness token {base}NAME, not {commander[:80]!r}"
+
     def _apply(self, cmd: RobotCommand) -> str | None:
+        why = self._commander_problem(cmd.commander)
+        if why is not None:
+            return why
         if cmd.command == "resume":
             with self._lock:
                 if self.state == "fault":
