@@ -3,8 +3,9 @@
 Two probe processes play X and Y of a lockstep session with no search in between: in
 round r each waits for the peer's batch of round r − 1, then publishes its own. They use
 the searchers' own path end to end — the session's batch keys, the reliable blocking
-publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded and decoded, the decoding inbox,
-readiness through liveliness — so a round takes what a searcher's round adds to its
+publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded, tagged (:mod:`ma2k_bus.proto.auth`;
+the probes share a key made from the session id, which measures the cost, not the
+security) and decoded, the verifying inbox, readiness through liveliness — so a round takes what a searcher's round adds to its
 expansions when it waits for the peer: encoding, the trip through the router, decoding,
 the hand-over between threads. ``python -m ma2k_bus.studies.busprobe SIDE ...`` is one probe; it
 prints one JSON line.
@@ -12,6 +13,7 @@ prints one JSON line.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -21,6 +23,7 @@ import numpy as np
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session, publisher
 from ma2k_bus.proto import NodeBatch, encode, keys
+from ma2k_bus.proto.auth import tag, verify
 
 _WAIT_S = 10.0  # for the peer's token and each of its batches
 
@@ -32,7 +35,9 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
     peer = "Y" if role == "X" else "X"
     bus = open_session(options)
     try:
-        inbox = Inbox(bus, keys.batch(session, peer, prefix))
+        shared = hashlib.sha256(f"ma2k bench bus {session}".encode()).digest()
+        inbox = Inbox(bus, keys.batch(session, peer, prefix),
+                      verify=lambda key, payload, attachment: verify(shared, payload, attachment))
         presence = Presence(bus, keys.session_root(session, prefix) + "/**")
         pub = publisher(bus, keys.batch(session, role, prefix))
         token = bus.liveliness().declare_token(keys.ready(session, role, prefix))
@@ -52,7 +57,7 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
                 data = encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords, g=g,
                                         frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
                                         status="stopped" if r == rounds else ""))
-                pub.put(data)
+                pub.put(data, attachment=tag(shared, data))
                 size = size or len(data)
             inbox.get(_WAIT_S)  # the peer's last batch: it saw ours, so both may leave
         finally:
