@@ -120,8 +120,8 @@ def plan_usage(args: argparse.Namespace) -> None:
         problem = "--robot-id names the robot daemon that --execute hands the plan to: add --execute"
     elif not bus and "find_timeout" in given:
         problem = "--find-timeout bounds the wait for searchers (--distributed) or a robot daemon (--execute)"
-    elif not bus and (args.connect or args.listen or args.config):
-        problem = "the bus options (--connect, --listen, --config) are for --distributed and --execute"
+    elif not bus and (args.connect or args.listen or args.config or args.secure):
+        problem = "the bus options (--connect, --listen, --config, --secure) are for --distributed and --execute"
     if problem:
         raise ConfigError(problem)
     for name, value in _PLAN_DEFAULTS.items():
@@ -183,6 +183,9 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
     g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     g.add_argument("--config", help="a Zenoh json5 configuration file")
     g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes (default ma2k)")
+    g.add_argument("--secure", metavar="DIR",
+                   help="join in the secure profile with this command's role's credentials from DIR (ma2k certs); "
+                        "TLS endpoints only")
 
 
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
@@ -195,6 +198,11 @@ def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_conn
         keys.robot_token(args.robot_id, args.prefix)
     if args.command == "searcher" and args.id:
         keys.searcher_token(args.id, args.prefix)
+    if args.secure:
+        from ma2k_bus.bus import secure
+        return secure.bus_options(args.secure, secure.COMMAND_ROLES[args.command], prefix=args.prefix,
+                                  connect=args.connect or (), listen=args.listen or (), config_file=args.config,
+                                  connect_timeout_s=connect_timeout_s)
     connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
     return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode,
                       connect_timeout_s=connect_timeout_s)
@@ -240,6 +248,14 @@ def parser() -> argparse.ArgumentParser:
     rec.add_argument("--session", help="record only this plan session")
     rec.add_argument("--duration", type=float, help="stop after this many seconds (default: on a signal)")
     _add_bus(rec)
+    ct = sub.add_parser("certs", help="make the secure profile's credentials: a CA, a key and certificate per role")
+    ct.add_argument("--out", required=True, help="folder to write them in (created)")
+    ct.add_argument("--host", action="append",
+                    help="a host name or IP address the router's certificate is valid for (repeatable; "
+                         "default: 127.0.0.1 and localhost)")
+    ct.add_argument("--days", type=int, default=365, help="validity of every certificate, days (1..3650)")
+    ct.add_argument("--force", action="store_true", help="replace the credentials already in --out")
+    ct.add_argument("--prefix", default="ma2k", help="key prefix of the access control in the written configurations")
     rep = sub.add_parser("replay", help="publish a recording's samples again")
     rep.add_argument("file", help="the .mcap recording (ma2k record)")
     pace = rep.add_mutually_exclusive_group()
@@ -288,7 +304,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
-        spawned = Spawned(args.prefix, robot=args.robot_id, searchers=2 if args.distributed else 0)
+        spawned = Spawned(args.prefix, robot=args.robot_id, secure=args.secure,
+                          searchers=2 if args.distributed else 0)
         _say("plan", f"started a router on {spawned.endpoint}" + (", two searchers" if args.distributed else "")
              + f" and a robot daemon for robot {args.robot_id}")
         args.connect, args.spawn = [spawned.endpoint], False
@@ -324,6 +341,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
+                                  secure=args.secure,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
                                   timeout_s=args.timeout or 60.0, notify=lambda line: _say("plan", line),
                                   **({"searchers_hint": "the searchers --spawn started are coming up"}
@@ -474,7 +492,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
-                               config_file=args.config, prefix=args.prefix), args.json, bench.format_bus)
+                               config_file=args.config, prefix=args.prefix, secure=args.secure),
+                     args.json, bench.format_bus)
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -573,11 +592,14 @@ def cmd_searcher(args: argparse.Namespace) -> int:
 
 def cmd_router(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import DEFAULT_ENDPOINT, open_session
-    if not args.listen and not args.config:
+    if not args.listen and not args.config and not args.secure:
         args.listen = [DEFAULT_ENDPOINT]
-    bus = open_session(_bus_options(args, mode="router", default_connect=False))
+    options = _bus_options(args, mode="router", default_connect=False)
+    bus = open_session(options)
     stopper = _Stopper()
-    print(f"ma2k router listening on {', '.join(args.listen or ['(from the config)'])}", flush=True)
+    where = ", ".join(options.listen or ["(from the config)"])
+    print(f"ma2k router listening on {where}" + (f" (secure profile, {args.secure})" if args.secure else ""),
+          flush=True)
     try:
         stopper.wait()
     finally:
@@ -642,11 +664,32 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    from ma2k_bus.bus import credentials, secure
+    from ma2k_bus.proto import keys
+    keys.everything(args.prefix)
+    hosts = args.host or list(credentials.DEFAULT_HOSTS)
+    written = secure.write_profile(args.out, hosts=hosts, days=args.days, force=args.force, prefix=args.prefix)
+    print(f"ma2k certs: wrote {len(written)} files in {args.out}: ca.pem, a key (owner-only) and a certificate "
+          f"for each of {', '.join(credentials.ROLES)}, and each role's Zenoh configuration\n"
+          f"  valid for {args.days} days; the router's certificate for {', '.join(hosts)}\n"
+          f"  copy to each host ca.pem and its role's .pem and .key; start each process with --secure DIR")
+    return 0
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
-    from ma2k_bus.bus.record import check, replay
+    from ma2k_bus.bus.record import check, replay, replayed_keys
     _positive(args, "speed")
     check(args.file)  # a broken recording is reported before the bus is joined
-    bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=10.0)
+    if args.secure:  # each key published by the role that owns it, with its credentials
+        from ma2k_bus.bus import secure
+        from ma2k_bus.proto import keys
+        keys.everything(args.prefix)  # the prefix and the endpoints, judged first
+        secure.check_endpoints(args.connect or (), "--connect")
+        bus: Any = secure.RoleSessions(args.secure, replayed_keys(args.file, args.keys), prefix=args.prefix,
+                                       connect=args.connect or (), config_file=args.config, connect_timeout_s=10.0)
+    else:
+        bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=10.0)
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:
@@ -689,6 +732,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_robotd(args)
         if args.command == "replay":
             return cmd_replay(args)
+        if args.command == "certs":
+            return cmd_certs(args)
         for name in SHIPPED:
             print(f"{name:18} {load_scenario(name).description}")
         return 0

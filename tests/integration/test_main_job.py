@@ -34,11 +34,11 @@ def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> Non
     assert [said.index(s) for s in steps] == sorted(said.index(s) for s in steps), said[-2000:]
     assert done.stdout.index("one-wall: solved") < done.stdout.index("executed on robot")
     assert done.stdout.index("executed on robot") < done.stdout.index("speedup")
-    # nothing left running: no searcher or daemon of ours (on the router it started: other
-    # work on this machine may run its own) outlives the command
+    # nothing left running: no searcher or daemon of ours outlives the command (ours: run by
+    # this interpreter on the router it started; other work on the machine may run its own)
     endpoint = re.search(r"started a router on (\S+),", said).group(1)
-    leftovers = [line for line in _command_lines()
-                 if "ma2k_bus.cli" in line and f"--connect {endpoint} " in line]
+    leftovers = [line for line in _command_lines() if line.startswith(f"{sys.executable} -m ma2k_bus.cli ")
+                 and f"--connect {endpoint} " in line]
     assert not leftovers, leftovers
 
 
