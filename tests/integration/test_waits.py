@@ -32,28 +32,26 @@ def router() -> Iterator[str]:
     session.close()
 
 
-def test_execute_without_a_robot_daemon_says_what_it_waits_for_and_keeps_the_plan(router, tmp_path) -> None:
-    p = ma2k("plan", "--scenario", "one-wall", "--execute", "--connect", router, "--find-timeout", "1",
-             "--out", "plan.ma2kseq", cwd=tmp_path)
-    assert p.returncode == 1, p.stderr
+@pytest.mark.parametrize("router_up", [True, False])
+def test_execute_says_what_it_waits_for_with_a_hint_and_keeps_the_plan(router, tmp_path, router_up) -> None:
+    # with a router and no robot daemon; with no router at all
+    where = router if router_up else free_tcp_endpoint()
+    p = ma2k("plan", "--scenario", "one-wall", "--execute", "--connect", where, "--find-timeout", "1",
+             "--out", "plan.ma2kseq", "--json-out", "plan.json", cwd=tmp_path)
     lines = p.stderr.splitlines()
-    assert lines[0] == (f"ma2k plan: waiting up to 1 s for a robot daemon for robot ma2000 on {router} "
-                        "(start `ma2k robotd` there, or use --spawn)…"), lines
-    assert lines[-1].startswith("ma2k plan: execution refused: no robot daemon for robot ma2000") and \
-        "`ma2k robotd --robot-id ma2000`" in lines[-1], lines
+    if router_up:
+        assert p.returncode == 1, p.stderr
+        assert lines[0] == (f"ma2k plan: waiting up to 1 s for a robot daemon for robot ma2000 on {where} "
+                            "(start `ma2k robotd` there, or use --spawn)…"), lines
+        assert lines[-1].startswith("ma2k plan: execution refused: no robot daemon for robot ma2000") and \
+            "`ma2k robotd --robot-id ma2000`" in lines[-1], lines
+    else:
+        assert p.returncode == 2, p.stderr
+        assert lines[0] == (f"ma2k plan: waiting for the router at {where} (start `ma2k router` there, "
+                            "or use --spawn)…"), lines
+        assert lines[-1].startswith(f"ma2k plan: execution failed: cannot join the bus at {where}"), lines
     assert p.stdout.startswith("one-wall: solved")  # the plan was said before the wait
     assert (tmp_path / "plan.ma2kseq").stat().st_size > 0  # and is kept
-
-
-def test_execute_without_a_router_says_so_with_a_hint_and_keeps_the_plan(tmp_path) -> None:
-    nowhere = free_tcp_endpoint()
-    p = ma2k("plan", "--scenario", "one-wall", "--execute", "--connect", nowhere, "--find-timeout", "1",
-             "--json-out", "plan.json", cwd=tmp_path)
-    assert p.returncode == 2, p.stderr
-    lines = p.stderr.splitlines()
-    assert lines[0] == (f"ma2k plan: waiting for the router at {nowhere} (start `ma2k router` there, "
-                        "or use --spawn)…"), lines
-    assert lines[-1].startswith(f"ma2k plan: execution failed: cannot join the bus at {nowhere}"), lines
     assert '"status": "solved"' in (tmp_path / "plan.json").read_text()
 
 
@@ -95,11 +93,10 @@ def test_a_searcher_waiting_for_its_router_says_so_at_once() -> None:
         assert proc.stderr is not None
         line = proc.stderr.readline()  # it waits for ever: this line is all it can say meanwhile
         assert line == f"ma2k searcher: waiting for the router at {nowhere} (start `ma2k router` there)…\n"
+        proc.send_signal(signal.SIGINT)  # Ctrl-C ends the wait (SIGTERM would kill it outright)
+        proc.wait(timeout=15)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
+        if proc.poll() is None:
             proc.kill()
             proc.wait()
     assert proc.returncode == 130
