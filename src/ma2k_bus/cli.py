@@ -66,8 +66,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
-    p.add_argument("--plot", help="draw the plan: joints, wrist-centre path among the obstacles, "
-                                  "clearance (.png, .svg or .pdf)")
+    p.add_argument("--plot", help="draw the plan: joints, the wrist-centre path among the obstacles, its "
+                                  "distance to them (.png, .svg or .pdf)")
     b = p.add_argument_group("bidirectional search")
     b.add_argument("--bidirectional", action="store_true",
                    help="both searchers in this process, lockstep (the distributed run's reference)")
