@@ -297,6 +297,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
+    if args.distributed or args.execute:  # the bus options (names, credentials) before the plan
+        _bus_options(args)
     if args.distributed:  # the searchers would judge these only after the wait for them
         from ma2k_bus.planner import search_config
         from ma2k_bus.search.bidirectional import BiConfig
@@ -326,11 +328,10 @@ def _where(options: Any) -> str:
     return ", ".join(options.connect) or f"the endpoints in {options.config_file}"
 
 
-def _join(args: argparse.Namespace, *, hint: str, connect_timeout_s: float | None = None) -> Any:
-    """The session of a command that joins the bus; a wait for the router is said at once,
-    with ``hint`` (what the user can do about it)."""
+def _join(args: argparse.Namespace, options: Any, *, hint: str) -> Any:
+    """The session of a command that joins the bus with ``options``; a wait for the router
+    is said at once, with ``hint`` (what the user can do about it)."""
     from ma2k_bus.bus import open_session
-    options = _bus_options(args, connect_timeout_s=connect_timeout_s)
     return open_session(options, on_wait=lambda: _say(
         args.command, f"waiting for the router at {_where(options)} ({hint})…"))
 
@@ -403,13 +404,14 @@ def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool) -> 
     from ma2k_bus.proto import keys
     from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
     hint = "the robot daemon --spawn started is coming up" if spawned else "start `ma2k robotd` there, or use --spawn"
+    options = _bus_options(args, connect_timeout_s=args.find_timeout)
     try:
-        bus = _join(args, hint="start `ma2k router` there, or use --spawn", connect_timeout_s=args.find_timeout)
-    except ConfigError as exc:  # the plan is still written out
+        bus = _join(args, options, hint="start `ma2k router` there, or use --spawn")
+    except ConfigError as exc:  # no router: the plan is still written out
         print(f"ma2k plan: execution failed: {exc}", file=sys.stderr)
         return 2
     try:
-        where = _where(_bus_options(args))
+        where = _where(options)
         token = keys.robot_token(args.robot_id, args.prefix)
         presence = Presence(bus, token)
         try:
@@ -579,7 +581,7 @@ def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    bus = _join(args, hint="start `ma2k router` there")
+    bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
     stopper = _Stopper()  # before the token: a stop that comes as soon as it is seen is kept
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
@@ -625,7 +627,7 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     clock = RealClock()
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
-    bus = _join(args, hint="start `ma2k router` there")
+    bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
     stopper = _Stopper()
     try:
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
@@ -646,9 +648,12 @@ def cmd_record(args: argparse.Namespace) -> int:
     end = None if args.duration is None else time.monotonic() + args.duration  # the wait for the router too
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
     check_writable(args.out, "recording")               # before waiting for the bus
+    options = _bus_options(args, connect_timeout_s=args.duration)  # a bad configuration is said as such
     try:
-        bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=args.duration)
-    except ConfigError as exc:  # only a bounded wait ends here
+        bus = _join(args, options, hint="start `ma2k router` there")
+    except ConfigError as exc:
+        if args.duration is None:
+            raise
         raise ConfigError(f"nothing recorded in the {args.duration:g} s of --duration: {exc}") from None
     stopper = _Stopper()
     try:
@@ -689,7 +694,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         bus: Any = secure.RoleSessions(args.secure, replayed_keys(args.file, args.keys), prefix=args.prefix,
                                        connect=args.connect or (), config_file=args.config, connect_timeout_s=10.0)
     else:
-        bus = _join(args, hint="start `ma2k router` there", connect_timeout_s=10.0)
+        bus = _join(args, _bus_options(args, connect_timeout_s=10.0), hint="start `ma2k router` there")
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:

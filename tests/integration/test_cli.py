@@ -385,6 +385,8 @@ NO_ROUTER = ("--connect", "tcp/127.0.0.1:9")  # nothing listens there: a wait wo
     (("--distributed", "--find-timeout", "0", *NO_ROUTER), "--find-timeout must be a positive number"),
     (("--distributed", "--k5", "200", "--find-timeout", "1", *NO_ROUTER), "k5 must be an integer 1..100"),
     (("--distributed", "--k4", "-1", "--find-timeout", "1", *NO_ROUTER), "k4 must be a finite number >= 0"),
+    (("--execute", "--secure", "no-such-folder"), "--secure no-such-folder: no ca.pem there"),
+    (("--secure", "no-such-folder"), "the bus options"),
 ])
 def test_plan_refuses_contradictory_or_ignored_options_before_any_work(tmp_path, monkeypatch, capsys,
                                                                        argv, says) -> None:
