@@ -506,6 +506,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command in ("searcher", "router", "robotd"):  # long-running: bounded after a flood
+        from ma2k_bus.bus.session import return_large_blocks
+        return_large_blocks()
     try:
         if args.command == "plan":
             return cmd_plan(args)

@@ -8,6 +8,7 @@ router instead of failing when started first.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import queue
 import socket
@@ -21,7 +22,7 @@ from typing import Any
 import zenoh
 
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.proto import Message, ProtocolError, decode
+from ma2k_bus.proto import MAX_PAYLOAD, Message, ProtocolError, decode
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -91,6 +92,14 @@ def zenoh_config(options: BusOptions) -> zenoh.Config:
         "connect/exit_on_failure": options.connect_timeout_s is not None,
         "connect/retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2},
         "transport/link/tx/lease": int(options.lease_s * 1000),
+        # Bounded memory under a flood (measured: 3,000 queries of 100 kB raised a
+        # receiver's resident memory by 36 MiB for good with it on, by 1 MiB with it off):
+        # Zenoh's shared-memory transport maps a 16 MiB pool of segments for every
+        # message over 3 kB between processes on one host, and keeps them mapped;
+        # the system's messages are small, and a message larger than any of ours is
+        # refused before it is reassembled.
+        "transport/shared_memory/enabled": False,
+        "transport/link/rx/max_message_size": MAX_PAYLOAD + (1 << 20),
     }
     if options.connect:
         settings["connect/endpoints"] = list(options.connect)
@@ -134,6 +143,25 @@ def open_session(options: BusOptions) -> zenoh.Session:
             raise ConfigError(f"cannot start the router: {why}") from exc
         where = ", ".join(options.connect) or "the configured endpoints"
         raise ConfigError(f"cannot join the bus at {where}: {why}") from exc
+
+
+def return_large_blocks() -> None:
+    """Have large freed blocks go back to the system at once (long-running processes).
+
+    glibc serves a large allocation by mmap and returns it when freed, but raises that
+    threshold to the largest block freed so far (up to 32 MiB): after a flood of large
+    messages (1 MB each) their buffers came from the heap and a searcher kept 40 MiB more
+    for good; with the threshold fixed at 128 KiB it kept 12 MiB. No effect (and no
+    error) where the C library is not glibc."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, 128 * 1024)
+        libc.mallopt(_M_ARENA_MAX, 2)
+    except (OSError, AttributeError):
+        pass
+
+
+_M_MMAP_THRESHOLD, _M_ARENA_MAX = -3, -8  # glibc's mallopt parameters
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
