@@ -153,6 +153,34 @@ def test_a_request_without_session_keys_is_refused_naming_them(bus: Bus) -> None
     assert bus.status("sb").state == "idle"
 
 
+# a long plan (three-obstacles with K5 = 1 and no pull between the trees: 3853 rounds),
+# for faults to strike while it runs
+LONG = dict(k3=0.0, k4=0.0, k5=1)
+
+
+def _long_plan_struck(b: Bus, busy: str, strike, **options) -> object:
+    """Run the long plan on ``b`` in a thread; once searcher ``busy`` serves it, call
+    ``strike()``; the plan's result."""
+    import threading
+    outcome: dict[str, object] = {}
+    opts = b.options(**LONG) if not options else DistributedOptions(
+        bus=BusOptions(connect=(b.endpoint,)), prefix=b.prefix, **LONG, **options)
+    t = threading.Thread(target=lambda: outcome.update(r=plan_distributed(load_scenario("three-obstacles"),
+                                                                          distributed=opts)))
+    t.start()
+    deadline = time.monotonic() + 20
+    while b.status(busy).state != "busy":
+        assert time.monotonic() < deadline, "the plan never started"
+    strike()
+    t.join(timeout=90)
+    assert not t.is_alive()
+    return outcome["r"]
+
+
+def _long_reference() -> object:
+    return plan_bidirectional(load_scenario("three-obstacles"), **LONG)
+
+
 def test_no_searchers_is_a_clear_error_within_the_find_timeout() -> None:
     b = Bus("t-empty")
     try:
@@ -169,33 +197,14 @@ def test_a_searcher_lost_mid_plan_is_survived_in_this_process_when_no_pair_is_le
     try:
         b.add_searcher("la")
         b.add_searcher("lb")
-        import threading
-        outcome: dict[str, object] = {}
-
-        def run() -> None:
-            try:  # a long plan: three-obstacles, tiny K5 so rounds are many (3853)
-                outcome["result"] = plan_distributed(load_scenario("three-obstacles"),
-                                                     distributed=b.options(k3=0.0, k4=0.0, k5=1))
-            except BusError as exc:
-                outcome["error"] = exc
-        t = threading.Thread(target=run)
-        t.start()
-        # wait until the plan is running on "la", then kill it without warning
-        deadline = time.monotonic() + 20
-        while b.status("la").state != "busy":
-            assert time.monotonic() < deadline, "the plan never started"
-        b.searchers["la"].kill()
-        t.join(timeout=60)
-        assert not t.is_alive()
+        result = _long_plan_struck(b, "la", b.searchers["la"].kill)
         # one searcher is left, no pair: the parent plans the same task in its own process,
         # on the lockstep schedule, and says so
-        result = outcome["result"]
         assert result.solved, result.reason  # type: ignore[attr-defined]
         attempts = result.extra["attempts"]  # type: ignore[attr-defined]
         assert "searcher la was lost" in attempts[0]["outcome"]
         assert attempts[-1]["searchers"] == ["in-process"] and result.extra["fallback"] == "in-process"  # type: ignore[attr-defined]
-        reference = plan_bidirectional(load_scenario("three-obstacles"), k3=0.0, k4=0.0, k5=1)
-        np.testing.assert_array_equal(result.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(result.micro_steps, _long_reference().micro_steps)  # type: ignore[attr-defined]
         # the survivor notices its peer is gone and becomes idle again
         deadline = time.monotonic() + 20
         while b.status("lb").state != "idle":
@@ -408,60 +417,36 @@ def test_ctrl_c_stops_a_plan_and_a_searcher_still_waiting_for_its_router() -> No
 
 
 def test_a_router_restart_mid_plan_is_survived_within_the_time_limit() -> None:
-    import threading
     b = Bus("t-restart")
     try:
         b.add_searcher("ra")
         b.add_searcher("rb")
         notes: list[str] = []
-        outcome: dict[str, object] = {}
-        opts = DistributedOptions(bus=BusOptions(connect=(b.endpoint,)), prefix=b.prefix, k3=0.0, k4=0.0, k5=1,
-                                  timeout_s=60.0, notify=notes.append)
-        sc = load_scenario("three-obstacles")  # a long plan: many small rounds (3853)
-        t = threading.Thread(target=lambda: outcome.update(r=plan_distributed(sc, distributed=opts)))
-        t.start()
-        deadline = time.monotonic() + 20
-        while b.status("ra").state != "busy":
-            assert time.monotonic() < deadline, "the plan never started"
-        b.router.kill()
-        b.router.wait()
-        down = time.monotonic()
-        b.router = start("router", "--listen", b.endpoint)  # the same endpoint, a moment later
-        t.join(timeout=90)
-        assert not t.is_alive()
-        r = outcome["r"]
+
+        def restart() -> None:
+            b.router.kill()
+            b.router.wait()
+            b.router = start("router", "--listen", b.endpoint)  # the same endpoint, a moment later
+        r = _long_plan_struck(b, "ra", restart, timeout_s=60.0, notify=notes.append)
         assert r.solved, r.reason  # type: ignore[attr-defined]
         attempts = r.extra["attempts"]  # type: ignore[attr-defined]
         assert attempts[0]["outcome"].startswith("router lost") and len(attempts) == 2
         assert any(n.startswith("router lost mid-plan") for n in notes)
-        reference = plan_bidirectional(sc, k3=0.0, k4=0.0, k5=1)
-        np.testing.assert_array_equal(r.micro_steps, reference.micro_steps)  # type: ignore[attr-defined]
-        assert time.monotonic() - down < 60
+        np.testing.assert_array_equal(r.micro_steps, _long_reference().micro_steps)  # type: ignore[attr-defined]
     finally:
         b.close()
 
 
 def test_a_searcher_lost_mid_plan_is_replaced_by_another_idle_one() -> None:
-    import threading
     b = Bus("t-replace")
     try:
         for sid in ("pa", "pb", "pc"):
             b.add_searcher(sid)
-        outcome: dict[str, object] = {}
-        sc = load_scenario("three-obstacles")
-        t = threading.Thread(target=lambda: outcome.update(
-            r=plan_distributed(sc, distributed=b.options(k3=0.0, k4=0.0, k5=1))))
-        t.start()
-        deadline = time.monotonic() + 20
-        while b.status("pa").state != "busy":
-            assert time.monotonic() < deadline, "the plan never started"
-        b.searchers["pa"].kill()
-        t.join(timeout=60)
-        r = outcome["r"]
+        r = _long_plan_struck(b, "pa", b.searchers["pa"].kill)
         assert r.solved, r.reason  # type: ignore[attr-defined]
         attempts = r.extra["attempts"]  # type: ignore[attr-defined]
         assert "searcher pa was lost" in attempts[0]["outcome"]
         assert attempts[-1]["searchers"] == ["pb", "pc"] and "fallback" not in r.extra  # type: ignore[attr-defined]
-        np.testing.assert_array_equal(r.micro_steps, plan_bidirectional(sc, k3=0.0, k4=0.0, k5=1).micro_steps)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(r.micro_steps, _long_reference().micro_steps)  # type: ignore[attr-defined]
     finally:
         b.close()

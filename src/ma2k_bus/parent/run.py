@@ -330,8 +330,26 @@ def _give_up(task: Task, attempts: list[_Attempt], reason: str) -> PlanResult:
     return result
 
 
+def _routers(bus: zenoh.Session) -> set[str]:
+    """The routers this process is linked to now (a restarted router has a new id)."""
+    return {str(z) for z in bus.info.routers_zid()}
+
+
+def _router_changed(bus: zenoh.Session, router: set[str], settle_s: float = 0.5) -> bool:
+    """Whether the link to ``router`` is gone, now or within ``settle_s``: a router's end
+    shows first as tokens that go and queries that nobody answers, a moment before this
+    process's own link says so."""
+    end = time.monotonic() + settle_s
+    while True:
+        if _routers(bus) != router:
+            return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.05)
+
+
 def _router_up(bus: zenoh.Session) -> bool:
-    return bool(list(bus.info.routers_zid()))
+    return bool(_routers(bus))
 
 
 def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
@@ -345,6 +363,7 @@ def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
 def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str, *,
           exclude: frozenset[str], timeout_s: float, find_s: float) -> tuple[PlanResult, _Attempt]:
     t0 = time.perf_counter()
+    router = _routers(bus)  # when it changes mid-plan, the router was lost (or restarted)
     presence = Presence(bus, keys.searchers(opts.prefix))
     try:
         pair = find_searchers(bus, opts, presence, exclude=exclude, timeout_s=find_s)
@@ -377,7 +396,7 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                 except SearcherBusy:
                     raise
                 except BusError as exc:  # no answer, or a refusal of a request we made well
-                    if not _router_up(bus):
+                    if _router_changed(bus, router):
                         raise RouterLost("the link to the router closed") from None
                     raise SearcherLost(f"searcher {sid} did not take the plan: {exc}", sid) from None
             got: dict[str, HalfPath] = {}
@@ -390,12 +409,9 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                     continue
                 lost = [sid for key, sid in tokens.items() if key not in presence.alive()]
                 if lost:
-                    # when the router goes, every token goes with it: look at our own link
-                    # first, again a moment later (the tokens may go before the link does)
-                    for pause in (0.0, 0.2):
-                        time.sleep(pause)
-                        if not _router_up(bus):
-                            raise RouterLost("the link to the router closed")
+                    # when the router goes, every token goes with it: look at our own link first
+                    if _router_changed(bus, router):
+                        raise RouterLost("the link to the router closed")
                     raise SearcherLost(f"searcher {lost[0]} was lost mid-plan", lost[0])
                 if time.monotonic() > end:
                     return (task.failed(Status.ABORTED, "the searchers did not report within the time limit"),
