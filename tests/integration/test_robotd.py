@@ -298,3 +298,18 @@ def test_a_commander_the_daemon_cannot_watch_is_refused_before_anything_moves(ri
         with pytest.raises(RobotRefused, match="the commander must be a liveliness token rt/robot/r1/commander/"):
             rig.cmd(command="execute", micro_steps=line(3), commander=bad)
     assert rig.cmd(command="status").state == "idle"
+
+
+def test_a_move_after_an_execute_starts_from_where_the_arm_is_commanded(rig: Rig) -> None:
+    # the wrist joints' steps of a point-to-point motion (27 units) are larger than the
+    # start tolerance (10): the motion's start is judged, not its first step
+    steps = line(10) + [0, 0, 0, 0, 0, 0]
+    steps[:, 5] += np.arange(10) * 7  # the roll moves too
+    assert execute(rig.client, "r1", steps, session="there", prefix="rt").state == "idle"
+    for target in (PARK, (560, 520, 200, 450, 560, 400)):
+        rig.cmd(command="move", micro_steps=np.array([target]), session="back")
+        deadline = time.monotonic() + 20
+        while (st := rig.cmd(command="status")).state != "idle":
+            assert st.state == "moving" and time.monotonic() < deadline, st
+            time.sleep(0.05)
+        assert max(abs(p - t) for p, t in zip(st.positions, target)) <= 3

@@ -346,11 +346,12 @@ class RobotDaemon:
 
     def _ptp_rows(self, here: tuple[int, ...], target: tuple[int, ...]) -> list[tuple[int, ...]]:
         """A straight joint motion from ``here`` to ``target``, one row per nominal interval,
-        at 90 % of the per-micro-step limit."""
+        at 90 % of the per-micro-step limit; the first row is ``here`` itself (so the
+        start-distance check judges where the motion begins, not its first step)."""
         start, goal = np.array(here), np.array(target)
         per_step = np.maximum(1, np.floor(self.limits.max_increment * 0.9))
         n = max(1, int(np.ceil((np.abs(goal - start) / per_step).max())))
-        return [tuple(int(v) for v in np.floor(start + (goal - start) * k / n + 0.5)) for k in range(1, n + 1)]
+        return [tuple(int(v) for v in np.floor(start + (goal - start) * k / n + 0.5)) for k in range(n + 1)]
 
     def _check(self, rows: list[tuple[int, ...]], interval: float, here: tuple[int, ...]) -> str | None:
         return check_continuous_path(np.array(rows, dtype=np.int64).reshape(-1, 6), current=here,
@@ -465,8 +466,8 @@ class RobotDaemon:
     def _approach(self, job: _Job, target: tuple[int, ...]) -> None:
         """After a hold: back to ``target`` from where the arm stopped, within the limits."""
         here = self.robot.io.positions()
-        rows = self._ptp_rows(here, target)[:-1]
-        why = self._check(rows + [target], NOMINAL_INTERVAL_S, here)
+        rows = self._ptp_rows(here, target)[1:-1]
+        why = self._check([here, *rows, target], NOMINAL_INTERVAL_S, here)
         if why is not None:
             raise MotionRefused(f"cannot resume: {why}")
         for row in rows:
