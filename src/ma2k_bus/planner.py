@@ -233,8 +233,7 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
         return task
     options = options or PlanOptions()
     result: SearchResult = search(task.start_units[:3], task.goal_units[:3], config=task.config,
-                                  clearance=task.states.clearance, motion_free=task.motions.free,
-                                  should_stop=deadline(options.timeout_s))
+                                  model=task.states, should_stop=deadline(options.timeout_s))
     if not result.solved:
         return task.failed(result.status, result.reason, result.stats)
     return finish(task, result.path, result.stats)
@@ -256,8 +255,7 @@ def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
         return task
     t0 = time.perf_counter()
     r = run_lockstep(task.start_units[:3], task.goal_units[:3],
-                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
-                     clearance=task.states.clearance, motion_free=task.motions.free,
+                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5), model=task.states,
                      should_stop=deadline((options or PlanOptions()).timeout_s))
     length = max(0, len(r.path) - 1)
     stats = SearchStats(nodes_generated=r.nodes_x + r.nodes_y, nodes_expanded=r.expanded_x + r.expanded_y,

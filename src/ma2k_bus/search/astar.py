@@ -1,4 +1,4 @@
-"""The seed's graph search (thesis §5.2, §6.3) as a pure core: numpy and the stdlib only.
+"""The graph search of the original thesis (§5.2, §6.3): one direction of search.
 
 One direction of search is a :class:`Tree`: a root, a target and the six production rules.
 The sequential planner runs one tree from start to goal; the bidirectional searchers run
@@ -12,8 +12,8 @@ from q to the target; with θ the heading of E1 in the (w, s) plane, E2 = (−si
 and E3 = E1 × E2 (a Z-Y Euler construction; when E1 is along e, θ = 0). The *fixed* triad
 builds it once from the root → target direction. Precondition of a rule: the successor is
 inside 0..units_max and its state is free (the seed's precondition: these are the nodes
-generated, T). The motion from q to a successor is checked (by the injected
-``motion_free`` callable) when the successor would become a new node; a successor within
+generated, T). The motion from q to a successor is certified (by the collision model's
+exact motion certification) when the successor would become a new node; a successor within
 the repeat tolerance of a stored node is that node, whose own arcs were checked.
 
 **Where nodes live.** Nodes sit on the integer lattice of reference units: the arm takes
@@ -24,11 +24,12 @@ distance to it is at most ``repeat_tolerance`` units (default ``step − 1``: cl
 amplitude); ties go to the older node. Stored nodes are therefore pairwise more than the
 tolerance apart, so a grid of cubic cells of side ``tolerance + 1`` holds at most one node
 per cell and a repeat is found by looking at the 27 cells around the successor (one cell
-for tolerance 0, exact repeats only). The grid is a dense numpy array when it is small
-enough (tolerance ≥ 3 with 0–999 units) and a dict otherwise: no scan of the tree, ever.
+for tolerance 0, exact repeats only). The grid is a dense array when it is small enough
+(tolerance ≥ 3 with 0–999 units) and an open-addressing hash of the occupied cells
+otherwise: no scan of the tree, ever.
 
 **Graph search.** A* with OPEN as a binary heap ordered by (f, h, node id) — the explicit
-tie-break makes runs deterministic — and lazy deletion. A repeat reached by a shorter
+tie-break makes runs deterministic; a node whose key changes moves in the heap. A repeat reached by a shorter
 route has its pointer redirected to the new parent (after checking that motion); when the
 repeat is CLOSED, all its descendants are revised (their g drops by the same amount, OPEN
 ones are re-queued). ``g = step × depth`` (every arc costs one amplitude, even a redirected
@@ -43,36 +44,48 @@ region and makes K1 = 0, K2 = 1 admissible and consistent.
 **Termination.** The best node ends the search when its Chebyshev distance to the target is
 below ``goal_radius`` (default 2 × step) and the straight motion from it to the target is
 free.
+
+**Where it runs.** The loop and every step of it are compiled
+(:mod:`ma2k_bus.search.kernel`); :class:`Tree` holds the arrays, grows them, and offers the
+steps one at a time to tests and studies. The collision model is handed over as data (its
+``kernel_model``: a kind and parameter arrays, docs/SEARCH.md).
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
-from array import array
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import product
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
+from ma2k_bus.search.compiled import kernel
 from ma2k_bus.search.outcome import SearchResult, SearchStats, Status
 
-#: clearance(points): the core passes a plain list of points (tuples of 3 integers).
-Clearance = Callable[[Sequence[Sequence[float]]], NDArray[np.float64]]
-#: motion_free(a, b, clear_a, clear_b): the core passes plain lists (N points of 3
-#: numbers, N clearances with NaN where unknown); it answers an (N,) boolean array.
-MotionFree = Callable[[Sequence[Sequence[float]], Sequence[Sequence[float]], Sequence[float],
-                       Sequence[float]], NDArray[np.bool_]]
 StopCondition = Callable[[], "Status | None"]
+#: (kind, params, boxes): a collision model as the compiled kernel takes it.
+KernelModel = tuple[int, NDArray[np.float64], NDArray[np.float64]]
 
 OPEN, CLOSED = 1, 0
 _DENSE_GRID_LIMIT = 1 << 24  # cells; 64 MiB of int32 at most
 _NO_NODE = -1
-_NONE_RANK = int(np.iinfo(np.int64).max)
+_FIRST_CAPACITY = 1024
+#: the stop condition is polled every this many expansions (the compiled loop runs between)
+POLL_EXPANSIONS = 256
+
+
+class SearchModel(Protocol):
+    """What the search takes of a collision model: its compiled form, and a clearance
+    for the checks of the start and the goal."""
+
+    @property
+    def kernel_model(self) -> KernelModel: ...
+
+    def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]: ...
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -160,141 +173,162 @@ def arc_points(a: tuple[int, int, int], b: tuple[int, int, int], step: int,
             for i in range(1, n)] + [b]
 
 
+
 class RepeatIndex:
-    """Finds the stored node nearest to a point within the repeat tolerance (see module doc).
-
-    The index keeps its own copy of the node coordinates, row ``id + 1`` for node ``id``;
-    row 0 is a sentinel far outside the C-space, so an empty cell (which holds 0) is never
-    within the tolerance. A dense grid answers a batch with a dozen numpy operations; the
-    sparse map (small tolerances, whose grids would be too large) answers point by point.
-    """
-
-    _FAR = 1 << 20
+    """Finds the stored node nearest to a point within the repeat tolerance (see module doc):
+    the compiled index of a :class:`Tree`, on its own (for tests). ``_dense`` is the grid,
+    or None where the index is a hash of the occupied cells."""
 
     def __init__(self, tolerance: int, units_max: int) -> None:
         self.tolerance = tolerance
-        self.cell = tolerance + 1
-        k = units_max // self.cell + 3  # one padding cell on each side
-        self._k = k
-        self._mult = np.array([k * k, k, 1], dtype=np.int64)
-        reach = 1 if tolerance > 0 else 0
-        offsets = [(dx * k + dy) * k + dz for dx, dy, dz in product(range(-reach, reach + 1), repeat=3)]
-        self._offsets = tuple(offsets)
-        self._offsets_np = np.array(offsets, dtype=np.int64)
-        self._dense: NDArray[np.int32] | None = None
-        self._sparse: dict[int, int] = {}  # cell → row, for grids too large to hold densely
-        self._points: list[tuple[int, int, int]] = [(self._FAR,) * 3]  # row → point (sparse only)
-        if k ** 3 <= _DENSE_GRID_LIMIT:
-            self._dense = np.zeros(k ** 3, dtype=np.int32)
-        self._coords = np.full((1024, 3), self._FAR, dtype=np.int64)
-        self._size = 0
-
-    def key(self, q: tuple[int, int, int]) -> int:
-        """The cell of one point."""
-        c, k = self.cell, self._k
-        return ((q[0] // c + 1) * k + q[1] // c + 1) * k + q[2] // c + 1
+        self._k = kernel()
+        self._p = np.zeros(self._k.P_SIZE)
+        self._c = np.zeros(self._k.C_SIZE, dtype=np.int64)
+        self._g, self._hk, self._hv = _index_arrays(self._p, tolerance, units_max)
+        self._dense = self._g if self._p[self._k.PDENSE] else None
+        self._coords = np.zeros((_FIRST_CAPACITY, 3), dtype=np.int32)
 
     def insert(self, q: tuple[int, int, int], node: int) -> None:
         """Add ``node`` (ids are given in order 0, 1, 2, …) at ``q``."""
-        if node + 1 >= len(self._coords):
-            grown = np.full((2 * len(self._coords), 3), self._FAR, dtype=np.int64)
-            grown[:len(self._coords)] = self._coords
-            self._coords = grown
-        self._coords[node + 1] = q
-        self._size = node + 1
-        if self._dense is not None:
-            self._dense[self.key(q)] = node + 1
-        else:
-            self._sparse[self.key(q)] = node + 1
-            self._points.append(q)
+        k = self._k
+        if node >= len(self._coords):
+            self._coords = _grown(self._coords, node + 1)
+        if not self._p[k.PDENSE] and 2 * (self._c[k.CHCOUNT] + 1) > len(self._hk):
+            self._hk, self._hv = _rehashed(self._hk, self._hv, self._c[k.CHCOUNT] + 1)
+        self._coords[node] = q
+        k.index_put(self._p, self._c, self._g, self._hk, self._hv, k.cell_key(self._p, *q), node + 1)
 
     def nearest(self, points: list[tuple[int, int, int]]) -> list[tuple[int, int]]:
         """For each point, the stored node nearest to it within the tolerance and its
         Chebyshev distance, ``(-1, tolerance + 1)`` when there is none; ties go to the lower
         node id."""
-        if self._dense is None or not points:
-            return [self._nearest_one(q) for q in points]
-        key = self.key
-        rows = self._dense[np.array([key(q) for q in points])[:, None] + self._offsets_np]
-        gap = self._coords.take(rows, axis=0)  # (m, cells, 3)
-        gap -= np.array(points, dtype=np.int64)[:, None, :]
-        np.abs(gap, out=gap)
-        # the Chebyshev distance as two maxima of columns: numpy reduces a trailing axis of
-        # three slowly (this is the search's hottest line)
-        dist = np.maximum(np.maximum(gap[..., 0], gap[..., 1]), gap[..., 2])
-        dist <<= 32
-        dist |= rows
-        tol, miss = self.tolerance, (_NO_NODE, self.tolerance + 1)
-        out = []
-        for b in dist.min(axis=1).tolist():
-            d = b >> 32
-            out.append(miss if d > tol else ((b & 0xFFFFFFFF) - 1, d))
-        return out
-
-    def _nearest_one(self, q: tuple[int, int, int]) -> tuple[int, int]:
-        # plain Python: a few of the 27 cells hold a node, and numpy's per-call cost would
-        # dwarf the arithmetic on each
-        get, points, tol = self._sparse.get, self._points, self.tolerance
-        base = self.key(q)
-        best, best_d = 0, tol + 1
-        x, y, z = q
-        for off in self._offsets:
-            row = get(base + off)
-            if row:
-                o = points[row]
-                d = max(abs(o[0] - x), abs(o[1] - y), abs(o[2] - z))
-                if d < best_d or (d == best_d and row < best):
-                    best, best_d = row, d
-        return (best - 1, best_d) if best else (_NO_NODE, tol + 1)
+        k = self._k
+        return [k.nearest_stored(self._coords, self._p, self._g, self._hk, self._hv, *q) for q in points]
 
     @property
     def nbytes(self) -> int:
-        """Memory held by the index (the sparse map's size is an estimate)."""
-        grid = self._dense.nbytes if self._dense is not None else len(self._sparse) * 180
-        return int(grid + self._coords.nbytes)
+        return int(self._g.nbytes + self._hk.nbytes + self._hv.nbytes + self._coords.nbytes)
+
+
+def _index_arrays(p: NDArray[np.float64], tolerance: int, units_max: int
+                  ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int32]]:
+    """Set the index's parameters in ``p``; the grid (or a dummy) and the hash (or dummies)."""
+    k = kernel()
+    cell = tolerance + 1
+    side = units_max // cell + 3  # one padding cell on each side
+    p[k.PTOL], p[k.PCELL], p[k.PGK] = tolerance, cell, side
+    dense = side ** 3 <= _DENSE_GRID_LIMIT
+    p[k.PDENSE] = 1.0 if dense else 0.0
+    if dense:
+        return np.zeros(side ** 3, dtype=np.int32), np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int32)
+    return (np.zeros(1, dtype=np.int32), np.full(1024, -1, dtype=np.int64),
+            np.zeros(1024, dtype=np.int32))
+
+
+def _grown(a: NDArray[Any], need: int) -> NDArray[Any]:
+    """``a`` with its first axis doubled until it holds ``need`` rows (the rows kept)."""
+    size = len(a)
+    while size < need:
+        size *= 2
+    out = np.zeros((size,) + a.shape[1:], dtype=a.dtype)
+    out[:len(a)] = a
+    return out
+
+
+def _rehashed(hk: NDArray[np.int64], hv: NDArray[np.int32], count: int
+              ) -> tuple[NDArray[np.int64], NDArray[np.int32]]:
+    size = len(hk)
+    while 2 * count > size:
+        size *= 2
+    nk, nv = np.full(size, -1, dtype=np.int64), np.zeros(size, dtype=np.int32)
+    kernel().rehash(hk, hv, nk, nv)
+    return nk, nv
+
+
+def _dummy_opposite() -> tuple[NDArray[Any], ...]:
+    """The bidirectional state a sequential tree passes (never read: P[PBI] is 0)."""
+    k = kernel()
+    return (np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int32), np.zeros((1, 4), dtype=np.int32),
+            np.zeros(1), np.zeros((1, 4), dtype=np.int32), np.zeros(1),
+            np.zeros(k.OCNT_SIZE, dtype=np.int64), np.zeros(4))
 
 
 class Tree:
-    """One direction of search: nodes, OPEN, CLOSED and the production rules.
+    """One direction of search: nodes, OPEN, CLOSED and the production rules, in the
+    compiled kernel's arrays (see :mod:`ma2k_bus.search.kernel`).
 
-    ``root`` and ``target`` are integer reference units (3,). ``clearance(q)`` answers for
-    configurations (N, 3) a Chebyshev radius of free configurations around each (< 0 where
-    it collides); ``motion_free(a, b, clear_a, clear_b)`` answers for motions a[i] → b[i]
-    (lists of N points) an (N,) array telling whether each is collision-free, both ends
-    included, given what is known of the ends' clearances (lists, NaN where unknown). A node whose clearance exceeds one step
-    has all six successors and their motions free, so they are not checked again.
+    ``root`` and ``target`` are integer reference units (3,); ``model`` is the collision
+    model (:class:`SearchModel`). A node whose clearance exceeds one step has all six
+    successors and their motions free, so they are not checked again.
     """
 
     def __init__(self, root: ArrayLike, target: ArrayLike, config: SearchConfig,
-                 clearance: Clearance, motion_free: MotionFree) -> None:
+                 model: SearchModel) -> None:
+        k = self._k = kernel()
         self.config = config
-        self.clearance_of = clearance
-        self.motion_free = motion_free
+        self.model = model
+        self._model = model.kernel_model
         self.root = np.asarray(root, dtype=np.int64).reshape(3)
         self.target = np.asarray(target, dtype=np.int64).reshape(3)
         self._root_t = tuple(int(v) for v in self.root)
         self._target_t = tuple(int(v) for v in self.target)
-        self._axis = tuple(t - r for t, r in zip(self._target_t, self._root_t))
-        self._axis_norm = math.sqrt(sum(c * c for c in self._axis))
-        self._fixed_rules = self._rules(self._root_t) if config.triad == "fixed" else None
-        self._target_clear: float | None = None
-        self.xyz = array("i")
-        self.index = RepeatIndex(config.tolerance, config.units_max)
-        self.parent = array("i")
-        self.depth = array("i")
-        self.h = array("d")
-        self.clear = array("d")
-        self.status = bytearray()
-        self.first_child = array("i")
-        self.next_sibling = array("i")
-        self.open: list[tuple[float, float, int]] = []
-        self.generated = 0
-        self.expanded = 0
-        self.repeats = 0
-        self.redirects = 0
-        self.revised = 0
-        root_node = self._add_node(self._root_t, _NO_NODE, 0)
-        self.clear[root_node] = float(clearance(self.root[None, :].astype(np.float64))[0])
+        p = np.zeros(k.P_SIZE)
+        p[k.PSTEP], p[k.PK1], p[k.PK2] = config.step, config.k1, config.k2
+        p[k.PRADIUS], p[k.PUMAX] = config.radius, config.units_max
+        p[k.PFIXED] = 1.0 if config.triad == "fixed" else 0.0
+        p[k.PRX:k.PRZ + 1] = self._root_t
+        p[k.PTX:k.PTZ + 1] = self._target_t
+        axis = [t - r for t, r in zip(self._target_t, self._root_t)]
+        p[k.PAXIS_NORM] = math.sqrt(sum(c * c for c in axis))
+        p[k.PTARGET_CLEAR] = math.nan
+        p[k.PMAXN] = config.max_nodes
+        g, hk, hv = _index_arrays(p, config.tolerance, config.units_max)
+        rules = np.zeros((6, 3), dtype=np.int32)
+        if config.triad == "fixed":
+            k.rules(p, rules, *self._root_t)
+        cap = _FIRST_CAPACITY
+        nodes = np.zeros((cap, k.I_COLS), dtype=np.int32)
+        self._arrays = [nodes, np.zeros(cap, dtype=np.uint8), np.zeros((cap, k.F_COLS)),
+                        np.zeros(k.C_SIZE, dtype=np.int64), p, rules, g, hk, hv]
+        self._scratch = np.zeros(cap, dtype=np.int32)
+        self._setup_opposite(p)
+        self._retuple()
+        x, y, z = self._root_t
+        h = k.node_heuristic(self.t, self.opp, x, y, z, -1)
+        root_node = k.add_node(self.t, x, y, z, _NO_NODE, 0, h)
+        if p[k.PBI]:
+            k.record_opposite(self.t, self.opp, root_node)
+        self._arrays[2][root_node, k.FCLEAR] = k.clearance(*self._model, *map(float, self._root_t))
+
+    # --- the arrays -----------------------------------------------------------------------
+    def _setup_opposite(self, p: NDArray[np.float64]) -> None:
+        self._opp = list(_dummy_opposite())
+
+    def _retuple(self) -> None:
+        self.t = tuple(self._arrays)
+        self.opp = tuple(self._opp)
+
+    def _room(self, nodes: int, opposite: int = 0) -> None:
+        """Make room for ``nodes`` more nodes (and ``opposite`` more opposite nodes)."""
+        k = self._k
+        a = self._arrays
+        need = int(a[3][k.CN]) + nodes
+        if need > len(a[0]):
+            for i in (0, 1, 2):
+                a[i] = _grown(a[i], need)
+            self._scratch = _grown(self._scratch, need)
+            self._grow_own(need)
+        if not a[4][k.PDENSE] and 2 * (a[3][k.CHCOUNT] + nodes) > len(a[7]):
+            a[7], a[8] = _rehashed(a[7], a[8], int(a[3][k.CHCOUNT]) + nodes)
+        if opposite:
+            self._grow_opposite(opposite)
+        self._retuple()
+
+    def _grow_own(self, need: int) -> None:
+        pass
+
+    def _grow_opposite(self, more: int) -> None:
+        pass
 
     @property
     def root_t(self) -> tuple[int, int, int]:
@@ -304,231 +338,125 @@ class Tree:
     def target_t(self) -> tuple[int, int, int]:
         return self._target_t
 
-    # --- nodes -------------------------------------------------------------------------
+    # --- nodes (views of the arrays; for tests and studies) --------------------------------
     def __len__(self) -> int:
-        return len(self.parent)
+        return int(self._arrays[3][self._k.CN])
 
-    def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
-        node = len(self.parent)
-        self.xyz.extend(q)
-        h = self.heuristic(q)
-        self.parent.append(parent)
-        self.depth.append(depth)
-        self.h.append(h)
-        self.clear.append(0.0)
-        self.status.append(OPEN)
-        self.next_sibling.append(self.first_child[parent] if parent >= 0 else _NO_NODE)
-        self.first_child.append(_NO_NODE)
-        if parent >= 0:
-            self.first_child[parent] = node
-        self.index.insert(q, node)
-        heapq.heappush(self.open, (self.config.step * depth + h, h, node))
-        return node
+    def _col(self, col: int) -> NDArray[np.int32]:
+        return self._arrays[0][:len(self), col]
+
+    @property
+    def parent(self) -> NDArray[np.int32]:
+        return self._col(self._k.PARENT)
+
+    @property
+    def depth(self) -> NDArray[np.int32]:
+        return self._col(self._k.DEPTH)
+
+    @property
+    def first_child(self) -> NDArray[np.int32]:
+        return self._col(self._k.CHILD)
+
+    @property
+    def next_sibling(self) -> NDArray[np.int32]:
+        return self._col(self._k.SIB)
+
+    @property
+    def status(self) -> NDArray[np.uint8]:
+        return self._arrays[1][:len(self)]
+
+    @property
+    def h(self) -> NDArray[np.float64]:
+        return self._arrays[2][:len(self), self._k.FH]
+
+    @property
+    def clear(self) -> NDArray[np.float64]:
+        return self._arrays[2][:len(self), self._k.FCLEAR]
+
+    @property
+    def open(self) -> list[tuple[float, float, int]]:
+        """OPEN's heap entries as (f, h, node)."""
+        k, a = self._k, self._arrays
+        step = self.config.step
+        return [(step * int(a[0][n, k.DEPTH]) + float(a[2][n, k.FH]), float(a[2][n, k.FH]), int(n))
+                for n in a[0][:a[3][k.CHSIZE], k.HEAP].tolist()]
+
+    def _count(self, i: int) -> int:
+        return int(self._arrays[3][i])
+
+    generated = property(lambda self: self._count(self._k.CGEN))
+    expanded = property(lambda self: self._count(self._k.CEXP))
+    repeats = property(lambda self: self._count(self._k.CREP))
+    redirects = property(lambda self: self._count(self._k.CREDIR))
+    revised = property(lambda self: self._count(self._k.CREV))
 
     def coords(self, node: int) -> tuple[int, int, int]:
-        i = 3 * node
-        return self.xyz[i], self.xyz[i + 1], self.xyz[i + 2]
+        row = self._arrays[0][node]
+        return int(row[0]), int(row[1]), int(row[2])
 
     def coords_array(self, first: int = 0, stop: int | None = None) -> NDArray[np.float64]:
         """Coordinates of nodes ``first..stop-1`` as a float (n, 3) array (a copy)."""
         stop = len(self) if stop is None else stop
-        return np.array(self.xyz[3 * first:3 * stop], dtype=np.float64).reshape(-1, 3)
+        return self._arrays[0][first:stop, :3].astype(np.float64)
 
     def path_to_root(self, node: int) -> NDArray[np.int64]:
         """Coordinates from ``node`` back to the root, (depth + 1, 3)."""
-        chain = []
-        while node != _NO_NODE:
-            chain.append(self.coords(node))
-            node = self.parent[node]
-        return np.array(chain, dtype=np.int64).reshape(-1, 3)
+        return self._k.path_to_root(self._arrays[0], node)
 
-    # --- rules and heuristic ------------------------------------------------------------
-    def _rules(self, q: tuple[int, int, int]) -> list[tuple[int, int, int]]:
-        """The six rule vectors at q, rounded to whole units: +V1, +V2, +V3, −V1, −V2, −V3."""
-        t = self._target_t
-        dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
-        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-        e1 = (dx / norm, dy / norm, dz / norm) if norm else (1.0, 0.0, 0.0)
-        horiz = math.hypot(e1[0], e1[1])  # e2 = (-sin θ, cos θ, 0), θ the heading of e1
-        e2 = (-e1[1] / horiz, e1[0] / horiz, 0.0) if horiz > 1e-12 else (0.0, 1.0, 0.0)
-        e3 = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-              e1[0] * e2[1] - e1[1] * e2[0])
-        step = self.config.step
-        rows = []
-        for e in (e1, e2, e3):
-            scale = step / max(abs(e[0]), abs(e[1]), abs(e[2]))
-            rows.append((math.floor(e[0] * scale + 0.5), math.floor(e[1] * scale + 0.5),
-                         math.floor(e[2] * scale + 0.5)))
-        return rows + [(-a, -b, -c) for a, b, c in rows]
+    def node_at(self, q: tuple[int, int, int]) -> int | None:
+        """The id of the node at exactly ``q``, None if there is none."""
+        a = self._arrays
+        m, md = self._k.nearest_stored(a[0], a[4], a[6], a[7], a[8], *(int(v) for v in q))
+        return int(m) if m >= 0 and md == 0 else None
 
+    # --- the steps of the search (compiled) -------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
         """h(q) = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
-        cfg = self.config
-        t = self._target_t
-        d = max(abs(q[0] - t[0]), abs(q[1] - t[1]), abs(q[2] - t[2]))
-        h = cfg.k2 * max(0.0, d - cfg.radius)
-        if cfg.k1 and self._axis_norm:
-            r = self._root_t
-            rel = (q[0] - r[0], q[1] - r[1], q[2] - r[2])
-            norm = math.sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2])
-            if norm:
-                a = self._axis
-                cos = (rel[0] * a[0] + rel[1] * a[1] + rel[2] * a[2]) / (norm * self._axis_norm)
-                h += cfg.k1 * math.degrees(math.acos(min(1.0, max(-1.0, cos))))
-        return h
+        return float(self._k.base_heuristic(self._arrays[4], *(int(v) for v in q)))
 
-    # --- the search loop ----------------------------------------------------------------
     def pop_best(self) -> int | None:
         """Take the best OPEN node off the heap and close it; None when OPEN is empty."""
-        open_, status, depth, h, step = self.open, self.status, self.depth, self.h, self.config.step
-        while open_:
-            f, _, node = heapq.heappop(open_)
-            if status[node] == OPEN and f == step * depth[node] + h[node]:
-                status[node] = CLOSED
-                return node
-        return None
+        n = self._k.pop_best(self.t, self.opp)
+        return None if n < 0 else int(n)
 
     def reaches_target(self, node: int) -> bool:
         """The termination test: close enough to the target, with a free motion to it (the
         motion the micro-steps will make: :func:`arc_points`)."""
-        q = self.coords(node)
-        t = self._target_t
-        if max(abs(q[0] - t[0]), abs(q[1] - t[1]), abs(q[2] - t[2])) >= self.config.radius:
-            return False
-        if q == t:
-            return True
-        if self._target_clear is None:
-            self._target_clear = float(self.clearance_of(np.array([t], dtype=np.float64))[0])
-        return self._arc_free(q, t, self.clear[node], self._target_clear)
-
-    def _arc_free(self, qa: tuple[int, int, int], qb: tuple[int, int, int],
-                  clear_a: float, clear_b: float) -> bool:
-        """Whether the motion a → b is free, as the micro-steps will make it: straight when
-        it is at most one step long, else through the rounded points of :func:`arc_points`."""
-        if clear_a + clear_b > max(abs(qa[0] - qb[0]), abs(qa[1] - qb[1]), abs(qa[2] - qb[2])):
-            return True  # covered by the two free balls
-        points = [qa] + arc_points(qa, qb, self.config.step)
-        n = len(points) - 1
-        ca = [clear_a] + [math.nan] * (n - 1)
-        cb = [math.nan] * (n - 1) + [clear_b]
-        return bool(self.motion_free(points[:-1], points[1:], ca, cb).all())
+        return bool(self._k.reaches_target(self.t, *self._model, node))
 
     def expand(self, node: int) -> None:
         """Apply the six rules to ``node`` (already CLOSED) and set the pointers.
 
         A successor meets the rule's precondition when it is inside the joint range and its
-        state is free (the seed's precondition); those are the generated nodes. The motion
-        to a successor is checked only when it could become a new node: a successor within
-        the tolerance of a stored node is that node (its own arcs were checked), and a
-        redirect checks the motion to the stored node itself.
+        state is free (the original's precondition); those are the generated nodes. The
+        motion to a successor is certified only when it could become a new node: a
+        successor within the tolerance of a stored node is that node (its own arcs were
+        checked), and a redirect checks the motion to the stored node itself.
         """
-        cfg = self.config
-        q = self.coords(node)
-        umax = cfg.units_max
-        rules = self._fixed_rules if self._fixed_rules is not None else self._rules(q)
-        succ_t = [(q[0] + a, q[1] + b, q[2] + c) for a, b, c in rules]
-        succ_t = [s for s in succ_t if 0 <= min(s) and max(s) <= umax]
-        self.expanded += 1
-        if not succ_t:
-            return
-        own = self.clear[node]
-        clear: list[float] | None = None  # successors' clearances, when computed
-        if own <= cfg.step:  # the successors are not all inside this node's free ball
-            clear = self.clearance_of(succ_t).tolist()
-            keep = [i for i, c in enumerate(clear) if c >= 0]
-            if len(keep) < len(succ_t):
-                succ_t = [succ_t[i] for i in keep]
-                clear = [clear[i] for i in keep]
-            if not succ_t:
-                return
-        self.generated += len(succ_t)
-        found = self.index.nearest(succ_t)
-        if clear is not None:
-            # the motions the two free balls do not cover, to successors that are no stored
-            # node's repeat, are certified (one batch); a blocked one is dropped
-            doubt = [i for i, (m, _) in enumerate(found) if m == _NO_NODE and own + clear[i] <= cfg.step]
-            if doubt:
-                free = self.motion_free([q] * len(doubt), [succ_t[i] for i in doubt],
-                                        [own] * len(doubt), [clear[i] for i in doubt]).tolist()
-                blocked = {i for i, good in zip(doubt, free) if not good}
-                if blocked:
-                    keep = [i for i in range(len(succ_t)) if i not in blocked]
-                    succ_t = [succ_t[i] for i in keep]
-                    clear = [clear[i] for i in keep]
-                    found = [found[i] for i in keep]
-        tol = cfg.tolerance
-        new_depth = self.depth[node] + 1
-        added: list[tuple[int, tuple[int, int, int], int]] = []  # node, point, successor index
-        for i, (s, (m, md)) in enumerate(zip(succ_t, found)):
-            for sib, o, _ in added:  # nodes added by this expansion are not in the lookup
-                sd = max(abs(o[0] - s[0]), abs(o[1] - s[1]), abs(o[2] - s[2]))
-                if sd <= tol and (m == _NO_NODE or sd < md or (sd == md and sib < m)):
-                    m, md = sib, sd
-            if m == _NO_NODE:
-                added.append((self._add_node(s, node, new_depth), s, i))
-                continue
-            self.repeats += 1
-            if new_depth < self.depth[m] and self._free_arc(node, m):
-                self._redirect(m, node, new_depth)
-        if added:
-            values = ([clear[i] for _, _, i in added] if clear is not None
-                      else self.clearance_of([s for _, s, _ in added]).tolist())
-            for (n, _, _), c in zip(added, values):
-                self.clear[n] = c
+        self._room(6)
+        self._k.expand(self.t, *self._model, node, self._scratch, self.opp)
 
-    def _free_arc(self, a: int, b: int) -> bool:
-        return self._arc_free(self.coords(a), self.coords(b), self.clear[a], self.clear[b])
-
-    def _redirect(self, m: int, new_parent: int, new_depth: int) -> None:
-        """Point ``m`` at ``new_parent`` and revise ``m`` and its descendants' g."""
-        self.redirects += 1
-        old_parent = self.parent[m]
-        prev, c = _NO_NODE, self.first_child[old_parent]
-        while c != m:  # unlink m from its old parent's children
-            prev, c = c, self.next_sibling[c]
-        if prev == _NO_NODE:
-            self.first_child[old_parent] = self.next_sibling[m]
-        else:
-            self.next_sibling[prev] = self.next_sibling[m]
-        self.parent[m] = new_parent
-        self.next_sibling[m] = self.first_child[new_parent]
-        self.first_child[new_parent] = m
-        delta = self.depth[m] - new_depth
-        step, depth, h, status = self.config.step, self.depth, self.h, self.status
-        stack = [m]
-        while stack:
-            n = stack.pop()
-            depth[n] -= delta
-            if n != m:
-                self.revised += 1
-            if status[n] == OPEN:
-                heapq.heappush(self.open, (step * depth[n] + h[n], h[n], n))
-            c = self.first_child[n]
-            while c != _NO_NODE:
-                stack.append(c)
-                c = self.next_sibling[c]
+    def run(self, max_expansions: int) -> int:
+        """The compiled loop for at most ``max_expansions`` expansions; the kernel's outcome
+        code (room is made as the tree grows)."""
+        k = self._k
+        while True:
+            code = k.run_search(self.t, *self._model, self.opp, self._scratch, max_expansions)
+            if code != k.NEED_ROOM:
+                return int(code)
+            self._room(6)
 
     def stats(self, final: int | None, wall_time_s: float) -> SearchStats:
-        length = self.depth[final] if final is not None else 0
+        length = int(self.depth[final]) if final is not None else 0
         return SearchStats(
             nodes_generated=self.generated, nodes_expanded=self.expanded, nodes_stored=len(self),
             repeats=self.repeats, redirects=self.redirects, revised_descendants=self.revised,
             path_length=length, cost=float(self.config.step * length), wall_time_s=wall_time_s)
 
 
-def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, clearance: Clearance,
-           motion_free: MotionFree, should_stop: StopCondition | None = None) -> SearchResult:
-    """Sequential A* from ``start`` to ``goal`` (integer reference units, (3,)).
-
-    ``clearance`` and ``motion_free`` are the collision model (see :class:`Tree`);
-    ``should_stop`` is polled after every expansion and ends the search with the status it
-    returns (e.g. :func:`deadline`).
-
-    Returns a :class:`SearchResult`; never raises for a search outcome (bad parameters raise
-    :class:`ConfigError` when the config is built).
-    """
-    t0 = time.perf_counter()
-    empty = np.zeros((0, 3), dtype=np.int64)
+def check_ends(start: ArrayLike, goal: ArrayLike, config: SearchConfig, model: SearchModel
+               ) -> tuple[Status, str] | None:
+    """Why the start or the goal cannot be searched from (status, reason), None when both can."""
     for which, q, bad in (("start", start, Status.INVALID_START), ("goal", goal, Status.INVALID_GOAL)):
         arr = np.asarray(q, dtype=np.float64).reshape(-1)
         reason = None
@@ -536,29 +464,54 @@ def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, clearance
             reason = f"{which} must be 3 integer reference units, got {q!r}"
         elif np.any(arr < 0) or np.any(arr > config.units_max):
             reason = f"{which} {arr.astype(int).tolist()} is outside 0..{config.units_max}"
-        elif not float(clearance(arr[None, :])[0]) >= 0:
+        elif not float(model.clearance(arr[None, :])[0]) >= 0:
             reason = f"{which} {arr.astype(int).tolist()} is in collision"
         if reason:
-            stats = SearchStats(nodes_generated=0, nodes_expanded=0, nodes_stored=0, repeats=0,
-                                redirects=0, revised_descendants=0, path_length=0, cost=0.0,
-                                wall_time_s=time.perf_counter() - t0)
-            return SearchResult(status=bad, path=empty, stats=stats, reason=reason)
-    tree = Tree(start, goal, config, clearance, motion_free)
+            return bad, reason
+    return None
+
+
+def empty_stats(wall_time_s: float) -> SearchStats:
+    return SearchStats(nodes_generated=0, nodes_expanded=0, nodes_stored=0, repeats=0, redirects=0,
+                       revised_descendants=0, path_length=0, cost=0.0, wall_time_s=wall_time_s)
+
+
+def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, model: SearchModel,
+           should_stop: StopCondition | None = None, poll_every: int = POLL_EXPANSIONS) -> SearchResult:
+    """Sequential A* from ``start`` to ``goal`` (integer reference units, (3,)).
+
+    ``model`` is the collision model (:class:`SearchModel`); ``should_stop`` is polled every
+    ``poll_every`` expansions (the compiled loop runs in between) and ends the search with
+    the status it returns (e.g. :func:`deadline`).
+
+    Returns a :class:`SearchResult`; never raises for a search outcome (bad parameters raise
+    :class:`ConfigError` when the config is built).
+    """
+    t0 = time.perf_counter()
+    empty = np.zeros((0, 3), dtype=np.int64)
+    bad = check_ends(start, goal, config, model)
+    if bad is not None:
+        return SearchResult(status=bad[0], path=empty, stats=empty_stats(time.perf_counter() - t0),
+                            reason=bad[1])
+    if isinstance(poll_every, bool) or not isinstance(poll_every, int) or poll_every < 1:
+        raise ConfigError(f"poll_every must be a positive integer, not {poll_every!r}")
+    k = kernel()
+    tree = Tree(start, goal, config, model)
+    budget = poll_every if should_stop is not None else 1 << 62
+    final = None
     while True:
-        node = tree.pop_best()
-        if node is None:
-            status, reason, final = Status.NO_PATH, "OPEN is empty: no free path on this graph", None
-            break
-        if tree.reaches_target(node):
-            status, reason, final = Status.SOLVED, "", node
-            break
-        tree.expand(node)
-        if tree.generated >= config.max_nodes:
-            status, reason, final = Status.NODE_LIMIT, f"{tree.generated} nodes generated", None
-            break
-        if should_stop is not None and (stop := should_stop()) is not None:
-            status, reason, final = stop, f"stopped after {tree.generated} nodes generated", None
-            break
+        code = tree.run(budget - tree.expanded % budget if should_stop is not None else budget)
+        if code == k.SOLVED:
+            status, reason, final = Status.SOLVED, "", int(tree.t[3][k.CFINAL])
+        elif code == k.NO_PATH:
+            status, reason = Status.NO_PATH, "OPEN is empty: no free path on this graph"
+        elif code == k.NODE_LIMIT:
+            status, reason = Status.NODE_LIMIT, f"{tree.generated} nodes generated"
+        elif should_stop is not None and (stop := should_stop()) is not None:
+            status, reason = stop, f"stopped after {tree.generated} nodes generated"
+        else:
+            continue
+        break
     path = tree.path_to_root(final)[::-1].copy() if final is not None else empty
     return SearchResult(status=status, path=path, stats=tree.stats(final, time.perf_counter() - t0),
                         reason=reason)

@@ -1,9 +1,10 @@
-"""The seed's parallel bidirectional search (thesis §7–§8) as a pure core.
+"""The parallel bidirectional search of the original thesis (§7–§8).
 
 Two identical production systems grow trees towards each other: X from the start towards
 the goal, Y from the goal towards the start. Each is a :class:`Searcher` — the sequential
 :class:`~ma2k_bus.search.astar.Tree` plus what it knows of the opposite tree. The code is
-the same for both roles; only the root and the target differ.
+the same for both roles; only the root and the target differ. The work per node and per
+batch is compiled (:mod:`ma2k_bus.search.kernel`), and so is the in-process lockstep loop.
 
 **What each node knows of the other tree.** Its nearest opposite node (Chebyshev
 distance, and that node's g), found in an :class:`OppositeIndex`; the opposite root is
@@ -14,7 +15,7 @@ opposite)``, the depth being g / step: the seed's code (its figure 8.3, ``coste_
 units, so K4 = 100 weighs one arc of the other tree like one unit of distance weighted
 by K2 = 100.
 
-**The cycle** (seed §8.3), run by a driver in *rounds* of ``k5`` expansions:
+**The cycle** (the original's §8.3), run by a driver in *rounds* of ``k5`` expansions:
 
 1. take in the opposite side's node batch (:meth:`Searcher.receive`): the new opposite
    nodes enter the index, every OPEN node's nearest opposite node is brought up to date
@@ -36,24 +37,26 @@ X's meeting wins. The half paths are root → meeting node in each tree; the ful
 X's half followed by Y's half reversed.
 """
 
+
 from __future__ import annotations
 
-import heapq
 import math
-from array import array
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.search.astar import OPEN, Clearance, MotionFree, SearchConfig, StopCondition, Tree
+from ma2k_bus.search.astar import SearchConfig, SearchModel, StopCondition, Tree, _grown
+from ma2k_bus.search.compiled import kernel
 from ma2k_bus.search.outcome import Status
 
 X, Y = "X", "Y"  # the two roles: from the start, from the goal
 
-_COARSE = 32  # units: side of the opposite index's cells
-_SMALL = 32   # below this many opposite nodes a query looks at all of them
+_COARSE = 32  # units: the least side of the coarse cells of the opposite index
+#: the stop condition of :func:`run_lockstep` is polled every this many rounds
+POLL_ROUNDS = 16
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,261 +116,160 @@ class Meeting:
     cost: float  # g of the own node + g of the opposite node
 
 
-def _cheb(gaps: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Row maxima of an (n, 3) array: two maxima of columns, which numpy does several times
-    faster than a reduction over a trailing axis of three."""
-    d = np.maximum(gaps[:, 0], gaps[:, 1])
-    np.maximum(d, gaps[:, 2], out=d)
-    return d
+def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
+    """Set the coarse cells' side and count per axis in ``p``; the number of cells."""
+    k = kernel()
+    side = max(_COARSE, -(-(units_max + 1) // 64))  # at most 64 cells per axis
+    per_axis = units_max // side + 1
+    p[k.PCSIDE], p[k.PCK] = side, per_axis
+    return int(per_axis ** 3)
+
+
+def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
+    k = kernel()
+    grid = np.zeros((cells, 4), dtype=np.int32)
+    grid[:, 0] = -1  # no opposite node in the cell
+    grid[:, 1] = -2  # no own node ever in the cell
+    return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
+            np.zeros(256), grid, np.zeros(cells), np.zeros(k.OCNT_SIZE, dtype=np.int64), np.zeros(4)]
+
+
+def _grow_opposite(opp: list[NDArray[Any]], more: int) -> None:
+    k = kernel()
+    need = int(opp[6][k.ON_OPP]) + more
+    if need > len(opp[2]):
+        opp[2], opp[3] = _grown(opp[2], need), _grown(opp[3], need)
 
 
 class OppositeIndex:
-    """Nearest-node queries (Chebyshev) over the opposite tree's nodes.
+    """Nearest-node queries (Chebyshev) over the opposite tree's nodes: the compiled index
+    of a :class:`Searcher`, on its own (for tests).
 
-    Nodes are bucketed in cubic cells of 32 units. A query ranks the occupied cells by a
-    lower bound of the distance to them and looks inside them in that order until the
-    bound exceeds the best distance found; with a hint (a node likely to be near, whose
-    distance bounds the answer) it looks at once into every cell the bound admits. Ties
+    Nodes are kept in lists per coarse cell (32 units). A query with a hint (a node likely
+    to be near, whose distance bounds the answer) looks into every cell the bound admits;
+    without one it looks into the occupied cells nearer than the best distance found. Ties
     go to the lower id (the older node).
     """
 
-    def __init__(self) -> None:
-        self._coords = np.zeros((256, 3), dtype=np.int64)
-        self._pts: list[tuple[int, int, int]] = []  # the same coordinates, as Python values
-        self._gs: list[float] = []
-        self._n = 0
-        self._cells: dict[tuple[int, int, int], list[int]] = {}
-        self._cell_keys: list[tuple[int, int, int]] = []
-        self._cell_index: dict[tuple[int, int, int], int] = {}
-        self._arrays: list[NDArray[np.int64] | None] = []  # each cell's ids, built when asked
-        # each cell's centre, doubled to stay integer: 2·lo + (side − 1)
-        self._centre2 = np.zeros((0, 3), dtype=np.int64)
+    def __init__(self, units_max: int = 999) -> None:
+        self._k = kernel()
+        self._p = np.zeros(self._k.P_SIZE)
+        self._opp = _opposite_arrays(1, _coarse_grid(self._p, units_max))
 
     def __len__(self) -> int:
-        return self._n
+        return int(self._opp[6][self._k.ON_OPP])
 
     def add(self, coords: ArrayLike, g: ArrayLike) -> None:
-        c = np.asarray(coords, dtype=np.int64).reshape(-1, 3)
-        gv = np.asarray(g, dtype=np.float64).reshape(-1)
-        k = len(c)
-        while self._n + k > len(self._coords):
-            self._coords = np.concatenate([self._coords, np.zeros_like(self._coords)])
-        self._coords[self._n:self._n + k] = c
-        rows = c.tolist()
-        self._pts += [(x, y, z) for x, y, z in rows]
-        self._gs += gv.tolist()
-        new_cells = []
-        cells, index, arrays = self._cells, self._cell_index, self._arrays
-        for i, (x, y, z) in enumerate(rows, start=self._n):
-            key = (x // _COARSE, y // _COARSE, z // _COARSE)
-            bucket = cells.get(key)
-            if bucket is None:
-                cells[key] = bucket = []
-                index[key] = len(self._cell_keys) + len(new_cells)
-                new_cells.append(key)
-                arrays.append(None)
-            else:
-                arrays[index[key]] = None
-            bucket.append(i)
-        if new_cells:
-            self._cell_keys += new_cells
-            self._centre2 = np.concatenate([self._centre2,
-                                            np.array(new_cells, dtype=np.int64) * (2 * _COARSE) + (_COARSE - 1)])
-        self._n += k
-
-    def _bucket(self, ci: int) -> NDArray[np.int64]:
-        """The ids in occupied cell ``ci`` as an array (rebuilt after the cell grew)."""
-        arr = self._arrays[ci]
-        if arr is None:
-            arr = self._arrays[ci] = np.array(self._cells[self._cell_keys[ci]], dtype=np.int64)
-        return arr
+        c = np.ascontiguousarray(np.asarray(coords).reshape(-1, 3), dtype=np.int32)
+        gv = np.ascontiguousarray(np.asarray(g, dtype=np.float64).reshape(-1))
+        _grow_opposite(self._opp, len(c))
+        self._k.opposite_add(self._p, tuple(self._opp), c, gv)
 
     def coords(self, i: int) -> tuple[int, int, int]:
-        return self._pts[i]
+        row = self._opp[2][i]
+        return int(row[0]), int(row[1]), int(row[2])
 
     def g(self, i: int) -> float:
-        return self._gs[i]
+        return float(self._opp[3][i])
 
     def nearest(self, q: tuple[int, int, int], hint: int = -1) -> tuple[int, int, float]:
         """(id, Chebyshev distance, g) of the node nearest to ``q``; the index must not be
-        empty. ``hint``, a node likely to be near (the parent's nearest), bounds the search
-        from the start so that only the cells closer than it are looked into; the answer
-        does not depend on it."""
-        p = np.array(q, dtype=np.int64)
-        if self._n <= _SMALL:
-            d = _cheb(np.abs(self._coords[:self._n] - p))
-            i = int(d.argmin())
-            return i, int(d[i]), self._gs[i]
-        # twice the Chebyshev distance from q to each cell's centre; the gap from q to the
-        # cell (0 inside) is max(0, (that − (side − 1)) / 2), an integer
-        centre_d2 = _cheb(np.abs(self._centre2 - 2 * p))
-        if hint >= 0:  # every cell nearer than the hint, all at once (the hint's own among them)
-            h = self._pts[hint]
-            bound = max(abs(h[0] - q[0]), abs(h[1] - q[1]), abs(h[2] - q[2]))
-            near = np.nonzero(centre_d2 <= 2 * bound + (_COARSE - 1))[0].tolist()
-            arrays = self._arrays
-            parts = [arrays[ci] if arrays[ci] is not None else self._bucket(ci) for ci in near]
-            ids = parts[0] if len(parts) == 1 else np.concatenate(parts)
-            key = _cheb(np.abs(self._coords[ids] - p))
-            key <<= 32
-            key |= ids  # the distance, then the id: ties go to the older node
-            m = int(key.min())
-            best, best_d = m & 0xFFFFFFFF, m >> 32
-            return best, best_d, self._gs[best]
-        gap = np.maximum((centre_d2 - (_COARSE - 1)) // 2, 0)
-        best, best_d = -1, math.inf
-        order = np.argsort(gap, kind="stable")
-        for ci, lb in zip(order.tolist(), gap[order].tolist()):
-            if lb > best_d:
-                break
-            ids = self._bucket(ci)
-            d = _cheb(np.abs(self._coords[ids] - p))
-            j = int(d.argmin())
-            dj, idj = int(d[j]), int(ids[j])
-            if dj < best_d or (dj == best_d and idj < best):
-                best, best_d = idj, dj
-        return best, int(best_d), self._gs[best]
+        empty. ``hint`` bounds the search from the start; the answer does not depend on it."""
+        i, d, g = self._k.opposite_nearest(self._p, tuple(self._opp), *(int(v) for v in q), hint)
+        return int(i), int(d), float(g)
 
 
 class Searcher(Tree):
     """One side of the bidirectional search (see the module doc). ``role`` is X or Y."""
 
     def __init__(self, role: str, root: ArrayLike, target: ArrayLike, config: BiConfig,
-                 clearance: Clearance, motion_free: MotionFree) -> None:
+                 model: SearchModel) -> None:
         if role not in (X, Y):
             raise ConfigError(f"role must be {X!r} or {Y!r}, not {role!r}")
         self.role = role
         self.bi = config
-        self.opposite = OppositeIndex()
-        self.opposite.add(np.asarray(target).reshape(1, 3), [0.0])  # the opposite root
-        self.h_base = array("d")
-        self.opp_id = array("i")    # the nearest opposite node, an id of ``self.opposite``
-        self.opp_dist = array("d")
-        self.opp_g = array("d")
-        self._last_opp = (0, 0, 0.0)  # what heuristic() found, for _add_node to store
-        self._hint = -1
-        self._pending_base = 0.0
-        self._sent = 0          # nodes handed out so far
-        self.round = 0          # rounds completed (the round a meeting happens in)
         self.rounds_run = 0     # rounds started, the one that ended the search included
         self.meeting: Meeting | None = None
-        self._k4_per_g = config.k4 / config.search.step  # K4 weighs depths: g / step
-        super().__init__(root, target, config.search, clearance, motion_free)
+        super().__init__(root, target, config.search, model)
+
+    # --- the arrays -----------------------------------------------------------------------
+    def _setup_opposite(self, p: NDArray[np.float64]) -> None:
+        k, cfg = self._k, self.bi
+        p[k.PBI], p[k.PK3], p[k.PK4G] = 1.0, cfg.k3, cfg.k4 / cfg.search.step  # K4 weighs depths
+        p[k.PMEET], p[k.PK5] = cfg.meet, cfg.k5
+        self._opp = _opposite_arrays(len(self._arrays[0]), _coarse_grid(p, cfg.search.units_max))
+        # the opposite root is known from the start: this tree's target, with g = 0
+        k.opposite_add(p, tuple(self._opp), np.array([self._target_t], dtype=np.int32), np.zeros(1))
+
+    def _grow_own(self, need: int) -> None:
+        self._opp[0], self._opp[1] = _grown(self._opp[0], need), _grown(self._opp[1], need)
+
+    def _grow_opposite(self, more: int) -> None:
+        _grow_opposite(self._opp, more)
+
+    @property
+    def round(self) -> int:
+        """Rounds completed (the round a meeting happens in)."""
+        return self._count(self._k.CROUNDS)
 
     # --- heuristic with the opposite tree ---------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
-        base = Tree.heuristic(self, q)
-        oid, od, og = self.opposite.nearest(q, self._hint)
-        self._last_opp = (oid, od, og)
-        self._pending_base = base
-        return base + self.bi.k3 * od + self._k4_per_g * og
+        """h(q) with the opposite terms: + K3·(distance to the nearest opposite node) +
+        K4·(its depth)."""
+        return float(self._k.node_heuristic(self.t, self.opp, *(int(v) for v in q), -1))
 
-    def _add_node(self, q: tuple[int, int, int], parent: int, depth: int) -> int:
-        self._hint = self.opp_id[parent] if parent >= 0 else -1  # a successor's nearest is near its parent's
-        node = super()._add_node(q, parent, depth)
-        self.h_base.append(self._pending_base)
-        self.opp_id.append(self._last_opp[0])
-        self.opp_dist.append(float(self._last_opp[1]))
-        self.opp_g.append(self._last_opp[2])
-        return node
+    def nearest_opposite(self, node: int) -> tuple[tuple[int, int, int], float, float]:
+        """What ``node`` knows of the other tree: its nearest opposite node's coordinates,
+        their Chebyshev distance and that node's g (as of the last batch received)."""
+        b, oi, oc = self._opp[0], self._opp[1], self._opp[2]
+        row = oc[oi[node, 0]]
+        return (int(row[0]), int(row[1]), int(row[2])), float(b[node, 1]), float(b[node, 2])
 
     # --- exchange -------------------------------------------------------------------------
     def take_batch(self) -> NodeBatch:
         """The nodes generated since the last batch (possibly none)."""
-        first, self._sent = self._sent, len(self)
-        coords = np.array(self.xyz[3 * first:3 * self._sent], dtype=np.int32).reshape(-1, 3)
-        g = np.array(self.depth[first:self._sent], dtype=np.float64) * self.config.step
-        return NodeBatch(coords, g)
+        k = self._k
+        counts = self._opp[6]
+        first, stop = int(counts[k.OSENT]), len(self)
+        counts[k.OPREV], counts[k.OSENT] = first, stop
+        rows = self._arrays[0][first:stop]
+        return NodeBatch(np.ascontiguousarray(rows[:, :3]), rows[:, k.DEPTH] * float(self.config.step))
 
     def receive(self, batch: NodeBatch) -> None:
         """Add the opposite side's new nodes; update every OPEN node's nearest opposite node
-        against them, recompute h and reorder OPEN (the changed nodes are pushed again and
-        their old heap entries skipped as stale, which pops the same order as a rebuilt
-        heap)."""
+        against them, recompute h and move the changed nodes in OPEN (the compiled
+        :func:`~ma2k_bus.search.kernel.receive`)."""
         if not len(batch):
             return
-        first_id = len(self.opposite)
-        self.opposite.add(batch.coords, batch.g)
-        status = np.frombuffer(self.status, dtype=np.uint8)
-        open_ids = np.nonzero(status == OPEN)[0]
-        if not len(open_ids):
-            return
-        pts = np.frombuffer(self.xyz, dtype=np.int32).reshape(-1, 3)[open_ids]
-        new = batch.coords.astype(np.int32)
-        d = np.abs(pts[:, 0, None] - new[None, :, 0])  # (open, batch), one coordinate at a time
-        for k in (1, 2):
-            np.maximum(d, np.abs(pts[:, k, None] - new[None, :, k]), out=d)
-        j = d.argmin(axis=1)
-        dj = d[np.arange(len(open_ids)), j].astype(np.float64)
-        cur_d = np.frombuffer(self.opp_dist, dtype=np.float64)[open_ids]
-        better = dj < cur_d  # ties keep the older node
-        if not better.any():
-            return
-        opp_d = np.frombuffer(self.opp_dist, dtype=np.float64)
-        opp_g = np.frombuffer(self.opp_g, dtype=np.float64)
-        opp_i = np.frombuffer(self.opp_id, dtype=np.int32)
-        ids = open_ids[better]
-        opp_i[ids] = first_id + j[better]
-        opp_d[ids] = dj[better]
-        opp_g[ids] = batch.g[j[better]]
-        hv = np.frombuffer(self.h, dtype=np.float64)
-        base = np.frombuffer(self.h_base, dtype=np.float64)
-        hv[ids] = base[ids] + self.bi.k3 * opp_d[ids] + self._k4_per_g * opp_g[ids]
-        del status, opp_d, opp_g, opp_i, hv, base  # release the buffers before the arrays grow again
-        step = self.config.step
-        depth, h = self.depth, self.h
-        if len(self.open) + len(ids) > 4 * len(open_ids) + 1024:  # mostly stale: rebuild
-            self.open = [(step * depth[n] + h[n], h[n], n) for n in open_ids.tolist()]
-            heapq.heapify(self.open)
-        else:  # the changed nodes' old entries go stale (pop_best skips them): push anew
-            push, heap = heapq.heappush, self.open
-            for n in ids.tolist():
-                push(heap, (step * depth[n] + h[n], h[n], n))
+        self._room(0, len(batch))
+        coords = np.array(batch.coords, dtype=np.int32, order="C")  # writable: one compiled signature
+        g = np.array(batch.g, dtype=np.float64)
+        self._k.receive(self.t, self.opp, coords, g)
 
     # --- one round ------------------------------------------------------------------------
-    def nearest_opposite(self, node: int) -> tuple[tuple[int, int, int], float, float]:
-        """What ``node`` knows of the other tree: its nearest opposite node's coordinates,
-        their Chebyshev distance and that node's g (as of the last batch received)."""
-        return self.opposite.coords(self.opp_id[node]), self.opp_dist[node], self.opp_g[node]
-
-    def meets(self, node: int) -> tuple[tuple[int, int, int], float] | None:
-        """The opposite node ``node`` meets (within the meeting tolerance, free motion) and
-        that node's g; None when it meets none."""
-        q = self.coords(node)
-        # an OPEN node's nearest opposite node is kept exact against every batch received
-        oid, od, og = self.opp_id[node], self.opp_dist[node], self.opp_g[node]
-        if od > self.bi.meet:
-            return None
-        o = self.opposite.coords(oid)
-        if o == q or self._arc_free(q, o, self.clear[node], math.nan):
-            return o, og
-        return None
-
     def run_round(self) -> Status | None:
         """Up to k5 expansions. Returns SOLVED when this side met the other tree (see
         :attr:`meeting`), NO_PATH when OPEN ran out, NODE_LIMIT at the node limit, else None."""
         self.rounds_run += 1
-        for _ in range(self.bi.k5):
-            node = self.pop_best()
-            if node is None:
-                return Status.NO_PATH
-            met = self.meets(node)
-            if met is None and self.reaches_target(node):
-                met = (self._target_t, 0.0)  # the opposite root
-            if met is not None:
-                self.meeting = Meeting(side=self.role, own=self.coords(node), opposite=met[0],
-                                       round=self.round, cost=self.config.step * self.depth[node] + met[1])
-                return Status.SOLVED
-            self.expand(node)
-            if self.generated >= self.config.max_nodes:
-                return Status.NODE_LIMIT
-        self.round += 1
-        return None
+        room = 6 * self.bi.k5
+        self._room(room)
+        code = self._k.run_round(self.t, *self._model, self.opp, self._scratch)
+        return self._outcome(int(code))
 
-    def node_at(self, q: tuple[int, int, int]) -> int | None:
-        """The id of the own node at exactly ``q`` (for a meeting named by the other side)."""
-        m, md = self.index.nearest([q])[0]
-        return m if m >= 0 and md == 0 else None
+    def _outcome(self, code: int) -> Status | None:
+        k = self._k
+        if code == k.SOLVED:
+            counts = self._opp[6]
+            own, o = int(counts[k.OMEET_OWN]), int(counts[k.OMEET_OPP])
+            if o == -2:  # the target region itself: the opposite root
+                opposite, og = self._target_t, 0.0
+            else:
+                row = self._opp[2][o]
+                opposite, og = (int(row[0]), int(row[1]), int(row[2])), float(self._opp[3][o])
+            self.meeting = Meeting(side=self.role, own=self.coords(own), opposite=opposite,
+                                   round=self.round, cost=self.config.step * int(self.depth[own]) + og)
+            return Status.SOLVED
+        return {k.NO_PATH: Status.NO_PATH, k.NODE_LIMIT: Status.NODE_LIMIT}.get(code)
 
     def half_path(self, q: tuple[int, int, int]) -> NDArray[np.int64]:
         """Root → own node at ``q``, (k, 3)."""
@@ -405,39 +307,38 @@ def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray
     return np.vstack([half_x, tail]) if len(tail) else half_x.copy()
 
 
-def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, clearance: Clearance,
-                 motion_free: MotionFree, should_stop: StopCondition | None = None) -> BiResult:
-    """Both searchers in one process on the seed's synchronous schedule (see module doc).
+def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: SearchModel,
+                 should_stop: StopCondition | None = None, poll_every: int = POLL_ROUNDS) -> BiResult:
+    """Both searchers in one process on the original's synchronous schedule (see module
+    doc), the loop compiled.
 
     The reference for the distributed lockstep mode: same requests, same bytes.
-    ``should_stop`` is polled after every round (e.g. :func:`~ma2k_bus.search.astar.deadline`)
-    and ends the search with the status it returns.
+    ``should_stop`` is polled every ``poll_every`` rounds (e.g.
+    :func:`~ma2k_bus.search.astar.deadline`) and ends the search with the status it returns.
     """
-    sx = Searcher(X, start, goal, config, clearance, motion_free)
-    sy = Searcher(Y, goal, start, config, clearance, motion_free)
-    batches = batch_nodes = 0
-    pending: dict[str, NodeBatch | None] = {X: None, Y: None}
+    if isinstance(poll_every, bool) or not isinstance(poll_every, int) or poll_every < 1:
+        raise ConfigError(f"poll_every must be a positive integer, not {poll_every!r}")
+    k = kernel()
+    sx = Searcher(X, start, goal, config, model)
+    sy = Searcher(Y, goal, start, config, model)
+    counts = np.zeros(3, dtype=np.int64)  # rounds, batches, batch nodes
+    room = 6 * config.k5
     outcome: dict[str, Status | None] = {X: None, Y: None}
-    rounds = 0
     while True:
-        for side, other in ((sx, sy), (sy, sx)):
-            incoming = pending[other.role]
-            if incoming is not None:
-                side.receive(incoming)
         for side in (sx, sy):
-            outcome[side.role] = side.run_round()
-        for side in (sx, sy):
-            batch = side.take_batch()
-            pending[side.role] = batch
-            batches += 1
-            batch_nodes += len(batch)
-        rounds += 1
-        done = [s for s in (sx, sy) if outcome[s.role] is not None]
-        if done:
+            side._room(room, room)
+        budget = poll_every - int(counts[0]) % poll_every if should_stop is not None else 1 << 62
+        rx, ry = k.lockstep(sx.t, sx.opp, sx._scratch, sy.t, sy.opp, sy._scratch, *sx._model, counts, budget)
+        if rx == k.NEED_ROOM:
+            continue
+        if rx != k.RUNNING or ry != k.RUNNING:
+            outcome = {X: sx._outcome(int(rx)), Y: sy._outcome(int(ry))}
             break
         if should_stop is not None and (stop := should_stop()) is not None:
-            outcome[X] = outcome[Y] = stop
+            outcome = {X: stop, Y: stop}
             break
+    sx.rounds_run = sy.rounds_run = int(counts[0])
+    rounds, batches, batch_nodes = (int(v) for v in counts)
     winner = next((s for s in (sx, sy) if outcome[s.role] is Status.SOLVED), None)
     empty = np.zeros((0, 3), dtype=np.int64)
     common = dict(nodes_x=sx.generated, nodes_y=sy.generated, expanded_x=sx.expanded,

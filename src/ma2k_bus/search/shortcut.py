@@ -26,11 +26,17 @@ the input.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.search.astar import MotionFree, arc_points
+from ma2k_bus.search.astar import arc_points
+
+#: motion_free(a, b, clear_a, clear_b): motions a[i] → b[i] ((N, 3) each; the ends'
+#: clearances, NaN where unknown) → (N,) True where free.
+MotionFree = Callable[..., NDArray[np.bool_]]
 
 Point = tuple[int, int, int]
 
@@ -50,6 +56,9 @@ class _Arcs:
     def __init__(self, step: int, motion_free: MotionFree) -> None:
         self.step = step
         self.motion_free = motion_free
+        # a certified validator checks a whole arc in one compiled call
+        validator: Any = getattr(motion_free, "__self__", None)
+        self.arcs_free = getattr(validator, "arcs_free", None)
         self.known: dict[tuple[Point, Point], bool] = {}
         self.checked = 0
 
@@ -57,10 +66,13 @@ class _Arcs:
         key = (a, b)
         got = self.known.get(key)
         if got is None:
-            points = [a] + arc_points(a, b, self.step)
-            n = len(points) - 1
-            nan = [math.nan] * n
-            got = bool(self.motion_free(points[:-1], points[1:], nan, nan).all())
+            if self.arcs_free is not None:
+                got = bool(self.arcs_free([a], [b], self.step)[0])
+            else:
+                points = [a] + arc_points(a, b, self.step)
+                n = len(points) - 1
+                nan = [math.nan] * n
+                got = bool(self.motion_free(points[:-1], points[1:], nan, nan).all())
             self.known[key] = got
             self.checked += 1
         return got

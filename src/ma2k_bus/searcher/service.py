@@ -80,7 +80,7 @@ def searcher_for(req: PlanRequest,
                                        repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes),
                    k3=req.k3, k4=req.k4, k5=req.k5)
     root, target = (req.start, req.goal) if req.role == X else (req.goal, req.start)
-    return Searcher(req.role, root, target, cfg, states.clearance, motions.free)
+    return Searcher(req.role, root, target, cfg, states)
 
 
 class PlanRun:

@@ -15,7 +15,7 @@ from ma2k_bus.arm.model import load_arm
 from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, speedup, to_units
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
-from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
+from ma2k_bus.world.collision import WristCentreModel
 from ma2k_bus.world.geometry import World, hollow_box
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
@@ -88,12 +88,10 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     shell = hollow_box("shell", [sc.goal.x, sc.goal.y, sc.goal.z], inner=60.0, thickness=20.0)
     world = World(boxes=shell + sc.world.boxes, floor_clearance=sc.world.floor_clearance)
     states = WristCentreModel(arm, world)
-    motions = CertifiedMotionValidator(states)
     config = SearchConfig(step=sc.step, k1=1.0, k2=100.0, max_nodes=nodes)
     baseline_kib = _peak_rss_kib()
     t0 = time.perf_counter()
-    result = search(start_u[:3], goal_u[:3], config=config, clearance=states.clearance,
-                    motion_free=motions.free)
+    result = search(start_u[:3], goal_u[:3], config=config, model=states)
     wall = time.perf_counter() - t0
     peak_kib = _peak_rss_kib()
     s = result.stats

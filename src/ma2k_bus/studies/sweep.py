@@ -175,8 +175,7 @@ def _trees(folder: Path, sc: Any, arm: Any, tick: Callable[[int, int, str], None
     for h_i, (label, (k1, k2)) in enumerate(HEURISTICS.items()):
         task = prepare(sc, arm=arm, options=PlanOptions(k1=k1, k2=k2))
         assert isinstance(task, Task)
-        tree = Tree(task.start_units[:3], task.goal_units[:3], task.config, task.states.clearance,
-                    task.motions.free)
+        tree = Tree(task.start_units[:3], task.goal_units[:3], task.config, task.states)
         expanded = 0
         for e_i, target in enumerate(EXPANSIONS):
             while expanded < target:
@@ -260,8 +259,7 @@ def _limits(folder: Path, arm: Any, tick: Callable[[int, int, str], None], grid:
         s, g = task.start_units[:3], task.goal_units[:3]
         one_way = {}
         for label, (a, b) in (("forward", (s, g)), ("backward", (g, s))):
-            r = search(a, b, config=task.config, clearance=task.states.clearance,
-                       motion_free=task.motions.free)
+            r = search(a, b, config=task.config, model=task.states)
             one_way[label] = r.stats.nodes_generated if r.solved else None
             done += 1
             tick(done, total, "speedup limits")

@@ -12,19 +12,24 @@ radius in reference units around a configuration inside which *every* configurat
 free (negative where the configuration itself collides). The wrist-centre model derives
 it from the wrist centre's distance to the nearest forbidden region and a Lipschitz bound
 of the wrist centre's motion per unit (:func:`ma2k_bus.arm.kinematics.wrist_lipschitz`).
-A model that cannot bound it returns 0 for free configurations.
+
+**One implementation.** Every model here is also data for the compiled search kernel
+(:mod:`ma2k_bus.search.kernel`): ``kernel_model`` is its kind and parameter arrays, and the
+methods below (clearance, free, wrist centres, motion certification) call the same
+compiled functions the search calls. numba is imported when one of them is first used.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Sequence
+from types import ModuleType
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.arm.kinematics import has_planar_arm, wrist_centre, wrist_centre_fast, wrist_lipschitz
+from ma2k_bus.arm.kinematics import has_planar_arm, wrist_lipschitz
 from ma2k_bus.arm.model import ArmModel
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.world.geometry import World
@@ -33,7 +38,19 @@ from ma2k_bus.world.geometry import World
 #: (Chebyshev). One unit is 0.27° of a major joint; with the shipped geometry the wrist
 #: centre moves at most 5.9 mm between two samples (``wrist_lipschitz``).
 DEFAULT_MOTION_RESOLUTION = 1.0
-_SCALAR_BATCH = 8  # batches up to this size are computed in plain Python
+#: Certification bisects a motion down to pieces this long (units) before it calls it
+#: colliding.
+DEFAULT_MIN_PIECE = 1e-3
+
+
+def _kernel() -> ModuleType:
+    from ma2k_bus.search.compiled import kernel
+    return kernel()
+
+
+def _points(q: object) -> NDArray[np.float64]:
+    """Configurations as the kernel takes them: a C-ordered float (N, 3) array."""
+    return np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, 3))
 
 
 class StateValidator(Protocol):
@@ -62,44 +79,50 @@ class MotionValidator(Protocol):
 
 
 class WristCentreModel:
-    """The seed's collision model: a configuration collides when its wrist centre is inside
-    an obstacle (boxes are closed) or lower than the floor clearance."""
+    """The original thesis's collision model: a configuration collides when its wrist
+    centre is inside an obstacle (boxes are closed) or lower than the floor clearance."""
 
     def __init__(self, arm: ArmModel, world: World) -> None:
+        from ma2k_bus.search import kernel_layout as kl
         self.arm = arm
         self.world = world
-        self._lo = arm.lo[:3]
-        self._scale = arm.rad_per_unit[:3]
-        self._fk = wrist_centre_fast if has_planar_arm(arm) else wrist_centre
         self.mm_per_unit = wrist_lipschitz(arm)
-        self._box_lo = np.array([b.lo for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
-        self._box_hi = np.array([b.hi for b in world.boxes], dtype=np.float64).reshape(1, -1, 3)
+        j = arm.joints[:3]
+        p = np.zeros(kl.WP_SIZE)
+        p[kl.WP_MIN_PIECE] = DEFAULT_MIN_PIECE
+        planar = has_planar_arm(arm)
+        p[kl.WP_PLANAR] = 1.0 if planar else 0.0
+        p[kl.WP_LO:kl.WP_LO + 3] = arm.lo[:3]
+        p[kl.WP_SCALE:kl.WP_SCALE + 3] = arm.rad_per_unit[:3]
+        for i, joint in enumerate(j):
+            p[kl.WP_OFFSET + i], p[kl.WP_D + i] = joint.offset, joint.d
+            p[kl.WP_A + i], p[kl.WP_ALPHA + i] = joint.a, joint.alpha
+        p[kl.WP_FLOOR], p[kl.WP_MM_PER_UNIT] = world.floor_clearance, self.mm_per_unit
         # Local Lipschitz bound (planar arms): the wrist centre moves at most
         # r·Δt1 + d·Δt2 + a3·Δt3, r its distance from the waist axis and d from the
         # shoulder, both of which grow by at most mm_per_unit·ρ inside a ball of radius ρ;
         # so ρ·(b + grow·ρ) <= distance, b = r·rpu1 + d·rpu2 + |a3|·rpu3, is a free radius.
-        self._local: tuple[float, float, float, float, float] | None = None
-        if has_planar_arm(arm):
-            rpu = arm.rad_per_unit
-            self._local = (float(rpu[0]), float(rpu[1]), abs(arm.joints[2].a) * float(rpu[2]),
-                           self.mm_per_unit * float(rpu[0] + rpu[1]), arm.joints[0].d)
-        self._scalar = self._make_scalar()
-        if self._scalar is not None:  # the plain-Python function itself: one call less per point
-            self.clearance_point = self._scalar  # type: ignore[method-assign]
+        rpu = arm.rad_per_unit
+        p[kl.WP_RPU1], p[kl.WP_RPU2] = rpu[0], rpu[1]
+        p[kl.WP_LEVER3] = abs(j[2].a) * float(rpu[2])
+        p[kl.WP_GROW] = self.mm_per_unit * float(rpu[0] + rpu[1])
+        boxes = np.array([tuple(b.lo) + tuple(b.hi) for b in world.boxes], dtype=np.float64).reshape(-1, 6)
+        self.kernel_model = (kl.WRIST_CENTRE, p, boxes)
+        self._box_lo = boxes[:, :3].reshape(1, -1, 3)
+        self._box_hi = boxes[:, 3:].reshape(1, -1, 3)
 
     def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
-        """Wrist-centre positions (N, 3) mm of configurations in reference units."""
-        q = np.asarray(q_units, dtype=np.float64)[..., :3]
-        return self._fk(self.arm, self._lo + q * self._scale)
+        """Wrist-centre positions (..., 3) mm of configurations (..., ≥ 3) in reference units."""
+        q = np.asarray(q_units, dtype=np.float64)
+        out = _kernel().wrist_points(self.kernel_model[1], _points(q[..., :3]))
+        return out.reshape(q.shape[:-1] + (3,))
 
     def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:
-        return ~self.world.forbidden(self.wrist_centres(q_units))
+        return self.clearance(q_units) >= 0
 
     def clearance_mm(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (mm) from each wrist centre to the nearest forbidden region; −1 inside."""
-        return self._clearance_mm(self.wrist_centres(q_units).reshape(-1, 3))
-
-    def _clearance_mm(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        w = self.wrist_centres(q_units).reshape(-1, 3)
         above = w[:, 2] - self.world.floor_clearance
         if self._box_lo.shape[1]:
             p = w[:, None, :]
@@ -112,70 +135,37 @@ class WristCentreModel:
             nearest = above
         return np.where(inside | (above < 0), -1.0, nearest)
 
-    def clearance_point(self, q: list[float]) -> float:
-        """:meth:`clearance` of one configuration ``[w, s, e]`` (units), in plain Python."""
-        if self._scalar is None:
-            return float(self.clearance(np.array([q], dtype=np.float64))[0])
-        return self._scalar(q)
+    def clearance_point(self, q: Sequence[float]) -> float:
+        """:meth:`clearance` of one configuration ``[w, s, e]`` (units)."""
+        return float(_kernel().clearance(*self.kernel_model, float(q[0]), float(q[1]), float(q[2])))
 
     def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
-        if isinstance(q_units, list) and len(q_units) <= _SCALAR_BATCH and self._scalar is not None:
-            return np.array([self._scalar(row) for row in q_units])  # the search's usual call
-        q = np.asarray(q_units, dtype=np.float64).reshape(-1, 3)
-        if len(q) <= _SCALAR_BATCH and self._scalar is not None:
-            return np.array([self._scalar(row) for row in q.tolist()])
-        w = self.wrist_centres(q).reshape(-1, 3)
-        mm = self._clearance_mm(w)
-        if self._local is None:
-            return np.where(mm < 0, -1.0, mm / self.mm_per_unit)
-        rpu1, rpu2, lever3, grow, d1 = self._local
-        r = np.hypot(w[:, 0], w[:, 1])
-        b = r * rpu1 + np.hypot(r, w[:, 2] - d1) * rpu2 + lever3
-        radius = 2.0 * mm / (b + np.sqrt(b * b + 4.0 * grow * np.maximum(mm, 0.0)))
-        return np.where(mm < 0, -1.0, radius)
+        return _kernel().clearances(*self.kernel_model, _points(q_units))
 
-    def _make_scalar(self) -> Callable[[list[float]], float] | None:
-        """The clearance of one configuration in plain Python: a search expansion adds one
-        or two nodes, and numpy's per-call cost dwarfs the arithmetic at that size."""
-        if not has_planar_arm(self.arm):
-            return None
-        j1, j2, j3 = self.arm.joints[:3]
-        lo1, lo2, lo3 = (float(v) for v in self._lo)
-        s1, s2, s3 = (float(v) for v in self._scale)
-        o1, o2, o3 = j1.offset, j2.offset, j3.offset
-        a2, a3, d1 = j2.a, j3.a, j1.d
-        floor = self.world.floor_clearance
-        # per box, only the axes it bounds: (axis, lo, hi)
-        boxes = [tuple((k, lo, hi) for k, (lo, hi) in enumerate(zip(b.lo, b.hi))
-                       if not (lo == -math.inf and hi == math.inf)) for b in self.world.boxes]
-        assert self._local is not None
-        rpu1, rpu2, lever3, grow, _ = self._local
-        cos, sin, sqrt, hypot = math.cos, math.sin, math.sqrt, math.hypot
 
-        def clearance(q: list[float]) -> float:
-            t1 = lo1 + q[0] * s1 + o1
-            t2 = lo2 + q[1] * s2 + o2
-            t23 = t2 + (lo3 + q[2] * s3) + o3  # the same order of additions as wrist_centre_fast
-            r = a2 * cos(t2) + a3 * cos(t23)
-            p = (r * cos(t1), r * sin(t1), d1 + a2 * sin(t2) + a3 * sin(t23))
-            best = p[2] - floor
-            if best < 0:
-                return -1.0
-            for axes in boxes:
-                sq = 0.0
-                for k, l, h in axes:
-                    c = p[k]
-                    if c < l:
-                        sq += (l - c) * (l - c)
-                    elif c > h:
-                        sq += (c - h) * (c - h)
-                if sq <= 0.0:
-                    return -1.0
-                if sq < best * best:
-                    best = sqrt(sq)
-            b = abs(r) * rpu1 + hypot(r, p[2] - d1) * rpu2 + lever3
-            return 2.0 * best / (b + sqrt(b * b + 4.0 * grow * best))
-        return clearance
+class CSpaceBoxes:
+    """Closed axis-aligned boxes ``lo <= q <= hi`` given directly in reference units: a
+    collision model without an arm, for studies and tests of the search alone. Its
+    clearance is the exact Chebyshev distance to the nearest box, less a hair (negative
+    inside or on a box)."""
+
+    def __init__(self, boxes: Sequence[tuple[ArrayLike, ArrayLike]] = (), *,
+                 min_piece: float = DEFAULT_MIN_PIECE) -> None:
+        from ma2k_bus.search import kernel_layout as kl
+        rows = [tuple(np.asarray(lo, dtype=np.float64).reshape(3)) + tuple(np.asarray(hi, dtype=np.float64).reshape(3))
+                for lo, hi in boxes]
+        arr = np.array(rows, dtype=np.float64).reshape(-1, 6)
+        if not np.all(arr[:, :3] <= arr[:, 3:]):
+            raise ConfigError("a box's lo must not exceed its hi")
+        p = np.zeros(kl.CP_SIZE)
+        p[kl.CP_MIN_PIECE] = min_piece
+        self.kernel_model = (kl.CSPACE_BOXES, p, arr)
+
+    def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        return _kernel().clearances(*self.kernel_model, _points(q_units))
+
+    def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return self.clearance(q_units) >= 0
 
 
 class SampledMotionValidator:
@@ -210,83 +200,46 @@ class CertifiedMotionValidator:
     """Checks straight motions exactly, not just at samples: a motion is free only when the
     free balls (``StateValidator.clearance``) of points along it cover it.
 
-    Both ends' clearances are computed; an end in collision condemns the motion; if the two
-    balls together reach across (their radii add up to more than the motion's Chebyshev
-    length) the motion is free. Otherwise it is bisected, the midpoint's clearance
-    computed, and each half treated the same way. A piece still uncovered when shorter than
-    ``min_piece`` units is taken as colliding: the motion grazes an obstacle closer than
-    the arithmetic can tell. So no obstacle is jumped, however thin, and no motion is called
-    free for having fallen between two samples. The start of a motion is checked like its
-    end.
+    Both ends' clearances are computed (or taken from the caller); an end in collision
+    condemns the motion; if the two balls together reach across (their radii add up to more
+    than the motion's Chebyshev length) the motion is free. Otherwise it is bisected, the
+    midpoint's clearance computed, and each half treated the same way. A piece still
+    uncovered when shorter than ``min_piece`` units is taken as colliding: the motion grazes
+    an obstacle closer than the arithmetic can tell. So no obstacle is jumped, however thin,
+    and no motion is called free for having fallen between two samples. This is the
+    compiled :func:`~ma2k_bus.search.kernel.certify`, the search's own.
     """
 
-    def __init__(self, states: StateValidator, *, min_piece: float = 1e-3) -> None:
+    def __init__(self, states: StateValidator, *, min_piece: float = DEFAULT_MIN_PIECE) -> None:
         if not 0 < min_piece < 1 or not math.isfinite(min_piece):
             raise ConfigError(f"min_piece must be in (0, 1) units, not {min_piece}")
+        model = getattr(states, "kernel_model", None)
+        if model is None:
+            raise ConfigError(f"{type(states).__name__} is not a model the compiled kernel can check")
         self.states = states
         self.min_piece = float(min_piece)
-        # a model may offer its clearance for one configuration in plain Python: bisection
-        # asks about a point or two at a time, where numpy's per-call cost dominates
-        one = getattr(states, "clearance_point", None)
-        self._one: Callable[[list[float]], float] | None = one if callable(one) else None
+        kind, params, boxes = model
+        params = params.copy()
+        params[0] = self.min_piece
+        self.kernel_model = (kind, params, boxes)
 
     def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
              clear_a: NDArray[np.float64] | None = None,
              clear_b: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
-        al, bl = _rows(a), _rows(b)
-        m = len(al)
-        if m == 0:
-            return np.zeros(0, dtype=bool)
-        ends = _values(clear_a, m) + _values(clear_b, m)
-        unknown = [k for k, c in enumerate(ends) if c != c]  # NaN: not known
-        if unknown:
-            for k, c in zip(unknown, self._clearances([al[k] if k < m else bl[k - m] for k in unknown])):
-                ends[k] = c
-        ok = [ends[i] >= 0 and ends[m + i] >= 0 for i in range(m)]
-        # pieces still to cover: (motion, lo point, hi point, lo clearance, hi clearance, length)
-        pending = []
-        for i in range(m):
-            if ok[i]:
-                lo, hi = al[i], bl[i]
-                size = max(abs(hi[0] - lo[0]), abs(hi[1] - lo[1]), abs(hi[2] - lo[2]))
-                if ends[i] + ends[m + i] <= size:
-                    pending.append((i, lo, hi, ends[i], ends[m + i], size))
-        while pending:
-            mids = [[0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])]
-                    for _, lo, hi, _, _, _ in pending]
-            c_mid = self._clearances(mids)
-            nxt = []
-            for (i, lo, hi, c_lo, c_hi, size), mid, c in zip(pending, mids, c_mid):
-                if not ok[i]:
-                    continue
-                half = 0.5 * size
-                if c < 0 or half < self.min_piece:
-                    ok[i] = False
-                    continue
-                if c_lo + c <= half:
-                    nxt.append((i, lo, mid, c_lo, c, half))
-                if c + c_hi <= half:
-                    nxt.append((i, mid, hi, c, c_hi, half))
-            pending = [p for p in nxt if ok[p[0]]]
-        return np.array(ok, dtype=bool)
+        pa, pb = _points(a), _points(b)
+        m = len(pa)
+        return _kernel().certify_many(*self.kernel_model, pa, pb, _values(clear_a, m), _values(clear_b, m))
 
-    def _clearances(self, points: list[list[float]]) -> list[float]:
-        if self._one is not None and len(points) <= _SCALAR_BATCH:
-            return [self._one(q) for q in points]
-        return self.states.clearance(np.array(points, dtype=np.float64)).tolist()
+    def arcs_free(self, a: ArrayLike, b: ArrayLike, step: int) -> NDArray[np.bool_]:
+        """Whether each integer arc a[i] → b[i] is free as the micro-steps make it: through
+        the rounded points of :func:`~ma2k_bus.search.astar.arc_points`, each motion certified."""
+        pa = np.ascontiguousarray(np.asarray(a, dtype=np.int64).reshape(-1, 3))
+        pb = np.ascontiguousarray(np.asarray(b, dtype=np.int64).reshape(-1, 3))
+        return _kernel().arc_free_many(*self.kernel_model, pa, pb, int(step))
 
 
-def _rows(points: object) -> list[list[float]]:
-    """(N, 3) points as a list of lists of floats (lists pass through cheaply)."""
-    if isinstance(points, list):
-        return points  # type: ignore[return-value]  # the search's tuples of ints serve as they are
-    return np.asarray(points, dtype=np.float64).reshape(-1, 3).tolist()
-
-
-def _values(values: object, m: int) -> list[float]:
-    """(N,) clearances as floats, NaN for None."""
+def _values(values: object, m: int) -> NDArray[np.float64]:
+    """(N,) clearances as a float array, NaN for None."""
     if values is None:
-        return [math.nan] * m
-    if isinstance(values, list):
-        return list(values)
-    return np.asarray(values, dtype=np.float64).reshape(m).tolist()
+        return np.full(m, math.nan)
+    return np.ascontiguousarray(np.asarray(values, dtype=np.float64).reshape(m))

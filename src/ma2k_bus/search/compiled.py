@@ -1,0 +1,101 @@
+"""Loading the compiled search kernel: once per process, compiled once per installation.
+
+:func:`kernel` imports :mod:`ma2k_bus.search.kernel` (and so numba) on first use, never at
+import time, so that commands that do not search start without it. numba keeps the
+compiled code in its cache (beside the sources, or the user's cache folder where those are
+read-only); later processes load it from there. The first process to need the kernel after
+an install or a change of the kernel compiles it, and says so in one line on stderr. The
+cache is marked warm by a stamp file in numba's cache folder, named after the kernel's
+source, numba's and Python's versions; :func:`warm` compiles every function the search
+calls, with the argument types it calls them with, so that nothing compiles later.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+_kernel: ModuleType | None = None
+
+
+def kernel() -> ModuleType:
+    """The compiled kernel module, warmed (compiled or loaded from the cache) on first use."""
+    global _kernel
+    if _kernel is None:
+        from ma2k_bus.search import kernel as module
+        _kernel = module
+        _ensure_warm(module)
+    return _kernel
+
+
+def _stamp_path(module: ModuleType) -> Path:
+    import numba
+    source = Path(module.__file__ or "kernel.py")
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    folder = None
+    cache = getattr(module.run_search, "_cache", None)
+    locator = getattr(cache, "_cache_path", None)
+    if isinstance(locator, str):
+        folder = Path(locator)
+    folder = folder or source.parent / "__pycache__"
+    return folder / f"ma2k-kernel-{digest}-numba{numba.__version__}-py{sys.version_info[0]}{sys.version_info[1]}.warm"
+
+
+def _ensure_warm(module: ModuleType) -> None:
+    stamp = _stamp_path(module)
+    if stamp.exists():
+        warm()
+        return
+    sys.stderr.write("compiling the search kernel, once: ")
+    sys.stderr.flush()
+    t0 = time.perf_counter()
+    warm()
+    sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n")
+    sys.stderr.flush()
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text("the compiled search kernel is in this cache\n")
+    except OSError:
+        pass  # a read-only cache: numba recompiles in memory; the line is printed again
+
+
+def warm() -> None:
+    """Run every compiled function once on a tiny task (each model kind, a sequential search
+    with the dense grid and with the hash, a lockstep and a distributed round)."""
+    import numpy as np
+
+    from ma2k_bus.search.astar import RepeatIndex, SearchConfig, search
+    from ma2k_bus.search.bidirectional import BiConfig, NodeBatch, Searcher, run_lockstep
+    from ma2k_bus.world.collision import CertifiedMotionValidator, CSpaceBoxes, WristCentreModel
+    from ma2k_bus.arm.model import load_arm
+    from ma2k_bus.world.geometry import Box, World
+
+    boxes = CSpaceBoxes([((20, 0, 0), (24, 40, 30))])
+    for tol in (None, 0):
+        search((5, 5, 5), (40, 20, 10), config=SearchConfig(units_max=60, repeat_tolerance=tol), model=boxes)
+    search((5, 5, 5), (40, 20, 10), config=SearchConfig(units_max=60, max_nodes=10), model=boxes,
+           should_stop=lambda: None)
+    run_lockstep((5, 5, 5), (40, 20, 10), config=BiConfig(search=SearchConfig(units_max=60)), model=boxes)
+    sx = Searcher("X", (5, 5, 5), (40, 20, 10), BiConfig(search=SearchConfig(units_max=60)), boxes)
+    sy = Searcher("Y", (40, 20, 10), (5, 5, 5), BiConfig(search=SearchConfig(units_max=60)), boxes)
+    sx.run_round()
+    sy.run_round()
+    batch = sy.take_batch()
+    sx.receive(NodeBatch(batch.coords.copy(), batch.g.copy()))
+    sx.half_path(sx.root_t)
+    index = RepeatIndex(3, 60)
+    index.insert((1, 2, 3), 0)
+    index.nearest([(1, 2, 3)])
+    arm = load_arm()
+    wrist = WristCentreModel(arm, World(boxes=(Box(name="b", lo=(100.0, -50.0, 0.0), hi=(150.0, 50.0, 90.0)),)))
+    q = np.array([[500.0, 500.0, 500.0], [520.0, 480.0, 510.0]])
+    wrist.clearance(q)
+    wrist.free(q)
+    wrist.wrist_centres(q)
+    motions = CertifiedMotionValidator(wrist)
+    motions.free(q[:1], q[1:])
+    motions.free(q[:1], q[1:], np.array([np.nan]), np.array([1.0]))
+    motions.arcs_free(q[:1].astype(np.int64), q[1:].astype(np.int64), 7)

@@ -1,0 +1,999 @@
+"""The compiled search kernel (numba): the hot path of the search, in one implementation.
+
+Everything that runs per node lives here: the collision model's clearance and the exact
+motion certification, the production rules, the repeat index, OPEN, pointer redirection
+and revision of descendants, the termination test, and in the bidirectional searcher the
+nearest-opposite index and OPEN's re-evaluation on every batch. The Python modules
+(:mod:`~ma2k_bus.search.astar`, :mod:`~ma2k_bus.search.bidirectional`,
+:mod:`~ma2k_bus.world.collision`) hold the state in numpy arrays, grow them, and call in;
+docs/SEARCH.md describes the design. This module is imported only by code that searches
+or checks collisions (``import numba`` costs a third of a second).
+
+**The collision model as data.** A model is the tuple ``(kind, params, boxes)``: an int,
+a float64 vector and a float64 (k, 6) array of boxes (lo, hi; ±inf allowed).
+:func:`clearance` dispatches on the kind; :func:`certify` (clearance balls and bisection
+with an explicit stack) is the same for every kind. ``params[0]`` is, for every kind, the
+smallest piece certification bisects to. Adding a kind is a new constant, a new branch in
+:func:`clearance` and its parameter layout.
+
+**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV)``: per node int32 columns ``I``
+(coordinates, parent, depth, first child, next sibling, and the heap: slot i of OPEN's
+binary heap in column HEAP, a node's slot in column HPOS), status bytes ``S``, float64
+columns ``F`` (h, clearance), int64 counters ``C``, float64 parameters ``P``, the fixed
+triad's rules ``R`` and the repeat index (a dense grid ``G`` or an open-addressing hash
+``HK``/``HV``). OPEN is ordered by (f, h, id). The arrays are preallocated and grown by the
+caller (doubling); a compiled loop that might run out of room returns :data:`NEED_ROOM`
+before it starts an expansion, and resumes where it stopped when called again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ma2k_bus.search.kernel_layout import *  # noqa: F403  (the layout's names are the kernel's)
+
+_RAD_TO_DEG = 180.0 / math.pi
+
+
+# --- the collision model ----------------------------------------------------------------
+
+@njit(cache=True)
+def wrist_point(params, q0, q1, q2):
+    """The wrist centre (mm) of a configuration in reference units."""
+    t1 = params[WP_LO] + q0 * params[WP_SCALE] + params[WP_OFFSET]
+    t2 = params[WP_LO + 1] + q1 * params[WP_SCALE + 1] + params[WP_OFFSET + 1]
+    if params[WP_PLANAR] != 0.0:
+        a2, a3, d1 = params[WP_A + 1], params[WP_A + 2], params[WP_D]
+        t23 = t2 + (params[WP_LO + 2] + q2 * params[WP_SCALE + 2]) + params[WP_OFFSET + 2]
+        r = a2 * math.cos(t2) + a3 * math.cos(t23)
+        return r * math.cos(t1), r * math.sin(t1), d1 + a2 * math.sin(t2) + a3 * math.sin(t23), r
+    # the general DH chain of the first three rows: frame-3 origin carried back to the base
+    t3 = params[WP_LO + 2] + q2 * params[WP_SCALE + 2] + params[WP_OFFSET + 2]
+    a3 = params[WP_A + 2]
+    px, py, pz = a3 * math.cos(t3), a3 * math.sin(t3), params[WP_D + 2]
+    for row, theta in ((1, t2), (0, t1)):
+        ct, st = math.cos(theta), math.sin(theta)
+        al = params[WP_ALPHA + row]
+        ca, sa = math.cos(al), math.sin(al)
+        a, d = params[WP_A + row], params[WP_D + row]
+        px, py, pz = (ct * px - st * ca * py + st * sa * pz + a * ct,
+                      st * px + ct * ca * py - ct * sa * pz + a * st,
+                      sa * py + ca * pz + d)
+    return px, py, pz, 0.0
+
+
+@njit(cache=True)
+def _wrist_clearance(params, boxes, q0, q1, q2):
+    px, py, pz, r = wrist_point(params, q0, q1, q2)
+    best = pz - params[WP_FLOOR]
+    if best < 0:
+        return -1.0
+    for b in range(boxes.shape[0]):
+        sq = 0.0
+        for k, c in ((0, px), (1, py), (2, pz)):
+            lo, hi = boxes[b, k], boxes[b, 3 + k]
+            if c < lo:
+                sq += (lo - c) * (lo - c)
+            elif c > hi:
+                sq += (c - hi) * (c - hi)
+        if sq <= 0.0:
+            return -1.0
+        if sq < best * best:
+            best = math.sqrt(sq)
+    if params[WP_PLANAR] == 0.0:
+        return best / params[WP_MM_PER_UNIT]
+    # the local Lipschitz bound (docs/SEARCH.md): rho (b + grow rho) <= distance
+    b = abs(r) * params[WP_RPU1] + math.hypot(r, pz - params[WP_D]) * params[WP_RPU2] + params[WP_LEVER3]
+    return 2.0 * best / (b + math.sqrt(b * b + 4.0 * params[WP_GROW] * best))
+
+
+@njit(cache=True)
+def _cspace_clearance(boxes, q0, q1, q2):
+    if boxes.shape[0] == 0:
+        return FAR
+    best = np.inf
+    for b in range(boxes.shape[0]):
+        outside = 0.0
+        inside = -np.inf
+        for k, c in ((0, q0), (1, q1), (2, q2)):
+            gap = max(boxes[b, k] - c, c - boxes[b, 3 + k])
+            if gap > outside:
+                outside = gap
+            if gap > inside:
+                inside = gap
+        d = outside if outside > 0 else inside
+        if d < best:
+            best = d
+    return best - HAIR
+
+
+@njit(cache=True)
+def clearance(kind, params, boxes, q0, q1, q2):
+    """A Chebyshev radius (units) around configuration q inside which every configuration
+    is free; < 0 where q itself collides."""
+    if kind == WRIST_CENTRE:
+        return _wrist_clearance(params, boxes, q0, q1, q2)
+    return _cspace_clearance(boxes, q0, q1, q2)
+
+
+@njit(cache=True)
+def certify(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb):
+    """Whether the straight motion a → b is free (ends included): the free balls of points
+    along it must cover it. ``ca``/``cb`` are the ends' clearances, NaN where unknown.
+    Uncovered pieces are bisected (an explicit stack) down to ``params[0]`` units; a piece
+    still uncovered then is taken as colliding."""
+    if ca != ca:
+        ca = clearance(kind, params, boxes, a0, a1, a2)
+    if cb != cb:
+        cb = clearance(kind, params, boxes, b0, b1, b2)
+    if ca < 0 or cb < 0:
+        return False
+    size = max(abs(b0 - a0), abs(b1 - a1), abs(b2 - a2))
+    if ca + cb > size:
+        return True
+    min_piece = params[0]
+    stack = np.empty((64, 9))
+    top = 0
+    stack[0, 0], stack[0, 1], stack[0, 2] = a0, a1, a2
+    stack[0, 3], stack[0, 4], stack[0, 5] = b0, b1, b2
+    stack[0, 6], stack[0, 7], stack[0, 8] = ca, cb, size
+    top = 1
+    while top > 0:
+        top -= 1
+        l0, l1, l2 = stack[top, 0], stack[top, 1], stack[top, 2]
+        h0, h1, h2 = stack[top, 3], stack[top, 4], stack[top, 5]
+        c_lo, c_hi, size = stack[top, 6], stack[top, 7], stack[top, 8]
+        m0, m1, m2 = 0.5 * (l0 + h0), 0.5 * (l1 + h1), 0.5 * (l2 + h2)
+        c = clearance(kind, params, boxes, m0, m1, m2)
+        half = 0.5 * size
+        if c < 0 or half < min_piece:
+            return False
+        if top + 2 > stack.shape[0]:
+            grown = np.empty((2 * stack.shape[0], 9))
+            grown[:top] = stack[:top]
+            stack = grown
+        if c + c_hi <= half:
+            stack[top, 0], stack[top, 1], stack[top, 2] = m0, m1, m2
+            stack[top, 3], stack[top, 4], stack[top, 5] = h0, h1, h2
+            stack[top, 6], stack[top, 7], stack[top, 8] = c, c_hi, half
+            top += 1
+        if c_lo + c <= half:
+            stack[top, 0], stack[top, 1], stack[top, 2] = l0, l1, l2
+            stack[top, 3], stack[top, 4], stack[top, 5] = m0, m1, m2
+            stack[top, 6], stack[top, 7], stack[top, 8] = c_lo, c, half
+            top += 1
+    return True
+
+
+@njit(cache=True)
+def clearances(kind, params, boxes, q):
+    """:func:`clearance` of configurations (N, 3)."""
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        out[i] = clearance(kind, params, boxes, q[i, 0], q[i, 1], q[i, 2])
+    return out
+
+
+@njit(cache=True)
+def certify_many(kind, params, boxes, a, b, ca, cb):
+    """:func:`certify` of motions a[i] → b[i] ((N, 3) each; clearances (N,), NaN unknown)."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    for i in range(a.shape[0]):
+        out[i] = certify(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+                         ca[i], cb[i])
+    return out
+
+
+@njit(cache=True)
+def wrist_points(params, q):
+    """Wrist centres (N, 3) mm of configurations (N, 3) in reference units."""
+    out = np.empty((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        x, y, z, _ = wrist_point(params, q[i, 0], q[i, 1], q[i, 2])
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
+    return out
+
+
+# --- arcs ---------------------------------------------------------------------------------
+
+@njit(cache=True)
+def arc_point(a0, a1, a2, b0, b1, b2, i, n):
+    """Point i of n (1..n) on the arc a → b, rounded half up (n: the arc is b)."""
+    if i == n:
+        return b0, b1, b2
+    return (math.floor(a0 + (b0 - a0) * i / n + 0.5), math.floor(a1 + (b1 - a1) * i / n + 0.5),
+            math.floor(a2 + (b2 - a2) * i / n + 0.5))
+
+
+@njit(cache=True)
+def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step):
+    """Whether the motion a → b (integer points) is free as the micro-steps make it:
+    straight when covered by the ends' balls or one step long, else through the rounded
+    points of ``ceil(Chebyshev / step)`` equal parts."""
+    d = max(abs(b0 - a0), abs(b1 - a1), abs(b2 - a2))
+    if ca + cb > d:
+        return True
+    n = max(1, -(-d // step))
+    p0, p1, p2 = a0, a1, a2
+    c_prev = ca
+    for i in range(1, n + 1):
+        q0, q1, q2 = arc_point(a0, a1, a2, b0, b1, b2, i, n)
+        c_next = cb if i == n else np.nan
+        if not certify(kind, params, boxes, float(p0), float(p1), float(p2), float(q0), float(q1),
+                       float(q2), c_prev, c_next):
+            return False
+        p0, p1, p2 = q0, q1, q2
+        c_prev = np.nan
+    return True
+
+
+@njit(cache=True)
+def arc_free_many(kind, params, boxes, a, b, step):
+    """:func:`arc_free` of integer arcs a[i] → b[i], nothing known of the ends."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    for i in range(a.shape[0]):
+        out[i] = arc_free(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+                          np.nan, np.nan, step)
+    return out
+
+
+# --- the repeat index -------------------------------------------------------------------
+
+@njit(cache=True)
+def cell_key(P, x, y, z):
+    c = np.int64(P[PCELL])
+    k = np.int64(P[PGK])
+    return ((x // c + 1) * k + y // c + 1) * k + z // c + 1
+
+
+@njit(cache=True)
+def _hash_slot(HK, key):
+    mask = HK.shape[0] - 1
+    h = (key * np.int64(-7046029254386353131)) >> 20
+    return h & mask
+
+
+@njit(cache=True)
+def index_get(P, G, HK, HV, key):
+    """The row (node id + 1) stored at cell ``key``, 0 for none."""
+    if P[PDENSE] != 0.0:
+        return G[key]
+    mask = HK.shape[0] - 1
+    s = _hash_slot(HK, key)
+    while True:
+        k = HK[s]
+        if k == key:
+            return HV[s]
+        if k < 0:
+            return 0
+        s = (s + 1) & mask
+
+
+@njit(cache=True)
+def index_put(P, C, G, HK, HV, key, row):
+    if P[PDENSE] != 0.0:
+        G[key] = row
+        return
+    mask = HK.shape[0] - 1
+    s = _hash_slot(HK, key)
+    while True:
+        k = HK[s]
+        if k == key:
+            HV[s] = row
+            return
+        if k < 0:
+            HK[s] = key
+            HV[s] = row
+            C[CHCOUNT] += 1
+            return
+        s = (s + 1) & mask
+
+
+@njit(cache=True)
+def rehash(HK, HV, NK, NV):
+    """Copy the hash HK/HV into the empty (all −1) larger NK/NV."""
+    mask = NK.shape[0] - 1
+    for i in range(HK.shape[0]):
+        key = HK[i]
+        if key >= 0:
+            s = _hash_slot(NK, key)
+            while NK[s] >= 0:
+                s = (s + 1) & mask
+            NK[s] = key
+            NV[s] = HV[i]
+
+
+@njit(cache=True)
+def nearest_stored(I, P, G, HK, HV, x, y, z):
+    """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
+    tolerance, ties to the lower id; (−1, tolerance + 1) when there is none."""
+    tol = np.int64(P[PTOL])
+    k = np.int64(P[PGK])
+    base = cell_key(P, x, y, z)
+    reach = 1 if tol > 0 else 0
+    best, best_d = 0, tol + 1
+    for dx in range(-reach, reach + 1):
+        for dy in range(-reach, reach + 1):
+            for dz in range(-reach, reach + 1):
+                row = index_get(P, G, HK, HV, base + (dx * k + dy) * k + dz)
+                if row:
+                    n = row - 1
+                    d = max(abs(I[n, IX] - x), abs(I[n, IY] - y), abs(I[n, IZ] - z))
+                    if d < best_d or (d == best_d and row < best):
+                        best, best_d = row, d
+    if best:
+        return best - 1, best_d
+    return NO_NODE, tol + 1
+
+
+# --- OPEN: a binary heap of node ids ordered by (f, h, id) ----------------------------------
+
+@njit(cache=True)
+def _before(I, F, P, a, b):
+    step = np.int64(P[PSTEP])
+    fa = step * np.int64(I[a, DEPTH]) + F[a, FH]
+    fb = step * np.int64(I[b, DEPTH]) + F[b, FH]
+    if fa != fb:
+        return fa < fb
+    if F[a, FH] != F[b, FH]:
+        return F[a, FH] < F[b, FH]
+    return a < b
+
+
+@njit(cache=True)
+def _sift_up(I, F, C, P, pos):
+    n = I[pos, HEAP]
+    while pos > 0:
+        up = (pos - 1) >> 1
+        m = I[up, HEAP]
+        if not _before(I, F, P, n, m):
+            break
+        I[pos, HEAP] = m
+        I[m, HPOS] = pos
+        pos = up
+    I[pos, HEAP] = n
+    I[n, HPOS] = pos
+
+
+@njit(cache=True)
+def _sift_down(I, F, C, P, pos):
+    size = C[CHSIZE]
+    n = I[pos, HEAP]
+    while True:
+        child = 2 * pos + 1
+        if child >= size:
+            break
+        if child + 1 < size and _before(I, F, P, I[child + 1, HEAP], I[child, HEAP]):
+            child += 1
+        m = I[child, HEAP]
+        if not _before(I, F, P, m, n):
+            break
+        I[pos, HEAP] = m
+        I[m, HPOS] = pos
+        pos = child
+    I[pos, HEAP] = n
+    I[n, HPOS] = pos
+
+
+@njit(cache=True)
+def heap_update(I, F, C, P, n):
+    """Put node n in OPEN's heap, or move it after its key changed."""
+    pos = I[n, HPOS]
+    if pos < 0:
+        pos = C[CHSIZE]
+        C[CHSIZE] += 1
+        I[pos, HEAP] = n
+        I[n, HPOS] = pos
+        _sift_up(I, F, C, P, pos)
+    else:
+        _sift_up(I, F, C, P, pos)
+        _sift_down(I, F, C, P, I[n, HPOS])
+
+
+@njit(cache=True)
+def heap_pop(I, F, C, P):
+    """The best node of the heap, taken off it; −1 when it is empty."""
+    size = C[CHSIZE]
+    if size == 0:
+        return NO_NODE
+    n = I[0, HEAP]
+    I[n, HPOS] = -1
+    size -= 1
+    C[CHSIZE] = size
+    if size > 0:
+        last = I[size, HEAP]
+        I[0, HEAP] = last
+        I[last, HPOS] = 0
+        _sift_down(I, F, C, P, 0)
+    return n
+
+
+@njit(cache=True)
+def pop_best(t, opp):
+    """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
+    I, S, F, C, P, R, G, HK, HV = t
+    while True:
+        n = heap_pop(I, F, C, P)
+        if n < 0 or S[n] == OPEN:
+            break
+    if n >= 0:
+        S[n] = CLOSED
+        if P[PBI] != 0.0:
+            _unlink_own(t, opp, n)
+    return n
+
+
+# --- rules, heuristic, nodes ----------------------------------------------------------------
+
+@njit(cache=True)
+def rules(P, out, x, y, z):
+    """The six rule vectors at (x, y, z) into out (6, 3): +V1, +V2, +V3, −V1, −V2, −V3."""
+    dx = np.int64(P[PTX]) - x
+    dy = np.int64(P[PTY]) - y
+    dz = np.int64(P[PTZ]) - z
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if norm:
+        e10, e11, e12 = dx / norm, dy / norm, dz / norm
+    else:
+        e10, e11, e12 = 1.0, 0.0, 0.0
+    horiz = math.hypot(e10, e11)
+    if horiz > 1e-12:
+        e20, e21, e22 = -e11 / horiz, e10 / horiz, 0.0
+    else:
+        e20, e21, e22 = 0.0, 1.0, 0.0
+    e30 = e11 * e22 - e12 * e21
+    e31 = e12 * e20 - e10 * e22
+    e32 = e10 * e21 - e11 * e20
+    step = P[PSTEP]
+    for r, (a, b, c) in enumerate(((e10, e11, e12), (e20, e21, e22), (e30, e31, e32))):
+        scale = step / max(abs(a), abs(b), abs(c))
+        out[r, 0] = math.floor(a * scale + 0.5)
+        out[r, 1] = math.floor(b * scale + 0.5)
+        out[r, 2] = math.floor(c * scale + 0.5)
+        out[r + 3, 0] = -out[r, 0]
+        out[r + 3, 1] = -out[r, 1]
+        out[r + 3, 2] = -out[r, 2]
+
+
+@njit(cache=True)
+def base_heuristic(P, x, y, z):
+    """h = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
+    tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
+    d = max(abs(x - tx), abs(y - ty), abs(z - tz))
+    h = P[PK2] * max(0.0, d - P[PRADIUS])
+    if P[PK1] and P[PAXIS_NORM]:
+        rx, ry, rz = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
+        r0, r1, r2 = x - rx, y - ry, z - rz
+        norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        if norm:
+            a0, a1, a2 = tx - rx, ty - ry, tz - rz
+            cos = (r0 * a0 + r1 * a1 + r2 * a2) / (norm * P[PAXIS_NORM])
+            h += P[PK1] * (math.acos(min(1.0, max(-1.0, cos))) * _RAD_TO_DEG)
+    return h
+
+
+@njit(cache=True)
+def add_node(t, x, y, z, parent, depth, h):
+    """Store a new OPEN node (room must have been made) and return its id."""
+    I, S, F, C, P, R, G, HK, HV = t
+    n = C[CN]
+    C[CN] = n + 1
+    I[n, IX], I[n, IY], I[n, IZ] = x, y, z
+    I[n, PARENT] = parent
+    I[n, DEPTH] = depth
+    I[n, CHILD] = NO_NODE
+    I[n, HPOS] = -1
+    if parent >= 0:
+        I[n, SIB] = I[parent, CHILD]
+        I[parent, CHILD] = n
+    else:
+        I[n, SIB] = NO_NODE
+    F[n, FH] = h
+    F[n, FCLEAR] = 0.0
+    S[n] = OPEN
+    index_put(P, C, G, HK, HV, cell_key(P, x, y, z), n + 1)
+    heap_update(I, F, C, P, n)
+    return n
+
+
+@njit(cache=True)
+def target_clearance(t, kind, params, boxes):
+    I, S, F, C, P, R, G, HK, HV = t
+    if P[PTARGET_CLEAR] != P[PTARGET_CLEAR]:
+        P[PTARGET_CLEAR] = clearance(kind, params, boxes, P[PTX], P[PTY], P[PTZ])
+    return P[PTARGET_CLEAR]
+
+
+@njit(cache=True)
+def reaches_target(t, kind, params, boxes, n):
+    """The termination test: closer than the goal radius, with a free motion to the target
+    (through the points the micro-steps will take)."""
+    I, S, F, C, P, R, G, HK, HV = t
+    x, y, z = np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ])
+    tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
+    if max(abs(x - tx), abs(y - ty), abs(z - tz)) >= P[PRADIUS]:
+        return False
+    if x == tx and y == ty and z == tz:
+        return True
+    tc = target_clearance(t, kind, params, boxes)
+    return arc_free(kind, params, boxes, x, y, z, tx, ty, tz, F[n, FCLEAR], tc, np.int64(P[PSTEP]))
+
+
+@njit(cache=True)
+def _redirect(t, m, new_parent, new_depth, stack):
+    """Point m at new_parent and revise m's and its descendants' depth (OPEN ones move in
+    the heap). ``stack`` is scratch room of the tree's capacity."""
+    I, S, F, C, P, R, G, HK, HV = t
+    C[CREDIR] += 1
+    old = I[m, PARENT]
+    prev, c = NO_NODE, I[old, CHILD]
+    while c != m:
+        prev, c = c, I[c, SIB]
+    if prev == NO_NODE:
+        I[old, CHILD] = I[m, SIB]
+    else:
+        I[prev, SIB] = I[m, SIB]
+    I[m, PARENT] = new_parent
+    I[m, SIB] = I[new_parent, CHILD]
+    I[new_parent, CHILD] = m
+    delta = I[m, DEPTH] - new_depth
+    top = 0
+    stack[0] = m
+    top = 1
+    while top > 0:
+        top -= 1
+        n = stack[top]
+        I[n, DEPTH] -= delta
+        if n != m:
+            C[CREV] += 1
+        if S[n] == OPEN:
+            heap_update(I, F, C, P, n)
+        c = I[n, CHILD]
+        while c != NO_NODE:
+            stack[top] = c
+            top += 1
+            c = I[c, SIB]
+
+
+# --- one expansion ------------------------------------------------------------------------
+
+@njit(cache=True)
+def expand(t, kind, params, boxes, node, scratch, opp):
+    """Apply the six rules to ``node`` (already CLOSED) and set the pointers (the module
+    doc of :mod:`ma2k_bus.search.astar` is the definition). ``scratch`` is int64 room of
+    the tree's capacity; ``opp`` is the bidirectional searcher's state, or an empty tuple
+    for the sequential search."""
+    I, S, F, C, P, R, G, HK, HV = t
+    step = np.int64(P[PSTEP])
+    umax = np.int64(P[PUMAX])
+    tol = np.int64(P[PTOL])
+    x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
+    rv = np.empty((6, 3), dtype=np.int64)
+    if P[PFIXED] != 0.0:
+        for i in range(6):
+            rv[i, 0], rv[i, 1], rv[i, 2] = R[i, 0], R[i, 1], R[i, 2]
+    else:
+        rules(P, rv, x, y, z)
+    succ = np.empty((6, 3), dtype=np.int64)
+    cl = np.empty(6)
+    found = np.empty(6, dtype=np.int64)
+    found_d = np.empty(6, dtype=np.int64)
+    ns = 0
+    for i in range(6):
+        s0, s1, s2 = x + rv[i, 0], y + rv[i, 1], z + rv[i, 2]
+        if 0 <= min(s0, s1, s2) and max(s0, s1, s2) <= umax:
+            succ[ns, 0], succ[ns, 1], succ[ns, 2] = s0, s1, s2
+            ns += 1
+    C[CEXP] += 1
+    if ns == 0:
+        return
+    own = F[node, FCLEAR]
+    known = own <= step  # else every successor lies inside this node's free ball
+    if known:
+        k = 0
+        for i in range(ns):
+            c = clearance(kind, params, boxes, float(succ[i, 0]), float(succ[i, 1]), float(succ[i, 2]))
+            if c >= 0:
+                succ[k, 0], succ[k, 1], succ[k, 2] = succ[i, 0], succ[i, 1], succ[i, 2]
+                cl[k] = c
+                k += 1
+        ns = k
+        if ns == 0:
+            return
+    C[CGEN] += ns
+    for i in range(ns):
+        found[i], found_d[i] = nearest_stored(I, P, G, HK, HV, succ[i, 0], succ[i, 1], succ[i, 2])
+    if known:
+        # the motions the two free balls do not cover, to successors that are no stored
+        # node's repeat, are certified; a blocked one is dropped
+        k = 0
+        for i in range(ns):
+            keep = True
+            if found[i] == NO_NODE and own + cl[i] <= step:
+                keep = certify(kind, params, boxes, float(x), float(y), float(z), float(succ[i, 0]),
+                               float(succ[i, 1]), float(succ[i, 2]), own, cl[i])
+            if keep:
+                succ[k, 0], succ[k, 1], succ[k, 2] = succ[i, 0], succ[i, 1], succ[i, 2]
+                cl[k], found[k], found_d[k] = cl[i], found[i], found_d[i]
+                k += 1
+        ns = k
+    new_depth = I[node, DEPTH] + 1
+    added = np.empty(6, dtype=np.int64)
+    added_i = np.empty(6, dtype=np.int64)
+    na = 0
+    for i in range(ns):
+        s0, s1, s2 = succ[i, 0], succ[i, 1], succ[i, 2]
+        m, md = found[i], found_d[i]
+        for j in range(na):  # nodes added by this expansion are not in the index's answer
+            sib = added[j]
+            sd = max(abs(I[sib, IX] - s0), abs(I[sib, IY] - s1), abs(I[sib, IZ] - s2))
+            if sd <= tol and (m == NO_NODE or sd < md or (sd == md and sib < m)):
+                m, md = sib, sd
+        if m == NO_NODE:
+            h = node_heuristic(t, opp, s0, s1, s2, node)
+            added[na] = add_node(t, s0, s1, s2, node, new_depth, h)
+            if P[PBI] != 0.0:
+                record_opposite(t, opp, added[na])
+            added_i[na] = i
+            na += 1
+            continue
+        C[CREP] += 1
+        if new_depth < I[m, DEPTH] and arc_free(
+                kind, params, boxes, x, y, z, np.int64(I[m, IX]), np.int64(I[m, IY]),
+                np.int64(I[m, IZ]), own, F[m, FCLEAR], step):
+            _redirect(t, m, node, new_depth, scratch)
+    for j in range(na):
+        n = added[j]
+        if known:
+            F[n, FCLEAR] = cl[added_i[j]]
+        else:
+            F[n, FCLEAR] = clearance(kind, params, boxes, float(I[n, IX]), float(I[n, IY]),
+                                     float(I[n, IZ]))
+
+
+
+# --- the bidirectional searcher -------------------------------------------------------------
+#
+# ``opp`` is the tuple (B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR):
+#   B (cap, 3) float64 per own node: h without the opposite terms, distance to the nearest
+#     opposite node, that node's g; OI (cap, 3) int32: its id, and the node's links in its
+#     coarse cell's list of OPEN nodes (previous, next);
+#   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same coarse
+#     cell); OG (ocap,) their g;
+#   CELLS (ncells, 4) int32 per coarse cell: first opposite node, first own OPEN node, and
+#     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
+#     nodes; column 3: own nodes); OWN_MAX (ncells,) a bound of the nearest-opposite
+#     distance of the cell's own OPEN nodes;
+#   OCNT int64 counters (below); OSCR float64 scratch.
+# A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
+
+_SMALL = 32  # below this many opposite nodes a query looks at all of them
+
+
+@njit(cache=True)
+def _coarse(P, x, y, z):
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    return ((x // side) * k + y // side) * k + z // side
+
+
+@njit(cache=True)
+def _cell_gap(P, cell, x, y, z):
+    """Chebyshev distance from (x, y, z) to coarse cell ``cell`` (0 inside)."""
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    cz = cell % k
+    cy = (cell // k) % k
+    cx = cell // (k * k)
+    g = 0
+    for c, v in ((cx, x), (cy, y), (cz, z)):
+        lo = c * side
+        hi = lo + side - 1
+        if v < lo:
+            g = max(g, lo - v)
+        elif v > hi:
+            g = max(g, v - hi)
+    return g
+
+
+@njit(cache=True)
+def opposite_add(P, opp, bc, bg):
+    """Add the opposite nodes bc (k, 3) with g bg (k,) to the index (room made)."""
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    for j in range(bc.shape[0]):
+        i = OCNT[ON_OPP]
+        OCNT[ON_OPP] = i + 1
+        x, y, z = bc[j, 0], bc[j, 1], bc[j, 2]
+        OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
+        OG[i] = bg[j]
+        cell = _coarse(P, np.int64(x), np.int64(y), np.int64(z))
+        if CELLS[cell, 0] < 0:
+            CELLS[OCNT[ON_OCC_OPP], 2] = cell
+            OCNT[ON_OCC_OPP] += 1
+        OC[i, 3] = CELLS[cell, 0]   # the lists run from the newest node to the oldest
+        CELLS[cell, 0] = i
+
+
+@njit(cache=True)
+def _scan_cell(OC, CELLS, cell, x, y, z, best, best_d):
+    j = CELLS[cell, 0]
+    while j >= 0:
+        d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
+        if d < best_d or (d == best_d and j < best):
+            best, best_d = j, d
+        j = OC[j, 3]
+    return best, best_d
+
+
+@njit(cache=True)
+def opposite_nearest(P, opp, x, y, z, hint):
+    """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z), ties to the
+    lower id; ``hint``, a node likely to be near (the parent's nearest), bounds the search
+    from the start (the answer does not depend on it). The index must not be empty."""
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    n = OCNT[ON_OPP]
+    best, best_d = -1, np.int64(1) << 40
+    if n <= _SMALL:
+        for j in range(n):
+            d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
+            if d < best_d:
+                best, best_d = j, d
+        return best, best_d, OG[best]
+    if hint >= 0:
+        best = hint
+        best_d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    occupied = OCNT[ON_OCC_OPP]
+    span = 2 * (best_d // side + 1) + 1
+    if hint >= 0 and span * span * span < occupied:
+        # every cell within the hint's distance, from a box of cells around the point
+        lo0, lo1, lo2 = max(0, (x - best_d) // side), max(0, (y - best_d) // side), max(0, (z - best_d) // side)
+        hi0, hi1, hi2 = min(k - 1, (x + best_d) // side), min(k - 1, (y + best_d) // side), min(k - 1, (z + best_d) // side)
+        for cx in range(lo0, hi0 + 1):
+            for cy in range(lo1, hi1 + 1):
+                for cz in range(lo2, hi2 + 1):
+                    cell = (cx * k + cy) * k + cz
+                    if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= best_d:
+                        best, best_d = _scan_cell(OC, CELLS, cell, x, y, z, best, best_d)
+    else:
+        for i in range(occupied):
+            cell = CELLS[i, 2]
+            if _cell_gap(P, cell, x, y, z) <= best_d:
+                best, best_d = _scan_cell(OC, CELLS, cell, x, y, z, best, best_d)
+    return best, best_d, OG[best]
+
+
+@njit(cache=True)
+def record_opposite(t, opp, n):
+    """Store what node_heuristic found of the opposite tree for the new node n, and put n
+    in its coarse cell's list of OPEN nodes."""
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    OI[n, 0] = np.int64(OSCR[0])
+    B[n, 0] = OSCR[2]
+    B[n, 1] = OSCR[1]
+    B[n, 2] = OSCR[3]
+    cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
+    head = CELLS[cell, 1]
+    if head == -2:  # never held a node: the cell joins the occupied list
+        CELLS[OCNT[ON_OCC_OWN], 3] = cell
+        OCNT[ON_OCC_OWN] += 1
+        OWN_MAX[cell] = B[n, 1]
+        head = -1
+    OI[n, 1] = -1
+    OI[n, 2] = head
+    if head >= 0:
+        OI[head, 1] = n
+    CELLS[cell, 1] = n
+    if B[n, 1] > OWN_MAX[cell]:
+        OWN_MAX[cell] = B[n, 1]
+
+
+@njit(cache=True)
+def _unlink_own(t, opp, n):
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    prev, nxt = OI[n, 1], OI[n, 2]
+    if prev >= 0:
+        OI[prev, 2] = nxt
+    else:
+        cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
+        CELLS[cell, 1] = nxt
+    if nxt >= 0:
+        OI[nxt, 1] = prev
+
+
+@njit(cache=True)
+def node_heuristic(t, opp, x, y, z, parent):
+    """The heuristic of a new node: the sequential one, plus K3 · (distance to the nearest
+    opposite node) + K4 · (its depth) for a bidirectional searcher (what was found is kept
+    in the scratch, for :func:`record_opposite`)."""
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    base = base_heuristic(P, x, y, z)
+    if P[PBI] == 0.0:
+        return base
+    hint = np.int64(OI[parent, 0]) if parent >= 0 else np.int64(-1)
+    oid, od, og = opposite_nearest(P, opp, x, y, z, hint)
+    OSCR[0], OSCR[1], OSCR[2], OSCR[3] = oid, od, base, og
+    return base + P[PK3] * od + P[PK4G] * og
+
+
+@njit(cache=True)
+def receive(t, opp, bc, bg):
+    """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
+    to date against them (ties keep the older node), recompute its h and move it in OPEN.
+    Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
+    bounding box is to the cell are skipped."""
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    k = bc.shape[0]
+    if k == 0:
+        return
+    first = OCNT[ON_OPP]
+    opposite_add(P, opp, bc, bg)
+    lo0, lo1, lo2 = bc[0, 0], bc[0, 1], bc[0, 2]
+    hi0, hi1, hi2 = lo0, lo1, lo2
+    for j in range(1, k):
+        lo0, lo1, lo2 = min(lo0, bc[j, 0]), min(lo1, bc[j, 1]), min(lo2, bc[j, 2])
+        hi0, hi1, hi2 = max(hi0, bc[j, 0]), max(hi1, bc[j, 1]), max(hi2, bc[j, 2])
+    side = np.int64(P[PCSIDE])
+    kc = np.int64(P[PCK])
+    k3, k4g = P[PK3], P[PK4G]
+    for i in range(OCNT[ON_OCC_OWN]):
+        cell = CELLS[i, 3]
+        n = CELLS[cell, 1]
+        if n < 0:
+            continue
+        # the gap between the cell and the batch's bounding box, per axis
+        cz = cell % kc
+        cy = (cell // kc) % kc
+        cx = cell // (kc * kc)
+        gap = 0
+        for c, lo, hi in ((cx, lo0, hi0), (cy, lo1, hi1), (cz, lo2, hi2)):
+            clo = c * side
+            chi = clo + side - 1
+            if hi < clo:
+                gap = max(gap, clo - hi)
+            elif lo > chi:
+                gap = max(gap, lo - chi)
+        if gap >= OWN_MAX[cell]:
+            continue
+        top = 0.0
+        while n >= 0:
+            x, y, z = I[n, IX], I[n, IY], I[n, IZ]
+            bj, bd = 0, max(abs(x - bc[0, 0]), abs(y - bc[0, 1]), abs(z - bc[0, 2]))
+            for j in range(1, k):
+                d = max(abs(x - bc[j, 0]), abs(y - bc[j, 1]), abs(z - bc[j, 2]))
+                if d < bd:
+                    bj, bd = j, d
+            if bd < B[n, 1]:
+                OI[n, 0] = first + bj
+                B[n, 1] = bd
+                B[n, 2] = bg[bj]
+                F[n, FH] = B[n, 0] + k3 * B[n, 1] + k4g * B[n, 2]
+                heap_update(I, F, C, P, n)
+            if B[n, 1] > top:
+                top = B[n, 1]
+            n = OI[n, 2]
+        OWN_MAX[cell] = top
+
+
+@njit(cache=True)
+def meets(t, kind, params, boxes, opp, node):
+    """The opposite node that ``node`` meets (within the meeting tolerance, free motion),
+    −1 for none."""
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    if B[node, 1] > P[PMEET]:
+        return -1
+    o = np.int64(OI[node, 0])
+    x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
+    ox, oy, oz = np.int64(OC[o, 0]), np.int64(OC[o, 1]), np.int64(OC[o, 2])
+    if (ox == x and oy == y and oz == z) or arc_free(kind, params, boxes, x, y, z, ox, oy, oz,
+                                                     F[node, FCLEAR], np.nan, np.int64(P[PSTEP])):
+        return o
+    return -1
+
+
+@njit(cache=True)
+def run_round(t, kind, params, boxes, opp, scratch):
+    """Up to K5 expansions (room for 6 · K5 nodes made): SOLVED when this side met the other
+    tree (OCNT[OMEET_OWN], OCNT[OMEET_OPP]: −2 for the target itself), NO_PATH when OPEN
+    ran out, NODE_LIMIT at the node limit, else RUNNING."""
+    I, S, F, C, P, R, G, HK, HV = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    for _ in range(np.int64(P[PK5])):
+        node = pop_best(t, opp)
+        if node < 0:
+            return NO_PATH
+        o = meets(t, kind, params, boxes, opp, node)
+        if o < 0 and reaches_target(t, kind, params, boxes, node):
+            o = -2
+        if o != -1:
+            OCNT[OMEET_OWN] = node
+            OCNT[OMEET_OPP] = o
+            return SOLVED
+        expand(t, kind, params, boxes, node, scratch, opp)
+        if C[CGEN] >= np.int64(P[PMAXN]):
+            return NODE_LIMIT
+    C[CROUNDS] += 1
+    return RUNNING
+
+
+@njit(cache=True)
+def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
+    """Both searchers on the lockstep schedule for at most ``max_rounds`` rounds: in each
+    round each side first takes the other's nodes of the previous round. Returns the two
+    sides' outcomes (RUNNING, RUNNING while neither ended) or NEED_ROOM before a round that
+    might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
+    step = np.int64(tx[4][PSTEP])
+    room = 6 * np.int64(tx[4][PK5])
+    for _ in range(max_rounds):
+        for t, o in ((tx, ox), (ty, oy)):
+            if (t[3][CN] + room > t[0].shape[0] or o[2].shape[0] < o[6][ON_OPP] + room
+                    or (t[4][PDENSE] == 0.0 and 2 * (t[3][CHCOUNT] + room) > t[7].shape[0])):
+                return NEED_ROOM, NEED_ROOM
+        if stats[0] > 0:  # take in what the other side sent in the previous round
+            for t, o, tt, oo in ((tx, ox, ty, oy), (ty, oy, tx, ox)):
+                first, last = oo[6][OPREV], oo[6][OSENT]
+                k = last - first
+                bc = np.empty((k, 3), dtype=np.int32)
+                bg = np.empty(k)
+                for j in range(k):
+                    bc[j, 0], bc[j, 1], bc[j, 2] = tt[0][first + j, 0], tt[0][first + j, 1], tt[0][first + j, 2]
+                    bg[j] = step * tt[0][first + j, DEPTH]
+                receive(t, o, bc, bg)
+        rx = run_round(tx, kind, params, boxes, ox, sx)
+        ry = run_round(ty, kind, params, boxes, oy, sy)
+        for t, o in ((tx, ox), (ty, oy)):
+            # the batch of this round: the nodes since the last one, taken in the next round
+            n = t[3][CN]
+            stats[1] += 1
+            stats[2] += n - o[6][OSENT]
+            o[6][OPREV] = o[6][OSENT]
+            o[6][OSENT] = n
+        stats[0] += 1
+        if rx != RUNNING or ry != RUNNING:
+            return rx, ry
+    return RUNNING, RUNNING
+
+
+# --- the sequential search ------------------------------------------------------------------
+
+@njit(cache=True)
+def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
+    """The sequential A* loop for at most ``max_expansions`` expansions: SOLVED (C[CFINAL]
+    the final node), NO_PATH, NODE_LIMIT, RUNNING (the budget ran out) or NEED_ROOM (before
+    an expansion that might not fit)."""
+    I, S, F, C, P, R, G, HK, HV = t
+    maxn = np.int64(P[PMAXN])
+    for _ in range(max_expansions):
+        if C[CN] + 6 > I.shape[0] or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0]):
+            return NEED_ROOM
+        node = pop_best(t, opp)
+        if node < 0:
+            return NO_PATH
+        if reaches_target(t, kind, params, boxes, node):
+            C[CFINAL] = node
+            return SOLVED
+        expand(t, kind, params, boxes, node, scratch, opp)
+        if C[CGEN] >= maxn:
+            return NODE_LIMIT
+    return RUNNING
+
+
+@njit(cache=True)
+def path_to_root(I, n):
+    """Coordinates from node n back to the root, (depth + 1, 3)."""
+    out = np.empty((I[n, DEPTH] + 1, 3), dtype=np.int64)
+    k = 0
+    while n != NO_NODE:
+        out[k, 0], out[k, 1], out[k, 2] = I[n, IX], I[n, IY], I[n, IZ]
+        n = I[n, PARENT]
+        k += 1
+    return out[:k]
