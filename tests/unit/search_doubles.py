@@ -1,11 +1,13 @@
-"""In-memory collision doubles for the pure search core (``ma2k_bus.search``).
+"""C-space worlds for the tests of the search core (``ma2k_bus.search``).
 
 A :class:`BoxWorld` is a C-space with closed axis-aligned forbidden boxes given directly
-in reference units (no arm, no kinematics): ``clearance`` is the exact Chebyshev distance
-to the nearest box minus a hair (negative inside or on a box), ``motion_free`` an exact
-segment-against-box (slab) test, so the two answer consistently. ``in_any_box`` and
-``segment_hits_by_sampling`` are a separate, deliberately naive check for the tests to
-audit a planner's output with.
+in reference units (no arm, no kinematics). The search takes it as ``model``: the
+product's own C-space kind (:class:`~ma2k_bus.world.collision.CSpaceBoxes`, compiled like
+every model). Beside it, computed here in numpy and independent of the kernel,
+``clearance`` is the exact Chebyshev distance to the nearest box minus a hair (negative
+inside or on a box) and ``motion_free`` an exact segment-against-box (slab) test, so the
+tests can check the kernel against them. ``in_any_box`` and ``segment_hits_by_sampling``
+are a further, deliberately naive check for the tests to audit a planner's output with.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ma2k_bus.world.collision import CSpaceBoxes
 
 HAIR = 1e-9
 FAR = 1e9
@@ -28,12 +32,10 @@ class BoxWorld:
         self.lo = np.array(lo, dtype=np.float64).reshape(-1, 3)
         self.hi = np.array(hi, dtype=np.float64).reshape(-1, 3)
         assert np.all(self.lo <= self.hi)
-        self.clearance_calls = 0
-        self.motion_calls = 0
+        self.model = CSpaceBoxes(list(zip(self.lo, self.hi)))
 
-    # --- the two callables the search core takes ----------------------------------------
+    # --- the same world computed independently of the kernel ----------------------------
     def clearance(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        self.clearance_calls += 1
         q = np.asarray(q, dtype=np.float64).reshape(-1, 3)
         if len(self.lo) == 0:
             return np.full(len(q), FAR)
@@ -46,7 +48,6 @@ class BoxWorld:
 
     def motion_free(self, a: NDArray[np.float64], b: NDArray[np.float64],
                     clear_a: object = None, clear_b: object = None) -> NDArray[np.bool_]:
-        self.motion_calls += 1
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
         if len(self.lo) == 0:

@@ -72,7 +72,7 @@ def test_biconfig_rejects_bad_parameters(kwargs, name) -> None:
 def test_searcher_rejects_an_unknown_role() -> None:
     su, gu, states, motions = task("one-wall")
     with pytest.raises(ConfigError, match="role"):
-        Searcher("Z", su[:3], gu[:3], BiConfig(), states.clearance, motions.free)
+        Searcher("Z", su[:3], gu[:3], BiConfig(), states)
 
 
 def test_join_halves_shares_the_meeting_point_once() -> None:
@@ -87,7 +87,7 @@ def test_join_halves_shares_the_meeting_point_once() -> None:
 def test_lockstep_solves_with_a_free_continuous_path(name: str) -> None:
     su, gu, states, motions = task(name)
     cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=100.0, k4=1.0, k5=4)
-    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free)
+    r = run_lockstep(su[:3], gu[:3], config=cfg, model=states)
     assert r.status is Status.SOLVED
     assert tuple(r.path[0]) == tuple(su[:3]) and tuple(r.path[-1]) == tuple(gu[:3])
     np.testing.assert_array_equal(r.half_x[0], su[:3])
@@ -102,8 +102,7 @@ def test_lockstep_solves_with_a_free_continuous_path(name: str) -> None:
 def test_lockstep_is_deterministic() -> None:
     su, gu, states, motions = task("two-obstacles")
     cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=1.0, k4=100.0, k5=4)
-    runs = [run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance,
-                         motion_free=motions.free) for _ in range(2)]
+    runs = [run_lockstep(su[:3], gu[:3], config=cfg, model=states) for _ in range(2)]
     a, b = runs
     assert (a.nodes_x, a.nodes_y, a.rounds, a.meeting) == (b.nodes_x, b.nodes_y, b.rounds, b.meeting)
     np.testing.assert_array_equal(a.path, b.path)
@@ -111,7 +110,7 @@ def test_lockstep_is_deterministic() -> None:
 
 def test_batches_carry_every_generated_node_once() -> None:
     su, gu, states, motions = task("one-wall")
-    s = Searcher(X, su[:3], gu[:3], BiConfig(), states.clearance, motions.free)
+    s = Searcher(X, su[:3], gu[:3], BiConfig(), states)
     total = len(s.take_batch())           # the root
     for _ in range(5):
         s.run_round()
@@ -123,7 +122,7 @@ def test_batches_carry_every_generated_node_once() -> None:
 def test_node_limit_ends_the_lockstep_run() -> None:
     su, gu, states, motions = task("three-obstacles")
     cfg = BiConfig(search=SearchConfig(max_nodes=200), k5=4)
-    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free)
+    r = run_lockstep(su[:3], gu[:3], config=cfg, model=states)
     assert r.status is Status.NODE_LIMIT and len(r.path) == 0
 
 
@@ -139,17 +138,17 @@ def test_parallelisation_factors() -> None:
 def test_each_node_knows_its_nearest_opposite_node() -> None:
     su, gu, states, motions = task("one-wall")
     cfg = BiConfig(k3=1.0, k4=1.0, k5=4)
-    sx = Searcher(X, su[:3], gu[:3], cfg, states.clearance, motions.free)
+    sx = Searcher(X, su[:3], gu[:3], cfg, states)
     from ma2k_bus.search.bidirectional import Y
-    sy = Searcher(Y, gu[:3], su[:3], cfg, states.clearance, motions.free)
+    sy = Searcher(Y, gu[:3], su[:3], cfg, states)
     for _ in range(6):
         sx.run_round()
         sy.run_round()
         bx, by = sx.take_batch(), sy.take_batch()
         sx.receive(by)
         sy.receive(bx)
-    opp = np.array(sy.xyz).reshape(-1, 3)
-    status = np.frombuffer(sx.status, dtype=np.uint8)
+    opp = sy.coords_array().astype(np.int64)
+    status = sx.status
     for node in np.flatnonzero(status == 1)[:50].tolist():  # OPEN nodes are kept up to date
         coords, dist, g = sx.nearest_opposite(node)
         q = np.array(sx.coords(node))
@@ -166,7 +165,12 @@ def test_lockstep_stops_when_told_to_after_a_whole_round() -> None:
     def stop_on_the_third_poll() -> Status | None:
         polls.append(1)
         return Status.TIME_LIMIT if len(polls) == 3 else None
-    r = run_lockstep(su[:3], gu[:3], config=cfg, clearance=states.clearance, motion_free=motions.free,
-                     should_stop=stop_on_the_third_poll)
+    r = run_lockstep(su[:3], gu[:3], config=cfg, model=states,
+                     should_stop=stop_on_the_third_poll, poll_every=1)
     assert r.status is Status.TIME_LIMIT and r.rounds == 3 and len(r.path) == 0
     assert r.expanded_x == r.expanded_y == 3 * cfg.k5
+    polls.clear()
+    r = run_lockstep(su[:3], gu[:3], config=cfg, model=states,
+                     should_stop=stop_on_the_third_poll, poll_every=5)  # the compiled loop in between
+    assert r.status is Status.TIME_LIMIT and r.rounds == 15
+    assert r.expanded_x == r.expanded_y == 15 * cfg.k5

@@ -37,16 +37,16 @@ def cheb(a, b) -> int:
     return int(np.abs(np.asarray(a, dtype=np.int64) - np.asarray(b, dtype=np.int64)).max())
 
 
-def run(start, goal, world: BoxWorld, should_stop=None, **cfg) -> SearchResult:
+def run(start, goal, world: BoxWorld, should_stop=None, poll_every=1, **cfg) -> SearchResult:
     config = SearchConfig(**cfg)
-    return search(start, goal, config=config, clearance=world.clearance,
-                  motion_free=world.motion_free, should_stop=should_stop)
+    return search(start, goal, config=config, model=world.model, should_stop=should_stop,
+                  poll_every=poll_every)
 
 
 def drive(start, goal, world: BoxWorld, **cfg) -> tuple[Tree, int | None]:
     """Run a Tree exactly like ``search()`` does; return it and the final node (or None)."""
     config = SearchConfig(**cfg)
-    tree = Tree(start, goal, config, world.clearance, world.motion_free)
+    tree = Tree(start, goal, config, world.model)
     while True:
         node = tree.pop_best()
         if node is None:
@@ -69,8 +69,7 @@ def expand_root(root, target, **cfg) -> np.ndarray:
     """The six successors' offsets of a lone root in an empty world (tolerance 0: none of
     them can be a repeat)."""
     world = empty_world()
-    tree = Tree(root, target, SearchConfig(repeat_tolerance=0, **cfg), world.clearance,
-                world.motion_free)
+    tree = Tree(root, target, SearchConfig(repeat_tolerance=0, **cfg), world.model)
     node = tree.pop_best()
     assert node == 0
     tree.expand(node)
@@ -242,7 +241,7 @@ def test_variable_rules_follow_the_node_and_fixed_rules_do_not() -> None:
     for triad in ("fixed", "variable"):
         world = empty_world()
         cfg = SearchConfig(triad=triad, repeat_tolerance=0, k1=0, k2=1, units_max=150)
-        tree = Tree(start, goal, cfg, world.clearance, world.motion_free)
+        tree = Tree(start, goal, cfg, world.model)
         for _ in range(30):
             node = tree.pop_best()
             assert node is not None
@@ -263,7 +262,7 @@ def test_variable_rules_at_inner_nodes_are_those_of_a_lone_root_there() -> None:
     start, goal = (20, 20, 20), (120, 70, 40)
     world = empty_world()
     tree = Tree(start, goal, SearchConfig(repeat_tolerance=0, k1=1, k2=1, units_max=150),
-                world.clearance, world.motion_free)
+                world.model)
     for _ in range(40):
         node = tree.pop_best()
         assert node is not None
@@ -284,7 +283,7 @@ def test_variable_rules_at_inner_nodes_are_those_of_a_lone_root_there() -> None:
 def test_heuristic_definition() -> None:
     world = empty_world()
     tree = Tree((10, 10, 10), (70, 10, 10), SearchConfig(k1=2, k2=3, units_max=100),
-                world.clearance, world.motion_free)  # radius 14
+                world.model)  # radius 14
     assert tree.heuristic((10, 10, 10)) == pytest.approx(3 * (60 - 14))   # α undefined: 0
     assert tree.heuristic((40, 10, 10)) == pytest.approx(3 * (30 - 14))   # on the line
     assert tree.heuristic((10, 40, 10)) == pytest.approx(2 * 90 + 3 * (60 - 14))
@@ -294,7 +293,7 @@ def test_heuristic_definition() -> None:
         2 * np.degrees(np.arctan2(15, 60)) + 3 * (15 - 14))
     assert tree.h[0] == tree.heuristic((10, 10, 10))
     same = Tree((10, 10, 10), (10, 10, 10), SearchConfig(k1=2, k2=3, units_max=100),
-                world.clearance, world.motion_free)
+                world.model)
     assert same.heuristic((40, 10, 10)) == pytest.approx(3 * (30 - 14))  # no axis: no α
 
 
@@ -302,7 +301,7 @@ def test_successors_respect_the_range() -> None:
     """At a corner of the range the out-of-range successors are dropped."""
     world = empty_world()
     tree = Tree((0, 0, 0), (50, 50, 50), SearchConfig(units_max=60, repeat_tolerance=0),
-                world.clearance, world.motion_free)
+                world.model)
     tree.expand(tree.pop_best())
     kids = [tree.coords(c) for c in children_of(tree, 0)]
     assert 0 < len(kids) < 6
@@ -327,8 +326,7 @@ def assert_valid_path(res: SearchResult, start, goal, cfg: SearchConfig) -> None
 def test_solved_in_an_empty_world() -> None:
     start, goal = (10, 10, 10), (140, 90, 30)
     cfg = SearchConfig(units_max=150)
-    res = search(start, goal, config=cfg, clearance=empty_world().clearance,
-                 motion_free=empty_world().motion_free)
+    res = search(start, goal, config=cfg, model=empty_world().model)
     assert_valid_path(res, start, goal, cfg)
     # in free space the greedy search heads straight for the goal
     assert res.stats.path_length <= -(-(cheb(start, goal) - 2 * STEP) // STEP) + 2
@@ -436,6 +434,22 @@ def test_stop_condition_ends_the_search_with_its_status(status: Status) -> None:
     assert len(res.path) == 0 and res.reason
 
 
+@pytest.mark.parametrize("every", [3, 10])
+def test_stop_condition_is_polled_every_so_many_expansions(every: int) -> None:
+    stop = StopAfter(2, Status.ABORTED)
+    res = run(WALL_START, WALL_GOAL, BoxWorld(WALL), should_stop=stop, poll_every=every,
+              units_max=WALL_U)
+    assert res.status is Status.ABORTED and stop.seen == 2
+    assert res.stats.nodes_expanded == 2 * every  # the compiled loop ran in between
+
+
+@pytest.mark.parametrize("every", [0, -1, 2.5, True])
+def test_poll_interval_must_be_a_positive_integer(every) -> None:
+    with pytest.raises(ConfigError, match="poll_every"):
+        run(WALL_START, WALL_GOAL, BoxWorld(WALL), should_stop=lambda: None, poll_every=every,
+            units_max=WALL_U)
+
+
 def test_stop_condition_returning_none_changes_nothing() -> None:
     calls = []
     a = run(WALL_START, WALL_GOAL, BoxWorld(WALL), units_max=WALL_U)
@@ -467,8 +481,7 @@ def test_path_avoids_the_boxes(cfg: dict) -> None:
     world = BoxWorld(WALL + [((95, 60, 30), (105, 120, 90))])
     assert world.segment_hits_by_sampling(WALL_START, WALL_GOAL)  # the straight line is blocked
     config = SearchConfig(units_max=WALL_U, **cfg)
-    res = search(WALL_START, WALL_GOAL, config=config, clearance=world.clearance,
-                 motion_free=world.motion_free)
+    res = search(WALL_START, WALL_GOAL, config=config, model=world.model)
     assert_valid_path(res, WALL_START, WALL_GOAL, config)
     assert not world.in_any_box(res.path).any()
     for a, b in zip(res.path, res.path[1:]):
@@ -533,7 +546,7 @@ def test_fixed_triad_uniform_cost_is_optimal(seed: int) -> None:
     assert len(rules) == 6
     expected = reference_bfs(start, goal, world, rules, units_max, STEP)
     cfg = SearchConfig(k1=0, k2=1, triad="fixed", repeat_tolerance=0, units_max=units_max)
-    res = search(start, goal, config=cfg, clearance=world.clearance, motion_free=world.motion_free)
+    res = search(start, goal, config=cfg, model=world.model)
     if expected is None:
         assert res.status is Status.NO_PATH
         return
@@ -738,7 +751,7 @@ def test_redirect_of_a_closed_node_revises_its_subtree() -> None:
     world = empty_world()
     cfg = SearchConfig(repeat_tolerance=0, k1=0, k2=1, triad="fixed", units_max=120)
     root = np.array([60, 60, 60])
-    tree = Tree(root, (100, 80, 90), cfg, world.clearance, world.motion_free)
+    tree = Tree(root, (100, 80, 90), cfg, world.model)
     offs = expand_root(root, (100, 80, 90), triad="fixed", units_max=120)
     a = offs[0]
     b = next(v for v in offs if min(cheb(v, a), cheb(v, -a)) > 0)
@@ -816,3 +829,22 @@ def test_default_tolerance_needs_far_fewer_nodes_than_exact_repeats() -> None:
     assert exact.status in (Status.SOLVED, Status.NODE_LIMIT)
     assert 2 * coarse.stats.nodes_generated < exact.stats.nodes_generated
     assert coarse.stats.nodes_stored < exact.stats.nodes_stored
+
+
+# --- 11. the compiled C-space model against the independent double ----------------------
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cspace_kernel_model_agrees_with_the_independent_double(seed: int) -> None:
+    from ma2k_bus.world.collision import CertifiedMotionValidator
+    rng = np.random.default_rng(seed)
+    world = random_box_world(rng, 120, n_boxes=30, size=(5, 30))
+    q = rng.uniform(-5, 125, size=(2000, 3))
+    np.testing.assert_allclose(world.model.clearance(q), world.clearance(q), rtol=0, atol=1e-12)
+    a = rng.integers(0, 121, size=(600, 3)).astype(float)
+    b = np.clip(a + rng.integers(-25, 26, size=(600, 3)), 0, 120)
+    exact = world.motion_free(a, b)
+    certified = CertifiedMotionValidator(world.model).free(a, b)
+    assert not (certified & ~exact).any()  # certification never passes a colliding motion
+    # and passes all but motions that graze a box closer than the certification's piece
+    assert (certified == exact).mean() > 0.99
+    assert exact.sum() > 100 and (~exact).sum() > 100

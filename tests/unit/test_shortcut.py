@@ -83,7 +83,7 @@ def test_search_paths_in_random_worlds_shorten_and_stay_free(seed: int) -> None:
     a = random_free_point(rng, world, 300, margin=5)
     b = random_free_point(rng, world, 300, margin=5)
     r = search(a, b, config=SearchConfig(k1=1.0, k2=100.0, units_max=300, max_nodes=20_000),
-               clearance=world.clearance, motion_free=world.motion_free)
+               model=world.model)
     if not r.solved:
         return
     path = r.path if np.array_equal(r.path[-1], b) else np.vstack([r.path, b[None]])
@@ -93,6 +93,11 @@ def test_search_paths_in_random_worlds_shorten_and_stay_free(seed: int) -> None:
     audit(world, route)
     again = shortcut(path, step=STEP, motion_free=world.motion_free)
     assert again.tolist() == route.tolist()  # deterministic
+    # the certified validator checks whole arcs in the kernel: a free route, never costlier
+    from ma2k_bus.world.collision import CertifiedMotionValidator
+    compiled = shortcut(path, step=STEP, motion_free=CertifiedMotionValidator(world.model).free)
+    assert path_cost(compiled, STEP) <= path_cost(path, STEP)
+    audit(world, compiled)
 
 
 @pytest.mark.parametrize("passes", [1, 2, 4])

@@ -659,20 +659,20 @@ def test_certified_accepts_free_motions_and_agrees_with_dense_sampling(arm: ArmM
 
 
 def test_certified_uses_the_clearances_it_is_given() -> None:
-    class Counting(RecordingStates):
-        def __init__(self) -> None:
-            super().__init__()
-            self.points = 0
-
-        def clearance(self, q_units: np.ndarray) -> np.ndarray:
-            self.points += len(q_units)
-            return np.full(len(q_units), 100.0)
-
-    states = Counting()
+    from ma2k_bus.world.collision import CSpaceBoxes
+    wall = CSpaceBoxes([((2.0, -1.0, -1.0), (3.0, 6.0, 6.0))])  # across both motions
     a, b = np.zeros((2, 3)), np.full((2, 3), 5.0)
-    assert CertifiedMotionValidator(states).free(a, b, np.array([100.0, np.nan]),
-                                                 np.array([100.0, 100.0])).tolist() == [True, True]
-    assert states.points == 1  # only the unknown one
+    validator = CertifiedMotionValidator(wall)
+    assert validator.free(a, b).tolist() == [False, False]
+    # clearances the caller gives are trusted, not computed again: balls that cover a motion
+    # pass it; NaN ones are computed (the first motion's start is 2 units from the wall)
+    assert validator.free(a, b, np.array([100.0, np.nan]), np.array([100.0, 100.0])).tolist() == [True, True]
+    assert validator.free(a, b, np.array([np.nan, np.nan]), np.array([1.0, 1.0])).tolist() == [False, False]
+
+
+def test_certified_needs_a_compiled_model() -> None:
+    with pytest.raises(ConfigError, match="compiled kernel"):
+        CertifiedMotionValidator(RecordingStates())
 
 
 def test_certified_rejects_a_start_in_collision(model: WristCentreModel, arm: ArmModel) -> None:
