@@ -249,7 +249,7 @@ def _dummy_opposite() -> tuple[NDArray[Any], ...]:
     """The bidirectional state a sequential tree passes (never read: P[PBI] is 0)."""
     k = kernel()
     return (np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int32), np.zeros((1, 4), dtype=np.int32),
-            np.zeros(1), np.zeros((1, 4), dtype=np.int32), np.zeros(1),
+            np.zeros(1), np.zeros((1, 7), dtype=np.int32), np.zeros(1),
             np.zeros(k.OCNT_SIZE, dtype=np.int64), np.zeros(4))
 
 
@@ -283,9 +283,7 @@ class Tree:
         p[k.PTARGET_CLEAR] = math.nan
         p[k.PMAXN] = config.max_nodes
         g, hk, hv = _index_arrays(p, config.tolerance, config.units_max)
-        rules = np.zeros((6, 3), dtype=np.int32)
-        if config.triad == "fixed":
-            k.rules(p, rules, *self._root_t)
+        rules = np.zeros((6, 3), dtype=np.int32)  # the fixed triad's, set with the root
         cap = _FIRST_CAPACITY
         nodes = np.zeros((cap, k.I_COLS), dtype=np.int32)
         self._arrays = [nodes, np.zeros(cap, dtype=np.uint8), np.zeros((cap, k.F_COLS)),
@@ -293,12 +291,7 @@ class Tree:
         self._scratch = np.zeros(cap, dtype=np.int32)
         self._setup_opposite(p)
         self._retuple()
-        x, y, z = self._root_t
-        h = k.node_heuristic(self.t, self.opp, x, y, z, -1)
-        root_node = k.add_node(self.t, x, y, z, _NO_NODE, 0, h)
-        if p[k.PBI]:
-            k.record_opposite(self.t, self.opp, root_node)
-        self._arrays[2][root_node, k.FCLEAR] = k.clearance(*self._model, *map(float, self._root_t))
+        k.init_root(self.t, *self._model, self.opp)
 
     # --- the arrays -----------------------------------------------------------------------
     def _setup_opposite(self, p: NDArray[np.float64]) -> None:

@@ -7,7 +7,8 @@ read-only); later processes load it from there. The first process to need the ke
 an install or a change of the kernel compiles it, and says so in one line on stderr. The
 cache is marked warm by a stamp file in numba's cache folder, named after the kernel's
 source, numba's and Python's versions; :func:`warm` compiles every function the search
-calls, with the argument types it calls them with, so that nothing compiles later.
+calls, with the argument types it calls them with, so that nothing compiles later, and a
+warm process loads only the functions it calls.
 """
 
 from __future__ import annotations
@@ -47,8 +48,7 @@ def _stamp_path(module: ModuleType) -> Path:
 def _ensure_warm(module: ModuleType) -> None:
     stamp = _stamp_path(module)
     if stamp.exists():
-        warm()
-        return
+        return  # each function loads its compiled code from the cache when first called
     sys.stderr.write("compiling the search kernel, once: ")
     sys.stderr.flush()
     t0 = time.perf_counter()

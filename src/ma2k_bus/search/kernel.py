@@ -663,9 +663,9 @@ def expand(t, kind, params, boxes, node, scratch, opp):
 #     coarse cell's list of OPEN nodes (previous, next);
 #   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same coarse
 #     cell); OG (ocap,) their g;
-#   CELLS (ncells, 4) int32 per coarse cell: first opposite node, first own OPEN node, and
+#   CELLS (ncells, 7) int32 per coarse cell: first opposite node, first own OPEN node, and
 #     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
-#     nodes; column 3: own nodes); OWN_MAX (ncells,) a bound of the nearest-opposite
+#     nodes, its low corner in columns 4–6; column 3: own nodes); OWN_MAX (ncells,) a bound of the nearest-opposite
 #     distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
@@ -710,8 +710,13 @@ def opposite_add(P, opp, bc, bg):
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
         OG[i] = bg[j]
         cell = _coarse(P, np.int64(x), np.int64(y), np.int64(z))
-        if CELLS[cell, 0] < 0:
-            CELLS[OCNT[ON_OCC_OPP], 2] = cell
+        if CELLS[cell, 0] < 0:  # a new occupied cell: listed with its low corner
+            i_occ = OCNT[ON_OCC_OPP]
+            side = np.int64(P[PCSIDE])
+            CELLS[i_occ, 2] = cell
+            CELLS[i_occ, 4] = (x // side) * side
+            CELLS[i_occ, 5] = (y // side) * side
+            CELLS[i_occ, 6] = (z // side) * side
             OCNT[ON_OCC_OPP] += 1
         OC[i, 3] = CELLS[cell, 0]   # the lists run from the newest node to the oldest
         CELLS[cell, 0] = i
@@ -760,10 +765,15 @@ def opposite_nearest(P, opp, x, y, z, hint):
                     if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= best_d:
                         best, best_d = _scan_cell(OC, CELLS, cell, x, y, z, best, best_d)
     else:
+        top = side - 1
         for i in range(occupied):
-            cell = CELLS[i, 2]
-            if _cell_gap(P, cell, x, y, z) <= best_d:
-                best, best_d = _scan_cell(OC, CELLS, cell, x, y, z, best, best_d)
+            # the gap to the cell from its low corner, listed beside it (no division here)
+            g0 = CELLS[i, 4] - x
+            g1 = CELLS[i, 5] - y
+            g2 = CELLS[i, 6] - z
+            g = max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top)
+            if g <= best_d:
+                best, best_d = _scan_cell(OC, CELLS, CELLS[i, 2], x, y, z, best, best_d)
     return best, best_d, OG[best]
 
 
@@ -964,6 +974,20 @@ def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
 
 
 # --- the sequential search ------------------------------------------------------------------
+
+@njit(cache=True)
+def init_root(t, kind, params, boxes, opp):
+    """Store the root (node 0) with its heuristic and clearance."""
+    I, S, F, C, P, R, G, HK, HV = t
+    x, y, z = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
+    if P[PFIXED] != 0.0:
+        rules(P, R, x, y, z)
+    h = node_heuristic(t, opp, x, y, z, -1)
+    n = add_node(t, x, y, z, NO_NODE, 0, h)
+    if P[PBI] != 0.0:
+        record_opposite(t, opp, n)
+    F[n, FCLEAR] = clearance(kind, params, boxes, float(x), float(y), float(z))
+
 
 @njit(cache=True)
 def run_search(t, kind, params, boxes, opp, scratch, max_expansions):

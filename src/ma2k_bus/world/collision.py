@@ -49,8 +49,10 @@ def _kernel() -> ModuleType:
 
 
 def _points(q: object) -> NDArray[np.float64]:
-    """Configurations as the kernel takes them: a C-ordered float (N, 3) array."""
-    return np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, 3))
+    """Configurations (…, ≥ 3; extra columns ignored) as the kernel takes them: a C-ordered
+    float (N, 3) array."""
+    arr = np.asarray(q, dtype=np.float64)
+    return np.ascontiguousarray(arr[..., :3].reshape(-1, 3))
 
 
 class StateValidator(Protocol):
@@ -114,7 +116,7 @@ class WristCentreModel:
     def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
         """Wrist-centre positions (..., 3) mm of configurations (..., ≥ 3) in reference units."""
         q = np.asarray(q_units, dtype=np.float64)
-        out = _kernel().wrist_points(self.kernel_model[1], _points(q[..., :3]))
+        out = _kernel().wrist_points(self.kernel_model[1], _points(q))
         return out.reshape(q.shape[:-1] + (3,))
 
     def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:

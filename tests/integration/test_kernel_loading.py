@@ -1,0 +1,68 @@
+"""The compiled search kernel is compiled once and loaded from numba's cache afterwards;
+commands that do not search never import numba (real subprocesses)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+MA2K = str(Path(sys.executable).parent / "ma2k")
+
+#: what each command that does not search imports (cli.py's cmd_* functions)
+NO_SEARCH = {
+    "router": ["ma2k_bus.bus"],
+    "robotd": ["ma2k_bus.bus", "ma2k_bus.robotd.controller", "ma2k_bus.robotd.daemon", "ma2k_bus.robotd.safety"],
+    "record": ["ma2k_bus.bus", "ma2k_bus.outputs", "ma2k_bus.bus.record"],
+    "replay": ["ma2k_bus.bus", "ma2k_bus.bus.record"],
+}
+
+
+def _numba_after(code: str) -> bool:
+    probe = f"import sys\n{code}\nprint('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip().splitlines()[-1] == "True"
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["scenarios"], ["plan", "--help"], ["robotd", "--help"]])
+def test_commands_that_do_not_search_do_not_import_numba(argv: list[str]) -> None:
+    code = ("from ma2k_bus.cli import main\n"
+            f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass")
+    assert not _numba_after(code)
+
+
+@pytest.mark.parametrize("command", sorted(NO_SEARCH))
+def test_daemons_and_recording_do_not_import_numba(command: str) -> None:
+    code = "import ma2k_bus.cli\n" + "\n".join(f"import {m}" for m in NO_SEARCH[command])
+    assert not _numba_after(code)
+
+
+def test_a_plan_imports_numba() -> None:
+    """The probe can tell: a search does import it."""
+    code = ("from ma2k_bus.planner import plan\nfrom ma2k_bus.world import load_scenario\n"
+            "assert plan(load_scenario('one-wall')).solved")
+    assert _numba_after(code)
+
+
+def test_the_kernel_compiles_once_and_says_so(tmp_path: Path) -> None:
+    """With an empty numba cache the first plan compiles and says so in one line on
+    stderr; the next process loads the cache, says nothing, and plans the same bytes."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([MA2K, "plan", "--scenario", "one-wall", "--json"], capture_output=True,
+                           text=True, env=env, timeout=300) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    first = [line for line in runs[0].stderr.splitlines() if line.strip()]
+    assert len(first) == 1 and first[0].startswith("compiling the search kernel, once: "), runs[0].stderr
+    assert "compiling" not in runs[1].stderr
+    assert any((tmp_path / "cache").rglob("*.nbi"))  # numba's index files: the cache is there
+    plans = [json.loads(r.stdout) for r in runs]
+    for p in plans:  # everything but the timings
+        for key in ("wall_time_s", "nodes_per_second"):
+            p["stats"].pop(key)
+    assert plans[0] == plans[1]
