@@ -81,6 +81,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
     r.add_argument("--out", default="docs/BENCHMARKS.md")
     r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
+    k = which.add_parser("kernel", help="the compiled kernel: compile and load times, cost per node, batch codec")
+    k.add_argument("--json", action="store_true", help="one JSON object")
+    k.add_argument("--no-compile", action="store_true", help="skip the run with an empty cache")
     m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
     m.add_argument("--nodes", type=int, default=1_000_000)
     m.add_argument("--json", action="store_true")
@@ -292,7 +295,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.vs == "ompl":
         return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
     if args.which is None:
-        print("ma2k bench: say which benchmark (sequential, memory, distributed, bus, controller, report) "
+        print("ma2k bench: say which benchmark (sequential, memory, kernel, distributed, bus, controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
     if args.which == "sequential":
@@ -310,6 +313,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
             return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
                                config_file=args.config, prefix=args.prefix), args.json, bench.format_bus)
+    if args.which == "kernel":
+        costs = bench.kernel(compile_run=not args.no_compile)
+        print(json.dumps(costs) if args.json else bench.format_kernel(costs))
+        return 0
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -322,7 +329,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
         text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
                             distributed_rows=bench.distributed(repeats=2),
-                            controller_rows=bench.controller(), bus_rows=bench.bus())
+                            controller_rows=bench.controller(), bus_rows=bench.bus(),
+                            kernel_costs=bench.kernel())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

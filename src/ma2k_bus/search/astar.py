@@ -11,7 +11,7 @@ increment is exactly ``step``). The triad (E1, E2, E3) is *variable* by default:
 from q to the target; with θ the heading of E1 in the (w, s) plane, E2 = (−sin θ, cos θ, 0)
 and E3 = E1 × E2 (a Z-Y Euler construction; when E1 is along e, θ = 0). The *fixed* triad
 builds it once from the root → target direction. Precondition of a rule: the successor is
-inside 0..units_max and its state is free (the seed's precondition: these are the nodes
+inside 0..units_max and its state is free (the original's precondition: these are the nodes
 generated, T). The motion from q to a successor is certified (by the collision model's
 exact motion certification) when the successor would become a new node; a successor within
 the repeat tolerance of a stored node is that node, whose own arcs were checked.
@@ -37,7 +37,7 @@ arc that is longer; micro-step generation splits such arcs).
 
 **Heuristic.** ``h = K1·|α| + K2·d`` with α the angle in degrees between root → node and
 root → target in C-space, and d the Chebyshev distance from the node to the *goal region*
-(the seed's h estimates the cost to reach "any of the goals"): ``max(0, d(n, target) −
+(the original's h estimates the cost to reach "any of the goals"): ``max(0, d(n, target) −
 goal_radius)``. Shifting by the constant radius changes no order among nodes outside the
 region and makes K1 = 0, K2 = 1 admissible and consistent.
 
@@ -93,8 +93,8 @@ class SearchConfig:
     """Parameters of one search, validated on construction.
 
     step: micro-step amplitude in reference units (1..99, seed: 7).
-    k1, k2: heuristic weights (≥ 0; seed range 1..100).
-    triad: "variable" (seed's choice) or "fixed".
+    k1, k2: heuristic weights (≥ 0; the original's range 1..100).
+    triad: "variable" (the original's choice) or "fixed".
     repeat_tolerance: Chebyshev distance (units) within which a successor is a repeat;
         None means step − 1. Must be below step, or successors would repeat their parent.
     goal_radius: the search ends below this Chebyshev distance to the target; None means

@@ -8,9 +8,9 @@ batch is compiled (:mod:`ma2k_bus.search.kernel`), and so is the in-process lock
 
 **What each node knows of the other tree.** Its nearest opposite node (Chebyshev
 distance, and that node's g), found in an :class:`OppositeIndex`; the opposite root is
-known from the start (it is this tree's target, with g = 0). The heuristic is the seed's
+known from the start (it is this tree's target, with g = 0). The heuristic is the original's
 ``h = K1·|α| + K2·d(n, goal region) + K3·dist(n, nearest opposite) + K4·depth(nearest
-opposite)``, the depth being g / step: the seed's code (its figure 8.3, ``coste_otro``,
+opposite)``, the depth being g / step: the original's code (its figure 8.3, ``coste_otro``,
 "the depth of the opposite node") weighs the opposite node's depth in arcs, not its g in
 units, so K4 = 100 weighs one arc of the other tree like one unit of distance weighted
 by K2 = 100.
@@ -27,7 +27,7 @@ by K2 = 100.
    batch if none, because a lockstep receiver waits for it.
 
 A driver decides when batches move. :func:`run_lockstep` is the in-process reference of
-the seed's synchronous mode: in round r each side first takes the other's batch of round
+the original's synchronous mode: in round r each side first takes the other's batch of round
 r − 1, so neither waits for a batch that has not been sent, and the result does not
 depend on timing. The distributed searchers run the same schedule over the bus.
 
@@ -64,9 +64,9 @@ class BiConfig:
     """Parameters of a bidirectional search: the sequential ones plus K3, K4, K5.
 
     k3: weight of the distance to the nearest opposite node (≥ 0).
-    k4: weight of the nearest opposite node's depth, g / step (≥ 0; the seed's code weights
+    k4: weight of the nearest opposite node's depth, g / step (≥ 0; the original's code weights
         the opposite node's *depth*, ``coste_otro``, not its g in units).
-    k5: expansions between two exchanges (1..100; seed: 2..5, best 4).
+    k5: expansions between two exchanges (1..100; the original: 2..5, best 4).
     meet_tolerance: Chebyshev distance (units) at which a node meets an opposite one;
         None means the repeat tolerance (step − 1).
     """

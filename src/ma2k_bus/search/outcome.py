@@ -24,7 +24,7 @@ class Status(enum.Enum):
 
 
 def branching_factor(nodes: int, length: int) -> float | None:
-    """The effective branching factor B solving B + B² + … + B^L = T (seed §6.4.3).
+    """The effective branching factor B solving B + B² + … + B^L = T (the original thesis, §6.4.3).
 
     None when it is undefined (L = 0 or T = 0). Solved by bisection to 1e-12.
     """
@@ -57,7 +57,7 @@ def branching_factor(nodes: int, length: int) -> float | None:
 
 @dataclass(frozen=True, kw_only=True)
 class SearchStats:
-    """Counters of one search. ``nodes_generated`` is the seed's T: successors that met the
+    """Counters of one search. ``nodes_generated`` is the original's T: successors that met the
     rules' precondition (in range, collision-free state and motion), repeats included."""
 
     nodes_generated: int

@@ -1,4 +1,4 @@
-"""Path shortcutting: fewer micro-steps along the same free corridor (beyond the seed).
+"""Path shortcutting: fewer micro-steps along the same free corridor (beyond the original thesis).
 
 The search's path has one node per amplitude and bends wherever the production rules
 turned; a robot following it makes every bend. :func:`shortcut` replaces runs of nodes by

@@ -33,7 +33,7 @@ def _row(scenario: str, label: str, result: Any, **extra: Any) -> dict[str, Any]
             "penetration": s.penetration, "branching_factor": s.branching_factor,
             "cost": s.cost, "wall_time_s": s.wall_time_s, "nodes_per_second": s.nodes_per_second,
             "nodes_stored": s.nodes_stored,
-            "seed_nodes": SEED_SEQUENTIAL_C.get(scenario) if label == "C" and not extra else None,
+            "seed_nodes": SEED_SEQUENTIAL_C.get(scenario) if label == "C" and "study" not in extra else None,
             **extra}
 
 
@@ -46,10 +46,12 @@ def sequential(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 3,
     for name in scenarios:
         sc = load_scenario(name)
         for label, (k1, k2) in HEURISTICS.items():
-            runs = [plan(sc, arm=arm, options=PlanOptions(k1=k1, k2=k2, max_nodes=max_nodes))
-                    for _ in range(repeats)]
+            opts = PlanOptions(k1=k1, k2=k2, max_nodes=max_nodes)
+            runs = [plan(sc, arm=arm, options=opts) for _ in range(repeats)]
             best = min(runs, key=lambda r: r.stats.wall_time_s)
-            rows.append(_row(name, label, best))
+            search_s, _ = _search_time(sc, arm, opts, repeats)
+            rows.append(_row(name, label, best, search_time_s=search_s,
+                             search_nodes_per_second=best.stats.nodes_generated / search_s))
     if tolerance_study and "one-wall" in scenarios:
         sc = load_scenario("one-wall")
         k1, k2 = HEURISTICS["C"]
@@ -58,6 +60,20 @@ def sequential(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 3,
                                                       max_nodes=max_nodes))
             rows.append(_row(sc.name, "C", r, study="repeat_tolerance"))
     return rows
+
+
+def _search_time(sc: Any, arm: Any, opts: PlanOptions, repeats: int) -> tuple[float, Any]:
+    """The search alone (no kinematics, no micro-steps): fastest of ``repeats`` runs, and
+    its result."""
+    from ma2k_bus.planner import Task, prepare
+    task = prepare(sc, arm=arm, options=opts)
+    assert isinstance(task, Task)
+    best, result = float("inf"), None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        result = search(task.start_units[:3], task.goal_units[:3], config=task.config, model=task.states)
+        best = min(best, time.perf_counter() - t0)
+    return best, result
 
 
 def _peak_rss_kib() -> int:
@@ -106,7 +122,8 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
 def format_sequential(rows: list[dict[str, Any]]) -> str:
     """The rows as a fixed-width table."""
     head = (f"{'scenario':16} {'h':1} {'tol':>3} {'status':10} {'T':>8} {'exp':>7} {'L':>4} "
-            f"{'steps':>5} {'P':>7} {'B':>7} {'cost':>6} {'time ms':>8} {'nodes/s':>8} {'seed T':>6}")
+            f"{'steps':>5} {'P':>7} {'B':>7} {'cost':>6} {'time ms':>8} {'nodes/s':>8} {'seed T':>6} "
+            f"{'search ms':>9} {'search nodes/s':>14}")
     lines = [head, "-" * len(head)]
     for r in rows:
         p = f"{r['penetration']:.4f}" if r["penetration"] is not None else "-"
@@ -116,7 +133,9 @@ def format_sequential(rows: list[dict[str, Any]]) -> str:
         lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['repeat_tolerance']:>3} "
                      f"{r['status']:10} {r['nodes_generated']:>8} {r['nodes_expanded']:>7} "
                      f"{r['path_length']:>4} {r['micro_steps']:>5} {p:>7} {b:>7} {r['cost']:>6.0f} "
-                     f"{r['wall_time_s'] * 1000:>8.1f} {nps:>8} {seed:>6}")
+                     f"{r['wall_time_s'] * 1000:>8.1f} {nps:>8} {seed:>6} "
+                     + (f"{r['search_time_s'] * 1000:>9.2f} {r['search_nodes_per_second']:>14.0f}"
+                        if r.get("search_time_s") else ""))
     return "\n".join(lines)
 
 
@@ -140,7 +159,8 @@ def machine() -> str:
 def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str,
            distributed_rows: list[dict[str, Any]] | None = None,
            controller_rows: list[dict[str, Any]] | None = None,
-           bus_rows: list[dict[str, Any]] | None = None) -> str:
+           bus_rows: list[dict[str, Any]] | None = None,
+           kernel_costs: dict[str, Any] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -153,8 +173,9 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            "time = the whole plan (kinematics, search, micro-steps), fastest of the runs. "
            "The seed's column is its sequential count with heuristic C; its geometry was lost "
            "(docs/ARM.md, docs/SCENARIOS.md), so it is a reference, not a bar.", "",
-           "| scenario | h | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | seed T |",
-           "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "Search: the search alone (no kinematics, no micro-steps) and its nodes generated per second.", "",
+           "| scenario | h | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | seed T | search (ms) | search nodes/s |",
+           "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def fmt(v: Any, spec: str) -> str:
         return "–" if v is None else format(v, spec)
@@ -163,7 +184,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                    f"{r['nodes_expanded']} | {r['path_length']} | {r['micro_steps']} | "
                    f"{fmt(r['penetration'], '.4f')} | {fmt(r['branching_factor'], '.4f')} | "
                    f"{r['cost']:.0f} | {r['wall_time_s'] * 1000:.1f} | {fmt(r['nodes_per_second'], '.0f')} | "
-                   f"{fmt(r['seed_nodes'], 'd')} |")
+                   f"{fmt(r['seed_nodes'], 'd')} | {fmt(r.get('search_time_s', None) and r['search_time_s'] * 1000, '.2f')} | "
+                   f"{fmt(r.get('search_nodes_per_second'), '.0f')} |")
     out += ["", "## Repeat tolerance (one-wall, heuristic C)", "",
             "A successor within this Chebyshev distance (units) of a stored node is a repeat of it. "
             "With exact equality (0) the variable triad's nodes almost never coincide and the search "
@@ -216,6 +238,17 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
             out.append(f"| {r['scenario']} | {r['micro_steps']} | {r['simulated_s']:.2f} | {r['ticks']} | "
                        f"{fmt(r['ticks_per_second'], '.0f')} | {r['max_tracking_error_units']:.1f} | "
                        f"{r['final_error_units']} | {r['violations']} |")
+    if kernel_costs:
+        k = kernel_costs
+        out += ["", "## The compiled search kernel", "",
+                "`ma2k bench kernel`: the first compile (a process with an empty numba cache), a "
+                "cached process's import and first plan, the whole `ma2k plan --scenario one-wall "
+                "--json` process, warm in-process plans (request to micro-steps); the cost of a "
+                "generated node in the sequential search and in the in-process lockstep search "
+                "(heuristics C, K5 = 4, the search alone), and of one bidirectional searcher doing the "
+                "sequential search's own work (K3 = K4 = 0, no peer: what the bidirectional "
+                "bookkeeping adds); encode + decode of one node batch.", "",
+                "```", format_kernel(k), "```"]
     m = memory_row
     out += ["", "## Memory", "",
             f"A search driven to a node limit of {m['nodes_generated']} generated nodes "
@@ -509,4 +542,140 @@ def format_vs_ompl(rows: list[dict[str, Any]]) -> str:
         lines.append(f"{r['scenario']:16} {r['planner']:40} {r['success_rate']:>7.2f} "
                      f"{r['valid_exact']:>5.2f} {f(r['median_time_ms'], '.1f'):>10} {f(r['median_cost_micro_steps'], '.0f'):>6} "
                      f"{f(tr, '.2f'):>9} {f(cr, '.2f'):>9}")
+    return "\n".join(lines)
+
+
+# --- the compiled kernel's costs -----------------------------------------------------------
+
+def _plan_process(env: dict[str, str] | None = None) -> tuple[float, str]:
+    """Wall time of a whole ``ma2k plan --scenario one-wall --json`` process, and its stderr."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    t0 = time.perf_counter()
+    out = subprocess.run([str(Path(sys.executable).parent / "ma2k"), "plan", "--scenario", "one-wall", "--json"],
+                         capture_output=True, text=True, env={**os.environ, **(env or {})}, check=True)
+    return time.perf_counter() - t0, out.stderr
+
+
+def _first_plan_in_a_process() -> dict[str, float]:
+    """In a fresh process (cache warm): the time to import and plan once, then a warm plan."""
+    import json
+    import subprocess
+    import sys
+    code = ("import time, json\nt0 = time.perf_counter()\n"
+            "from ma2k_bus.planner import plan, PlanOptions\nfrom ma2k_bus.world import load_scenario\n"
+            "sc = load_scenario('one-wall')\nplan(sc, options=PlanOptions(k1=1.0, k2=100.0))\n"
+            "t1 = time.perf_counter()\nplan(sc, options=PlanOptions(k1=1.0, k2=100.0))\n"
+            "print(json.dumps({'first_s': t1 - t0, 'second_s': time.perf_counter() - t1}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def _codec(batch_nodes: int, rounds: int = 2000) -> dict[str, float]:
+    """Encode + decode of one node batch of ``batch_nodes`` nodes, as the searchers send it."""
+    from ma2k_bus.proto import NodeBatch, decode, encode
+    rng = np.random.default_rng(0)
+    coords = rng.integers(0, 1000, size=(batch_nodes, 3)).astype(np.int32)
+    g = rng.integers(0, 100, size=batch_nodes).astype(np.float64) * 7
+    msg = NodeBatch(session="bench", role="X", seq=1, expansions=4, coords=coords, g=g,
+                    frontier_lo=(0, 0, 0), frontier_hi=(999, 999, 999))
+    t0 = time.perf_counter()
+    for _ in range(rounds):
+        encode(msg)
+    t1 = time.perf_counter()
+    data = encode(msg)
+    for _ in range(rounds):
+        decode(data)
+    t2 = time.perf_counter()
+    return {"encode_us": (t1 - t0) / rounds * 1e6, "decode_us": (t2 - t1) / rounds * 1e6,
+            "bytes": len(data)}
+
+
+def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
+           compile_run: bool = True) -> dict[str, Any]:
+    """What the compiled kernel costs and gains: the first compile (a process with an empty
+    numba cache), a cached process's first and second plan, the whole ``ma2k plan`` process;
+    per scenario the cost of a node in the sequential search and in the in-process lockstep
+    search (heuristics C; search alone), and of a bidirectional searcher doing the
+    sequential search's own work (K3 = K4 = 0, no peer: the bookkeeping alone); encode +
+    decode per node batch."""
+    import re
+    import tempfile
+
+    from ma2k_bus.planner import BI_HEURISTICS, Task, prepare
+    from ma2k_bus.search.bidirectional import BiConfig, Searcher, X, run_lockstep
+    out: dict[str, Any] = {}
+    if compile_run:
+        with tempfile.TemporaryDirectory() as tmp:
+            wall, err = _plan_process({"NUMBA_CACHE_DIR": tmp})
+        m = re.search(r"compiling the search kernel, once: ([0-9.]+) s", err)
+        out["first_compile_s"] = float(m.group(1)) if m else None
+        out["first_process_s"] = wall
+    out["plan_process_s"] = min(_plan_process()[0] for _ in range(3))
+    firsts = [_first_plan_in_a_process() for _ in range(3)]
+    out["cached_first_plan_s"] = min(f["first_s"] for f in firsts)
+    arm = load_arm()
+    warm = []
+    for name in ("one-wall", "three-obstacles"):
+        sc = load_scenario(name)
+        plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))
+        best = min(plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0)).stats.wall_time_s
+                   for _ in range(repeats))
+        warm.append({"scenario": name, "warm_plan_ms": best * 1000})
+    out["warm_plans"] = warm
+    rows = []
+    for name in scenarios:
+        sc = load_scenario(name)
+        opts = PlanOptions(k1=1.0, k2=100.0)
+        seq_s, seq = _search_time(sc, arm, opts, repeats)
+        task = prepare(sc, arm=arm, options=opts)
+        assert isinstance(task, Task)
+        a, b = task.start_units[:3], task.goal_units[:3]
+        k3, k4 = BI_HEURISTICS["C"]
+        cfg = BiConfig(search=task.config, k3=k3, k4=k4, k5=4)
+        bi_s, bi = float("inf"), None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            bi = run_lockstep(a, b, config=cfg, model=task.states)
+            bi_s = min(bi_s, time.perf_counter() - t0)
+        assert bi is not None
+        same_s, same_nodes = float("inf"), 0
+        for _ in range(repeats):
+            side = Searcher(X, a, b, BiConfig(search=task.config, k3=0.0, k4=0.0, k5=100), task.states)
+            t0 = time.perf_counter()
+            while side.run_round() is None:
+                pass
+            same_s, same_nodes = min(same_s, time.perf_counter() - t0), side.generated
+        seq_us = seq_s / seq.stats.nodes_generated * 1e6
+        bi_nodes = bi.nodes_x + bi.nodes_y
+        rows.append({"scenario": name, "sequential_nodes": seq.stats.nodes_generated,
+                     "sequential_us_per_node": seq_us, "lockstep_nodes": bi_nodes,
+                     "lockstep_us_per_node": bi_s / bi_nodes * 1e6,
+                     "lockstep_ratio": bi_s / bi_nodes * 1e6 / seq_us,
+                     "same_work_us_per_node": same_s / same_nodes * 1e6,
+                     "same_work_ratio": same_s / same_nodes * 1e6 / seq_us,
+                     "mean_batch_nodes": bi.batch_nodes / max(1, bi.batches)})
+    out["nodes"] = rows
+    out["codec"] = [{"batch_nodes": n, **_codec(n)} for n in (6, 24, 96)]
+    return out
+
+
+def format_kernel(k: dict[str, Any]) -> str:
+    def ms(v: Any) -> str:
+        return "–" if v is None else f"{v * 1000:.0f} ms"
+    lines = [f"first compile (empty cache): {('%.1f s' % k['first_compile_s']) if k.get('first_compile_s') else '–'}; "
+             f"that whole process {ms(k.get('first_process_s'))}",
+             f"cached process, import to first plan (one-wall C): {ms(k['cached_first_plan_s'])}",
+             f"whole `ma2k plan --scenario one-wall --json` process (warm cache): {ms(k['plan_process_s'])}"]
+    lines += [f"warm in-process plan, {w['scenario']} C: {w['warm_plan_ms']:.1f} ms" for w in k["warm_plans"]]
+    lines.append(f"{'scenario':16} {'seq T':>7} {'seq µs/node':>11} {'lockstep T':>10} {'lockstep µs/node':>16} "
+                 f"{'ratio':>6} {'same work µs/node':>17} {'ratio':>6} {'nodes/batch':>11}")
+    for r in k["nodes"]:
+        lines.append(f"{r['scenario']:16} {r['sequential_nodes']:>7} {r['sequential_us_per_node']:>11.3f} "
+                     f"{r['lockstep_nodes']:>10} {r['lockstep_us_per_node']:>16.3f} {r['lockstep_ratio']:>6.2f} "
+                     f"{r['same_work_us_per_node']:>17.3f} {r['same_work_ratio']:>6.2f} {r['mean_batch_nodes']:>11.1f}")
+    lines += [f"node batch of {c['batch_nodes']:>3} nodes ({c['bytes']} bytes): encode {c['encode_us']:.1f} µs + "
+              f"decode {c['decode_us']:.1f} µs" for c in k["codec"]]
     return "\n".join(lines)

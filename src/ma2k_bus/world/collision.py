@@ -1,7 +1,7 @@
 """Collision as a function of a configuration, and motion validation between two of them.
 
 The planner sees only the :class:`StateValidator` and :class:`MotionValidator` protocols;
-the default state model is the seed's (wrist centre only, :class:`WristCentreModel`). A
+the default state model is the original thesis's (wrist centre only, :class:`WristCentreModel`). A
 whole-arm model implements the same two methods.
 
 Configurations here are **reference units** (0–999), real-valued, of the first three
