@@ -94,7 +94,7 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     one-wall start, and a goal sealed inside a hollow box so that it is unreachable.
 
     Run it in a fresh process (the CLI does): the peak is the process's, and the baseline
-    is the peak before the search starts.
+    is the peak before the search starts, with the compiled kernel loaded.
     """
     arm = load_arm()
     sc = load_scenario("one-wall")
@@ -105,6 +105,9 @@ def memory(*, nodes: int = 1_000_000) -> dict[str, Any]:
     world = World(boxes=shell + sc.world.boxes, floor_clearance=sc.world.floor_clearance)
     states = WristCentreModel(arm, world)
     config = SearchConfig(step=sc.step, k1=1.0, k2=100.0, max_nodes=nodes)
+    # the compiled kernel is loaded first (a per-process cost, reported as the baseline):
+    # the peak above the baseline is the search's data
+    search(start_u[:3], goal_u[:3], config=SearchConfig(step=sc.step, max_nodes=100), model=states)
     baseline_kib = _peak_rss_kib()
     t0 = time.perf_counter()
     result = search(start_u[:3], goal_u[:3], config=config, model=states)
@@ -254,8 +257,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
             f"A search driven to a node limit of {m['nodes_generated']} generated nodes "
             f"(the one-wall start; the goal sealed in a hollow box, so unreachable): "
             f"status `{m['status']}`, {m['nodes_stored']} nodes stored, "
-            f"peak resident memory {m['peak_rss_mib']:.1f} MiB over a baseline of "
-            f"{m['baseline_rss_mib']:.1f} MiB: **{m['bytes_per_generated_node']:.0f} bytes per "
+            f"peak resident memory {m['peak_rss_mib']:.1f} MiB over a baseline (the process with "
+            f"the compiled kernel loaded) of {m['baseline_rss_mib']:.1f} MiB: **{m['bytes_per_generated_node']:.0f} bytes per "
             f"generated node** ({m['bytes_per_stored_node']:.0f} per stored node), "
             f"{m['nodes_per_second']:.0f} nodes/s.", ""]
     return "\n".join(out)
