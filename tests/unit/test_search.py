@@ -584,8 +584,8 @@ def spread_points(rng, n: int, tol: int, lo: int, hi: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("tol,units_max,dense", [
-    (0, 999, False), (1, 999, False), (3, 999, True), (6, 999, True),
-    (0, 100, True), (1, 100, True), (6, 60, True),
+    (0, 999, True), (1, 999, True), (3, 999, True), (6, 999, True),
+    (0, 100, True), (1, 100, True), (6, 60, True), (0, 65535, False), (6, 65535, False),
 ])
 def test_repeat_index_matches_brute_force(tol: int, units_max: int, dense: bool) -> None:
     rng = np.random.default_rng(tol * 1000 + units_max)
@@ -623,15 +623,15 @@ def test_repeat_index_matches_brute_force(tol: int, units_max: int, dense: bool)
     assert hits > 300 and sum(g[1] == 0 for g in got) >= 200
 
 
-def test_repeat_index_answers_an_empty_query_on_the_dense_grid() -> None:
+def test_repeat_index_answers_an_empty_query_on_the_dense_table() -> None:
     index = RepeatIndex(3, 60)
     assert index._dense is not None
     index.insert((10, 10, 10), 0)
     assert index.nearest([]) == []
 
 
-def test_repeat_index_answers_an_empty_query_on_the_sparse_map() -> None:
-    index = RepeatIndex(0, 999)
+def test_repeat_index_answers_an_empty_query_on_the_block_hash() -> None:
+    index = RepeatIndex(0, 65535)
     assert index._dense is None
     index.insert((10, 10, 10), 0)
     assert index.nearest([]) == []
@@ -639,7 +639,7 @@ def test_repeat_index_answers_an_empty_query_on_the_sparse_map() -> None:
 
 @pytest.mark.parametrize("tol", [1, 3])
 def test_repeat_index_ties_go_to_the_older_node(tol: int) -> None:
-    for units_max in (999, 60):
+    for units_max in (999, 60, 65535):
         index = RepeatIndex(tol, units_max)
         a, b = (10, 10, 10), (10 + tol + 1, 10, 10)
         index.insert(b, 0)  # the older node is the one further along the axis

@@ -24,9 +24,9 @@ distance to it is at most ``repeat_tolerance`` units (default ``step − 1``: cl
 amplitude); ties go to the older node. Stored nodes are therefore pairwise more than the
 tolerance apart, so a grid of cubic cells of side ``tolerance + 1`` holds at most one node
 per cell and a repeat is found by looking at the 27 cells around the successor (one cell
-for tolerance 0, exact repeats only). The grid is a dense array when it is small enough
-(tolerance ≥ 3 with 0–999 units) and an open-addressing hash of the occupied cells
-otherwise: no scan of the tree, ever.
+for tolerance 0, exact repeats only). The grid is kept in blocks of 8 × 8 × 8 cells,
+allocated as nodes arrive, found through a dense table (or, for ranges too large for one,
+a hash): no scan of the tree, ever, and the memory of the explored region only.
 
 **Graph search.** A* with OPEN as a binary heap ordered by (f, h, node id) — the explicit
 tie-break makes runs deterministic; a node whose key changes moves in the heap. A repeat reached by a shorter
@@ -71,7 +71,7 @@ StopCondition = Callable[[], "Status | None"]
 KernelModel = tuple[int, NDArray[np.float64], NDArray[np.float64]]
 
 OPEN, CLOSED = 1, 0
-_DENSE_GRID_LIMIT = 1 << 24  # cells; 64 MiB of int32 at most
+_DENSE_GRID_LIMIT = 1 << 22  # blocks in the dense block table (16 MiB of int32 at most)
 _NO_NODE = -1
 _FIRST_CAPACITY = 1024
 #: the stop condition is polled every this many expansions (the compiled loop runs between)
@@ -176,15 +176,15 @@ def arc_points(a: tuple[int, int, int], b: tuple[int, int, int], step: int,
 
 class RepeatIndex:
     """Finds the stored node nearest to a point within the repeat tolerance (see module doc):
-    the compiled index of a :class:`Tree`, on its own (for tests). ``_dense`` is the grid,
-    or None where the index is a hash of the occupied cells."""
+    the compiled index of a :class:`Tree`, on its own (for tests). ``_dense`` is the dense
+    block table, or None where the blocks are found through a hash."""
 
     def __init__(self, tolerance: int, units_max: int) -> None:
         self.tolerance = tolerance
         self._k = kernel()
         self._p = np.zeros(self._k.P_SIZE)
         self._c = np.zeros(self._k.C_SIZE, dtype=np.int64)
-        self._g, self._hk, self._hv = _index_arrays(self._p, tolerance, units_max)
+        self._g, self._hk, self._hv, self._bp = _index_arrays(self._p, tolerance, units_max)
         self._dense = self._g if self._p[self._k.PDENSE] else None
         self._coords = np.zeros((_FIRST_CAPACITY, 3), dtype=np.int32)
 
@@ -195,34 +195,42 @@ class RepeatIndex:
             self._coords = _grown(self._coords, node + 1)
         if not self._p[k.PDENSE] and 2 * (self._c[k.CHCOUNT] + 1) > len(self._hk):
             self._hk, self._hv = _rehashed(self._hk, self._hv, self._c[k.CHCOUNT] + 1)
+        self._bp = _grown_pool(self._bp, int(self._c[k.CNBLOCKS]) + 1)
         self._coords[node] = q
-        k.index_put(self._p, self._c, self._g, self._hk, self._hv, k.cell_key(self._p, *q), node + 1)
+        k.index_put(self._p, self._c, self._g, self._hk, self._hv, self._bp, *(int(v) for v in q), node + 1)
 
     def nearest(self, points: list[tuple[int, int, int]]) -> list[tuple[int, int]]:
         """For each point, the stored node nearest to it within the tolerance and its
         Chebyshev distance, ``(-1, tolerance + 1)`` when there is none; ties go to the lower
         node id."""
         k = self._k
-        return [k.nearest_stored(self._coords, self._p, self._g, self._hk, self._hv, *q) for q in points]
+        return [k.nearest_stored(self._coords, self._p, self._g, self._hk, self._hv, self._bp,
+                                 *(int(v) for v in q)) for q in points]
 
     @property
     def nbytes(self) -> int:
-        return int(self._g.nbytes + self._hk.nbytes + self._hv.nbytes + self._coords.nbytes)
+        return int(self._g.nbytes + self._hk.nbytes + self._hv.nbytes + self._bp.nbytes + self._coords.nbytes)
 
 
 def _index_arrays(p: NDArray[np.float64], tolerance: int, units_max: int
-                  ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int32]]:
-    """Set the index's parameters in ``p``; the grid (or a dummy) and the hash (or dummies)."""
+                  ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int32], NDArray[np.int32]]:
+    """Set the index's parameters in ``p``; the block table (or a dummy), the block hash
+    (or dummies) and the pool of blocks."""
     k = kernel()
     cell = tolerance + 1
-    side = units_max // cell + 3  # one padding cell on each side
-    p[k.PTOL], p[k.PCELL], p[k.PGK] = tolerance, cell, side
-    dense = side ** 3 <= _DENSE_GRID_LIMIT
+    cells = units_max // cell + 3  # one padding cell on each side, per axis
+    blocks = -(-cells // 8)
+    p[k.PTOL], p[k.PCELL], p[k.PNB] = tolerance, cell, blocks
+    dense = blocks ** 3 <= _DENSE_GRID_LIMIT
     p[k.PDENSE] = 1.0 if dense else 0.0
+    pool = np.zeros(16 * k.BLOCK, dtype=np.int32)
     if dense:
-        return np.zeros(side ** 3, dtype=np.int32), np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int32)
-    return (np.zeros(1, dtype=np.int32), np.full(1024, -1, dtype=np.int64),
-            np.zeros(1024, dtype=np.int32))
+        return np.zeros(blocks ** 3, dtype=np.int32), np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int32), pool
+    return (np.zeros(1, dtype=np.int32), np.full(1024, -1, dtype=np.int64), np.zeros(1024, dtype=np.int32), pool)
+
+
+def _grown_pool(pool: NDArray[np.int32], blocks: int) -> NDArray[np.int32]:
+    return _grown(pool, blocks * kernel().BLOCK) if blocks * kernel().BLOCK > len(pool) else pool
 
 
 def _grown(a: NDArray[Any], need: int) -> NDArray[Any]:
@@ -282,12 +290,12 @@ class Tree:
         p[k.PAXIS_NORM] = math.sqrt(sum(c * c for c in axis))
         p[k.PTARGET_CLEAR] = math.nan
         p[k.PMAXN] = config.max_nodes
-        g, hk, hv = _index_arrays(p, config.tolerance, config.units_max)
+        g, hk, hv, pool = _index_arrays(p, config.tolerance, config.units_max)
         rules = np.zeros((6, 3), dtype=np.int32)  # the fixed triad's, set with the root
         cap = _FIRST_CAPACITY
         nodes = np.zeros((cap, k.I_COLS), dtype=np.int32)
         self._arrays = [nodes, np.zeros(cap, dtype=np.uint8), np.zeros((cap, k.F_COLS)),
-                        np.zeros(k.C_SIZE, dtype=np.int64), p, rules, g, hk, hv]
+                        np.zeros(k.C_SIZE, dtype=np.int64), p, rules, g, hk, hv, pool]
         self._scratch = np.zeros(cap, dtype=np.int32)
         self._setup_opposite(p)
         self._retuple()
@@ -313,6 +321,7 @@ class Tree:
             self._grow_own(need)
         if not a[4][k.PDENSE] and 2 * (a[3][k.CHCOUNT] + nodes) > len(a[7]):
             a[7], a[8] = _rehashed(a[7], a[8], int(a[3][k.CHCOUNT]) + nodes)
+        a[9] = _grown_pool(a[9], int(a[3][k.CNBLOCKS]) + nodes)
         if opposite:
             self._grow_opposite(opposite)
         self._retuple()
@@ -399,7 +408,7 @@ class Tree:
     def node_at(self, q: tuple[int, int, int]) -> int | None:
         """The id of the node at exactly ``q``, None if there is none."""
         a = self._arrays
-        m, md = self._k.nearest_stored(a[0], a[4], a[6], a[7], a[8], *(int(v) for v in q))
+        m, md = self._k.nearest_stored(a[0], a[4], a[6], a[7], a[8], a[9], *(int(v) for v in q))
         return int(m) if m >= 0 and md == 0 else None
 
     # --- the steps of the search (compiled) -------------------------------------------------

@@ -16,12 +16,12 @@ with an explicit stack) is the same for every kind. ``params[0]`` is, for every 
 smallest piece certification bisects to. Adding a kind is a new constant, a new branch in
 :func:`clearance` and its parameter layout.
 
-**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV)``: per node int32 columns ``I``
+**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV, BP)``: per node int32 columns ``I``
 (coordinates, parent, depth, first child, next sibling, and the heap: slot i of OPEN's
 binary heap in column HEAP, a node's slot in column HPOS), status bytes ``S``, float64
 columns ``F`` (h, clearance), int64 counters ``C``, float64 parameters ``P``, the fixed
-triad's rules ``R`` and the repeat index (a dense grid ``G`` or an open-addressing hash
-``HK``/``HV``). OPEN is ordered by (f, h, id). The arrays are preallocated and grown by the
+triad's rules ``R`` and the repeat index (blocks of cells in the pool ``BP``, found through
+a dense table ``G`` or an open-addressing hash ``HK``/``HV``). OPEN is ordered by (f, h, id). The arrays are preallocated and grown by the
 caller (doubling); a compiled loop that might run out of room returns :data:`NEED_ROOM`
 before it starts an expansion, and resumes where it stopped when called again.
 """
@@ -32,10 +32,29 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ma2k_bus.search.kernel_layout import *  # noqa: F403  (the layout's names are the kernel's)
 
 _RAD_TO_DEG = 180.0 / math.pi
+
+
+@intrinsic
+def _borrow(typingctx, arr):  # type: ignore[no-untyped-def]
+    """The same array without its reference count (a view that owns nothing). numba counts
+    references to every array a function takes, atomically; the loops below borrow their
+    arrays once, for the duration of the call that holds them, so that the many small
+    functions they call count nothing."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        ary = context.make_array(arr)(context, builder, value=args[0])
+        out = context.make_array(arr)(context, builder)
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        out.nitems, out.itemsize, out.data = ary.nitems, ary.itemsize, ary.data
+        out.shape, out.strides = ary.shape, ary.strides
+        return out._getvalue()
+    return arr(arr), codegen
 
 
 # --- the collision model ----------------------------------------------------------------
@@ -120,7 +139,7 @@ def clearance(kind, params, boxes, q0, q1, q2):
 
 
 @njit(cache=True)
-def certify(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb):
+def certify(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, stack):
     """Whether the straight motion a → b is free (ends included): the free balls of points
     along it must cover it. ``ca``/``cb`` are the ends' clearances, NaN where unknown.
     Uncovered pieces are bisected (an explicit stack) down to ``params[0]`` units; a piece
@@ -134,8 +153,7 @@ def certify(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb):
     size = max(abs(b0 - a0), abs(b1 - a1), abs(b2 - a2))
     if ca + cb > size:
         return True
-    min_piece = params[0]
-    stack = np.empty((64, 9))
+    min_piece = params[0]  # ``stack``: (k, 9) room, grown here when a motion needs more
     top = 0
     stack[0, 0], stack[0, 1], stack[0, 2] = a0, a1, a2
     stack[0, 3], stack[0, 4], stack[0, 5] = b0, b1, b2
@@ -181,9 +199,10 @@ def clearances(kind, params, boxes, q):
 def certify_many(kind, params, boxes, a, b, ca, cb):
     """:func:`certify` of motions a[i] → b[i] ((N, 3) each; clearances (N,), NaN unknown)."""
     out = np.empty(a.shape[0], dtype=np.bool_)
+    stack = np.empty((64, 9))
     for i in range(a.shape[0]):
         out[i] = certify(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
-                         ca[i], cb[i])
+                         ca[i], cb[i], stack)
     return out
 
 
@@ -209,7 +228,7 @@ def arc_point(a0, a1, a2, b0, b1, b2, i, n):
 
 
 @njit(cache=True)
-def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step):
+def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step, stack):
     """Whether the motion a → b (integer points) is free as the micro-steps make it:
     straight when covered by the ends' balls or one step long, else through the rounded
     points of ``ceil(Chebyshev / step)`` equal parts."""
@@ -223,7 +242,7 @@ def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step):
         q0, q1, q2 = arc_point(a0, a1, a2, b0, b1, b2, i, n)
         c_next = cb if i == n else np.nan
         if not certify(kind, params, boxes, float(p0), float(p1), float(p2), float(q0), float(q1),
-                       float(q2), c_prev, c_next):
+                       float(q2), c_prev, c_next, stack):
             return False
         p0, p1, p2 = q0, q1, q2
         c_prev = np.nan
@@ -234,19 +253,23 @@ def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step):
 def arc_free_many(kind, params, boxes, a, b, step):
     """:func:`arc_free` of integer arcs a[i] → b[i], nothing known of the ends."""
     out = np.empty(a.shape[0], dtype=np.bool_)
+    stack = np.empty((64, 9))
     for i in range(a.shape[0]):
         out[i] = arc_free(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
-                          np.nan, np.nan, step)
+                          np.nan, np.nan, step, stack)
     return out
 
 
 # --- the repeat index -------------------------------------------------------------------
+#
+# Cells of side tolerance + 1 (one node each at most), numbered with one padding cell on
+# each side, are grouped in blocks of 8 × 8 × 8; a block's 512 rows (node id + 1, 0 for
+# none) are allocated in the pool BP when its first node arrives. The block table is the
+# dense array G (block number + 1) or, for ranges too large for it, an open-addressing
+# hash HK/HV of the occupied blocks. The explored region's blocks stay few and close
+# together in memory, whatever the size of the range.
 
-@njit(cache=True)
-def cell_key(P, x, y, z):
-    c = np.int64(P[PCELL])
-    k = np.int64(P[PGK])
-    return ((x // c + 1) * k + y // c + 1) * k + z // c + 1
+BLOCK = 512
 
 
 @njit(cache=True)
@@ -257,8 +280,10 @@ def _hash_slot(HK, key):
 
 
 @njit(cache=True)
-def index_get(P, G, HK, HV, key):
-    """The row (node id + 1) stored at cell ``key``, 0 for none."""
+def _block_of(P, G, HK, HV, cx, cy, cz):
+    """The block (number + 1, 0 for none) that holds padded cell (cx, cy, cz)."""
+    nb = np.int64(P[PNB])
+    key = ((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3)
     if P[PDENSE] != 0.0:
         return G[key]
     mask = HK.shape[0] - 1
@@ -273,23 +298,37 @@ def index_get(P, G, HK, HV, key):
 
 
 @njit(cache=True)
-def index_put(P, C, G, HK, HV, key, row):
-    if P[PDENSE] != 0.0:
-        G[key] = row
-        return
-    mask = HK.shape[0] - 1
-    s = _hash_slot(HK, key)
-    while True:
-        k = HK[s]
-        if k == key:
-            HV[s] = row
-            return
-        if k < 0:
+def index_get(P, G, HK, HV, BP, cx, cy, cz):
+    """The row (node id + 1) stored at padded cell (cx, cy, cz), 0 for none."""
+    b = _block_of(P, G, HK, HV, cx, cy, cz)
+    if b == 0:
+        return 0
+    return BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))]
+
+
+@njit(cache=True)
+def index_put(P, C, G, HK, HV, BP, x, y, z, row):
+    """Store ``row`` (node id + 1) at the cell of point (x, y, z) (room made: a free block
+    in the pool, a free slot in the hash)."""
+    c = np.int64(P[PCELL])
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
+    b = _block_of(P, G, HK, HV, cx, cy, cz)
+    if b == 0:
+        b = C[CNBLOCKS] + 1
+        C[CNBLOCKS] = b
+        nb = np.int64(P[PNB])
+        key = ((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3)
+        if P[PDENSE] != 0.0:
+            G[key] = b
+        else:
+            mask = HK.shape[0] - 1
+            s = _hash_slot(HK, key)
+            while HK[s] >= 0:
+                s = (s + 1) & mask
             HK[s] = key
-            HV[s] = row
+            HV[s] = b
             C[CHCOUNT] += 1
-            return
-        s = (s + 1) & mask
+    BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))] = row
 
 
 @njit(cache=True)
@@ -307,18 +346,18 @@ def rehash(HK, HV, NK, NV):
 
 
 @njit(cache=True)
-def nearest_stored(I, P, G, HK, HV, x, y, z):
+def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
     tolerance, ties to the lower id; (−1, tolerance + 1) when there is none."""
     tol = np.int64(P[PTOL])
-    k = np.int64(P[PGK])
-    base = cell_key(P, x, y, z)
+    c = np.int64(P[PCELL])
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
     reach = 1 if tol > 0 else 0
     best, best_d = 0, tol + 1
     for dx in range(-reach, reach + 1):
         for dy in range(-reach, reach + 1):
             for dz in range(-reach, reach + 1):
-                row = index_get(P, G, HK, HV, base + (dx * k + dy) * k + dz)
+                row = index_get(P, G, HK, HV, BP, cx + dx, cy + dy, cz + dz)
                 if row:
                     n = row - 1
                     d = max(abs(I[n, IX] - x), abs(I[n, IY] - y), abs(I[n, IZ] - z))
@@ -414,7 +453,16 @@ def heap_pop(I, F, C, P):
 @njit(cache=True)
 def pop_best(t, opp):
     """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
-    I, S, F, C, P, R, G, HK, HV = t
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _pop_best(I, S, F, C, P, OI, CELLS)
+
+
+# The internal functions take the arrays themselves, not the tuples: numba counts references
+# to every array taken out of a tuple, atomically, and that would cost more than the search.
+
+@njit(cache=True)
+def _pop_best(I, S, F, C, P, OI, CELLS):
     while True:
         n = heap_pop(I, F, C, P)
         if n < 0 or S[n] == OPEN:
@@ -422,7 +470,7 @@ def pop_best(t, opp):
     if n >= 0:
         S[n] = CLOSED
         if P[PBI] != 0.0:
-            _unlink_own(t, opp, n)
+            _unlink_own(I, P, OI, CELLS, n)
     return n
 
 
@@ -476,9 +524,8 @@ def base_heuristic(P, x, y, z):
 
 
 @njit(cache=True)
-def add_node(t, x, y, z, parent, depth, h):
+def _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, parent, depth, h):
     """Store a new OPEN node (room must have been made) and return its id."""
-    I, S, F, C, P, R, G, HK, HV = t
     n = C[CN]
     C[CN] = n + 1
     I[n, IX], I[n, IY], I[n, IZ] = x, y, z
@@ -494,14 +541,13 @@ def add_node(t, x, y, z, parent, depth, h):
     F[n, FH] = h
     F[n, FCLEAR] = 0.0
     S[n] = OPEN
-    index_put(P, C, G, HK, HV, cell_key(P, x, y, z), n + 1)
+    index_put(P, C, G, HK, HV, BP, x, y, z, n + 1)
     heap_update(I, F, C, P, n)
     return n
 
 
 @njit(cache=True)
-def target_clearance(t, kind, params, boxes):
-    I, S, F, C, P, R, G, HK, HV = t
+def _target_clearance(P, kind, params, boxes):
     if P[PTARGET_CLEAR] != P[PTARGET_CLEAR]:
         P[PTARGET_CLEAR] = clearance(kind, params, boxes, P[PTX], P[PTY], P[PTZ])
     return P[PTARGET_CLEAR]
@@ -511,22 +557,26 @@ def target_clearance(t, kind, params, boxes):
 def reaches_target(t, kind, params, boxes, n):
     """The termination test: closer than the goal radius, with a free motion to the target
     (through the points the micro-steps will take)."""
-    I, S, F, C, P, R, G, HK, HV = t
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    return _reaches_target(I, F, P, kind, params, boxes, n, np.empty((64, 9)))
+
+
+@njit(cache=True)
+def _reaches_target(I, F, P, kind, params, boxes, n, stack):
     x, y, z = np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ])
     tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
     if max(abs(x - tx), abs(y - ty), abs(z - tz)) >= P[PRADIUS]:
         return False
     if x == tx and y == ty and z == tz:
         return True
-    tc = target_clearance(t, kind, params, boxes)
-    return arc_free(kind, params, boxes, x, y, z, tx, ty, tz, F[n, FCLEAR], tc, np.int64(P[PSTEP]))
+    tc = _target_clearance(P, kind, params, boxes)
+    return arc_free(kind, params, boxes, x, y, z, tx, ty, tz, F[n, FCLEAR], tc, np.int64(P[PSTEP]), stack)
 
 
 @njit(cache=True)
-def _redirect(t, m, new_parent, new_depth, stack):
+def _redirect(I, S, F, C, P, m, new_parent, new_depth, stack):
     """Point m at new_parent and revise m's and its descendants' depth (OPEN ones move in
     the heap). ``stack`` is scratch room of the tree's capacity."""
-    I, S, F, C, P, R, G, HK, HV = t
     C[CREDIR] += 1
     old = I[m, PARENT]
     prev, c = NO_NODE, I[old, CHILD]
@@ -563,29 +613,37 @@ def _redirect(t, m, new_parent, new_depth, stack):
 @njit(cache=True)
 def expand(t, kind, params, boxes, node, scratch, opp):
     """Apply the six rules to ``node`` (already CLOSED) and set the pointers (the module
-    doc of :mod:`ma2k_bus.search.astar` is the definition). ``scratch`` is int64 room of
-    the tree's capacity; ``opp`` is the bidirectional searcher's state, or an empty tuple
-    for the sequential search."""
-    I, S, F, C, P, R, G, HK, HV = t
+    doc of :mod:`ma2k_bus.search.astar` is the definition). ``scratch`` is int32 room of
+    the tree's capacity; ``opp`` is the bidirectional searcher's state (a dummy for the
+    sequential search)."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+            kind, params, boxes, node, scratch, np.empty((6, 10), dtype=np.int64), np.empty(6),
+            np.empty((64, 9)))
+
+
+@njit(cache=True)
+def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+            kind, params, boxes, node, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     umax = np.int64(P[PUMAX])
     tol = np.int64(P[PTOL])
     x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
-    rv = np.empty((6, 3), dtype=np.int64)
+    # the caller's room, no allocation here: ``work`` (6, 10) columns 0–2 the rule vectors,
+    # 3–5 the successors, 6 the stored node each repeats and 7 its distance, 8 the nodes
+    # added, 9 the successor each was; ``cl`` (6,) the successors' clearances; ``stack``
+    # certification's
     if P[PFIXED] != 0.0:
         for i in range(6):
-            rv[i, 0], rv[i, 1], rv[i, 2] = R[i, 0], R[i, 1], R[i, 2]
+            work[i, 0], work[i, 1], work[i, 2] = R[i, 0], R[i, 1], R[i, 2]
     else:
-        rules(P, rv, x, y, z)
-    succ = np.empty((6, 3), dtype=np.int64)
-    cl = np.empty(6)
-    found = np.empty(6, dtype=np.int64)
-    found_d = np.empty(6, dtype=np.int64)
+        rules(P, work, x, y, z)
     ns = 0
     for i in range(6):
-        s0, s1, s2 = x + rv[i, 0], y + rv[i, 1], z + rv[i, 2]
+        s0, s1, s2 = x + work[i, 0], y + work[i, 1], z + work[i, 2]
         if 0 <= min(s0, s1, s2) and max(s0, s1, s2) <= umax:
-            succ[ns, 0], succ[ns, 1], succ[ns, 2] = s0, s1, s2
+            work[ns, 3], work[ns, 4], work[ns, 5] = s0, s1, s2
             ns += 1
     C[CEXP] += 1
     if ns == 0:
@@ -595,9 +653,9 @@ def expand(t, kind, params, boxes, node, scratch, opp):
     if known:
         k = 0
         for i in range(ns):
-            c = clearance(kind, params, boxes, float(succ[i, 0]), float(succ[i, 1]), float(succ[i, 2]))
+            c = clearance(kind, params, boxes, float(work[i, 3]), float(work[i, 4]), float(work[i, 5]))
             if c >= 0:
-                succ[k, 0], succ[k, 1], succ[k, 2] = succ[i, 0], succ[i, 1], succ[i, 2]
+                work[k, 3], work[k, 4], work[k, 5] = work[i, 3], work[i, 4], work[i, 5]
                 cl[k] = c
                 k += 1
         ns = k
@@ -605,50 +663,48 @@ def expand(t, kind, params, boxes, node, scratch, opp):
             return
     C[CGEN] += ns
     for i in range(ns):
-        found[i], found_d[i] = nearest_stored(I, P, G, HK, HV, succ[i, 0], succ[i, 1], succ[i, 2])
+        work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
     if known:
         # the motions the two free balls do not cover, to successors that are no stored
         # node's repeat, are certified; a blocked one is dropped
         k = 0
         for i in range(ns):
             keep = True
-            if found[i] == NO_NODE and own + cl[i] <= step:
-                keep = certify(kind, params, boxes, float(x), float(y), float(z), float(succ[i, 0]),
-                               float(succ[i, 1]), float(succ[i, 2]), own, cl[i])
+            if work[i, 6] == NO_NODE and own + cl[i] <= step:
+                keep = certify(kind, params, boxes, float(x), float(y), float(z), float(work[i, 3]),
+                               float(work[i, 4]), float(work[i, 5]), own, cl[i], stack)
             if keep:
-                succ[k, 0], succ[k, 1], succ[k, 2] = succ[i, 0], succ[i, 1], succ[i, 2]
-                cl[k], found[k], found_d[k] = cl[i], found[i], found_d[i]
+                work[k, 3], work[k, 4], work[k, 5] = work[i, 3], work[i, 4], work[i, 5]
+                cl[k], work[k, 6], work[k, 7] = cl[i], work[i, 6], work[i, 7]
                 k += 1
         ns = k
     new_depth = I[node, DEPTH] + 1
-    added = np.empty(6, dtype=np.int64)
-    added_i = np.empty(6, dtype=np.int64)
     na = 0
     for i in range(ns):
-        s0, s1, s2 = succ[i, 0], succ[i, 1], succ[i, 2]
-        m, md = found[i], found_d[i]
+        s0, s1, s2 = work[i, 3], work[i, 4], work[i, 5]
+        m, md = work[i, 6], work[i, 7]
         for j in range(na):  # nodes added by this expansion are not in the index's answer
-            sib = added[j]
+            sib = work[j, 8]
             sd = max(abs(I[sib, IX] - s0), abs(I[sib, IY] - s1), abs(I[sib, IZ] - s2))
             if sd <= tol and (m == NO_NODE or sd < md or (sd == md and sib < m)):
                 m, md = sib, sd
         if m == NO_NODE:
-            h = node_heuristic(t, opp, s0, s1, s2, node)
-            added[na] = add_node(t, s0, s1, s2, node, new_depth, h)
+            h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, s0, s1, s2, node)
+            work[na, 8] = _add_node(I, S, F, C, P, G, HK, HV, BP, s0, s1, s2, node, new_depth, h)
             if P[PBI] != 0.0:
-                record_opposite(t, opp, added[na])
-            added_i[na] = i
+                _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, work[na, 8])
+            work[na, 9] = i
             na += 1
             continue
         C[CREP] += 1
         if new_depth < I[m, DEPTH] and arc_free(
                 kind, params, boxes, x, y, z, np.int64(I[m, IX]), np.int64(I[m, IY]),
-                np.int64(I[m, IZ]), own, F[m, FCLEAR], step):
-            _redirect(t, m, node, new_depth, scratch)
+                np.int64(I[m, IZ]), own, F[m, FCLEAR], step, stack):
+            _redirect(I, S, F, C, P, m, node, new_depth, scratch)
     for j in range(na):
-        n = added[j]
+        n = work[j, 8]
         if known:
-            F[n, FCLEAR] = cl[added_i[j]]
+            F[n, FCLEAR] = cl[work[j, 9]]
         else:
             F[n, FCLEAR] = clearance(kind, params, boxes, float(I[n, IX]), float(I[n, IY]),
                                      float(I[n, IZ]))
@@ -703,6 +759,11 @@ def _cell_gap(P, cell, x, y, z):
 def opposite_add(P, opp, bc, bg):
     """Add the opposite nodes bc (k, 3) with g bg (k,) to the index (room made)."""
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
+
+
+@njit(cache=True)
+def _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg):
     for j in range(bc.shape[0]):
         i = OCNT[ON_OPP]
         OCNT[ON_OPP] = i + 1
@@ -735,10 +796,17 @@ def _scan_cell(OC, CELLS, cell, x, y, z, best, best_d):
 
 @njit(cache=True)
 def opposite_nearest(P, opp, x, y, z, hint):
+    """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z) (see
+    :func:`_opposite_nearest`)."""
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
+
+
+@njit(cache=True)
+def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
     """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z), ties to the
     lower id; ``hint``, a node likely to be near (the parent's nearest), bounds the search
     from the start (the answer does not depend on it). The index must not be empty."""
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
     n = OCNT[ON_OPP]
     best, best_d = -1, np.int64(1) << 40
     if n <= _SMALL:
@@ -778,11 +846,9 @@ def opposite_nearest(P, opp, x, y, z, hint):
 
 
 @njit(cache=True)
-def record_opposite(t, opp, n):
+def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
     """Store what node_heuristic found of the opposite tree for the new node n, and put n
     in its coarse cell's list of OPEN nodes."""
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
     OI[n, 0] = np.int64(OSCR[0])
     B[n, 0] = OSCR[2]
     B[n, 1] = OSCR[1]
@@ -804,9 +870,7 @@ def record_opposite(t, opp, n):
 
 
 @njit(cache=True)
-def _unlink_own(t, opp, n):
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+def _unlink_own(I, P, OI, CELLS, n):
     prev, nxt = OI[n, 1], OI[n, 2]
     if prev >= 0:
         OI[prev, 2] = nxt
@@ -819,33 +883,45 @@ def _unlink_own(t, opp, n):
 
 @njit(cache=True)
 def node_heuristic(t, opp, x, y, z, parent):
+    """:func:`_node_heuristic` of the tree ``t``."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent)
+
+
+@njit(cache=True)
+def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent):
     """The heuristic of a new node: the sequential one, plus K3 · (distance to the nearest
     opposite node) + K4 · (its depth) for a bidirectional searcher (what was found is kept
-    in the scratch, for :func:`record_opposite`)."""
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    in the scratch, for :func:`_record_opposite`)."""
     base = base_heuristic(P, x, y, z)
     if P[PBI] == 0.0:
         return base
     hint = np.int64(OI[parent, 0]) if parent >= 0 else np.int64(-1)
-    oid, od, og = opposite_nearest(P, opp, x, y, z, hint)
+    oid, od, og = _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
     OSCR[0], OSCR[1], OSCR[2], OSCR[3] = oid, od, base, og
     return base + P[PK3] * od + P[PK4G] * og
 
 
 @njit(cache=True)
 def receive(t, opp, bc, bg):
+    """:func:`_receive` into the tree ``t``."""
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, _borrow(bc), _borrow(bg))
+
+
+@njit(cache=True)
+def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
     """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
     to date against them (ties keep the older node), recompute its h and move it in OPEN.
     Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
     bounding box is to the cell are skipped."""
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
     k = bc.shape[0]
     if k == 0:
         return
     first = OCNT[ON_OPP]
-    opposite_add(P, opp, bc, bg)
+    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
     lo0, lo1, lo2 = bc[0, 0], bc[0, 1], bc[0, 2]
     hi0, hi1, hi2 = lo0, lo1, lo2
     for j in range(1, k):
@@ -894,18 +970,16 @@ def receive(t, opp, bc, bg):
 
 
 @njit(cache=True)
-def meets(t, kind, params, boxes, opp, node):
+def _meets(I, F, P, B, OI, OC, kind, params, boxes, node, stack):
     """The opposite node that ``node`` meets (within the meeting tolerance, free motion),
     −1 for none."""
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
     if B[node, 1] > P[PMEET]:
         return -1
     o = np.int64(OI[node, 0])
     x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
     ox, oy, oz = np.int64(OC[o, 0]), np.int64(OC[o, 1]), np.int64(OC[o, 2])
     if (ox == x and oy == y and oz == z) or arc_free(kind, params, boxes, x, y, z, ox, oy, oz,
-                                                     F[node, FCLEAR], np.nan, np.int64(P[PSTEP])):
+                                                     F[node, FCLEAR], np.nan, np.int64(P[PSTEP]), stack):
         return o
     return -1
 
@@ -915,24 +989,55 @@ def run_round(t, kind, params, boxes, opp, scratch):
     """Up to K5 expansions (room for 6 · K5 nodes made): SOLVED when this side met the other
     tree (OCNT[OMEET_OWN], OCNT[OMEET_OPP]: −2 for the target itself), NO_PATH when OPEN
     ran out, NODE_LIMIT at the node limit, else RUNNING."""
-    I, S, F, C, P, R, G, HK, HV = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                      kind, _borrow(params), _borrow(boxes), _borrow(scratch), _borrow(w), _borrow(c),
+                      _borrow(k))
+
+
+@njit(cache=True)
+def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+               kind, params, boxes, scratch, work, cl, stack):
     for _ in range(np.int64(P[PK5])):
-        node = pop_best(t, opp)
+        node = _pop_best(I, S, F, C, P, OI, CELLS)
         if node < 0:
             return NO_PATH
-        o = meets(t, kind, params, boxes, opp, node)
-        if o < 0 and reaches_target(t, kind, params, boxes, node):
+        o = _meets(I, F, P, B, OI, OC, kind, params, boxes, node, stack)
+        if o < 0 and _reaches_target(I, F, P, kind, params, boxes, node, stack):
             o = -2
         if o != -1:
             OCNT[OMEET_OWN] = node
             OCNT[OMEET_OPP] = o
             return SOLVED
-        expand(t, kind, params, boxes, node, scratch, opp)
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= np.int64(P[PMAXN]):
             return NODE_LIMIT
     C[CROUNDS] += 1
     return RUNNING
+
+
+@njit(cache=True)
+def _no_room(I, C, P, HK, BP, OC, OCNT, room):
+    """Whether a round or an expansion adding ``room`` nodes might not fit."""
+    return (C[CN] + room > I.shape[0] or OC.shape[0] < OCNT[ON_OPP] + room
+            or (C[CNBLOCKS] + room) * BLOCK > BP.shape[0]
+            or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + room) > HK.shape[0]))
+
+
+@njit(cache=True)
+def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JCNT, step):
+    """Receive the other side's last batch (its nodes OPREV..OSENT, from its arrays J)."""
+    first, last = JCNT[OPREV], JCNT[OSENT]
+    k = last - first
+    bc = np.empty((k, 3), dtype=np.int32)
+    bg = np.empty(k)
+    for j in range(k):
+        bc[j, 0], bc[j, 1], bc[j, 2] = J[first + j, 0], J[first + j, 1], J[first + j, 2]
+        bg[j] = step * J[first + j, DEPTH]
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg)
 
 
 @njit(cache=True)
@@ -941,32 +1046,33 @@ def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
     round each side first takes the other's nodes of the previous round. Returns the two
     sides' outcomes (RUNNING, RUNNING while neither ended) or NEED_ROOM before a round that
     might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
-    step = np.int64(tx[4][PSTEP])
-    room = 6 * np.int64(tx[4][PK5])
+    I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1 = _borrow_tree(tx)
+    B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1 = _borrow_opp(ox)
+    I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2 = _borrow_tree(ty)
+    B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2 = _borrow_opp(oy)
+    params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
+    step = np.int64(P1[PSTEP])
+    room = 6 * np.int64(P1[PK5])
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
     for _ in range(max_rounds):
-        for t, o in ((tx, ox), (ty, oy)):
-            if (t[3][CN] + room > t[0].shape[0] or o[2].shape[0] < o[6][ON_OPP] + room
-                    or (t[4][PDENSE] == 0.0 and 2 * (t[3][CHCOUNT] + room) > t[7].shape[0])):
-                return NEED_ROOM, NEED_ROOM
+        if (_no_room(I1, C1, P1, HK1, BP1, OC1, OCNT1, room)
+                or _no_room(I2, C2, P2, HK2, BP2, OC2, OCNT2, room)):
+            return NEED_ROOM, NEED_ROOM
         if stats[0] > 0:  # take in what the other side sent in the previous round
-            for t, o, tt, oo in ((tx, ox, ty, oy), (ty, oy, tx, ox)):
-                first, last = oo[6][OPREV], oo[6][OSENT]
-                k = last - first
-                bc = np.empty((k, 3), dtype=np.int32)
-                bg = np.empty(k)
-                for j in range(k):
-                    bc[j, 0], bc[j, 1], bc[j, 2] = tt[0][first + j, 0], tt[0][first + j, 1], tt[0][first + j, 2]
-                    bg[j] = step * tt[0][first + j, DEPTH]
-                receive(t, o, bc, bg)
-        rx = run_round(tx, kind, params, boxes, ox, sx)
-        ry = run_round(ty, kind, params, boxes, oy, sy)
-        for t, o in ((tx, ox), (ty, oy)):
-            # the batch of this round: the nodes since the last one, taken in the next round
-            n = t[3][CN]
+            _batch_into(I1, F1, C1, P1, B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, I2, OCNT2, step)
+            _batch_into(I2, F2, C2, P2, B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, I1, OCNT1, step)
+        rx = _run_round(I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1, B1, OI1, OC1, OG1, CELLS1,
+                        OWN_MAX1, OCNT1, OSCR1, kind, params, boxes, sx, work, cl, stack)
+        ry = _run_round(I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2, B2, OI2, OC2, OG2, CELLS2,
+                        OWN_MAX2, OCNT2, OSCR2, kind, params, boxes, sy, work, cl, stack)
+        # each side's batch of this round: its nodes since the last one, taken next round
+        for CC, CNT in ((C1, OCNT1), (C2, OCNT2)):
+            n = CC[CN]
             stats[1] += 1
-            stats[2] += n - o[6][OSENT]
-            o[6][OPREV] = o[6][OSENT]
-            o[6][OSENT] = n
+            stats[2] += n - CNT[OSENT]
+            CNT[OPREV] = CNT[OSENT]
+            CNT[OSENT] = n
         stats[0] += 1
         if rx != RUNNING or ry != RUNNING:
             return rx, ry
@@ -976,16 +1082,31 @@ def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
 # --- the sequential search ------------------------------------------------------------------
 
 @njit(cache=True)
+def _borrow_tree(t):
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    return (_borrow(I), _borrow(S), _borrow(F), _borrow(C), _borrow(P), _borrow(R), _borrow(G),
+            _borrow(HK), _borrow(HV), _borrow(BP))
+
+
+@njit(cache=True)
+def _borrow_opp(opp):
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return (_borrow(B), _borrow(OI), _borrow(OC), _borrow(OG), _borrow(CELLS), _borrow(OWN_MAX),
+            _borrow(OCNT), _borrow(OSCR))
+
+
+@njit(cache=True)
 def init_root(t, kind, params, boxes, opp):
     """Store the root (node 0) with its heuristic and clearance."""
-    I, S, F, C, P, R, G, HK, HV = t
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
     x, y, z = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
     if P[PFIXED] != 0.0:
         rules(P, R, x, y, z)
-    h = node_heuristic(t, opp, x, y, z, -1)
-    n = add_node(t, x, y, z, NO_NODE, 0, h)
+    h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, -1)
+    n = _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, NO_NODE, 0, h)
     if P[PBI] != 0.0:
-        record_opposite(t, opp, n)
+        _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n)
     F[n, FCLEAR] = clearance(kind, params, boxes, float(x), float(y), float(z))
 
 
@@ -994,18 +1115,24 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
     """The sequential A* loop for at most ``max_expansions`` expansions: SOLVED (C[CFINAL]
     the final node), NO_PATH, NODE_LIMIT, RUNNING (the budget ran out) or NEED_ROOM (before
     an expansion that might not fit)."""
-    I, S, F, C, P, R, G, HK, HV = t
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    params, boxes, scratch = _borrow(params), _borrow(boxes), _borrow(scratch)
     maxn = np.int64(P[PMAXN])
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
     for _ in range(max_expansions):
-        if C[CN] + 6 > I.shape[0] or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0]):
+        if (C[CN] + 6 > I.shape[0] or (C[CNBLOCKS] + 6) * BLOCK > BP.shape[0]
+                or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0])):
             return NEED_ROOM
-        node = pop_best(t, opp)
+        node = _pop_best(I, S, F, C, P, OI, CELLS)
         if node < 0:
             return NO_PATH
-        if reaches_target(t, kind, params, boxes, node):
+        if _reaches_target(I, F, P, kind, params, boxes, node, stack):
             C[CFINAL] = node
             return SOLVED
-        expand(t, kind, params, boxes, node, scratch, opp)
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= maxn:
             return NODE_LIMIT
     return RUNNING
