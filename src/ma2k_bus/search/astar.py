@@ -391,6 +391,10 @@ class Tree:
     repeats = property(lambda self: self._count(self._k.CREP))
     redirects = property(lambda self: self._count(self._k.CREDIR))
     revised = property(lambda self: self._count(self._k.CREV))
+    #: the collision work of the expansions: successors' clearances computed, successors'
+    #: motions certified (the rest were covered by the expanded node's free ball)
+    clearances = property(lambda self: self._count(self._k.CCLEARANCES))
+    certified = property(lambda self: self._count(self._k.CCERTIFIED))
 
     def coords(self, node: int) -> tuple[int, int, int]:
         row = self._arrays[0][node]

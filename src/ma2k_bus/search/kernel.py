@@ -352,11 +352,13 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     tol = np.int64(P[PTOL])
     c = np.int64(P[PCELL])
     cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
-    reach = 1 if tol > 0 else 0
+    # per axis, a neighbouring cell can hold a point within the tolerance only when the
+    # point is within the tolerance of that side of its own cell
+    ox, oy, oz = x % c, y % c, z % c
     best, best_d = 0, tol + 1
-    for dx in range(-reach, reach + 1):
-        for dy in range(-reach, reach + 1):
-            for dz in range(-reach, reach + 1):
+    for dx in range(-1 if ox < tol else 0, 2 if ox >= 1 else 1):
+        for dy in range(-1 if oy < tol else 0, 2 if oy >= 1 else 1):
+            for dz in range(-1 if oz < tol else 0, 2 if oz >= 1 else 1):
                 row = index_get(P, G, HK, HV, BP, cx + dx, cy + dy, cz + dz)
                 if row:
                     n = row - 1
@@ -652,6 +654,7 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
     known = own <= step  # else every successor lies inside this node's free ball
     if known:
         k = 0
+        C[CCLEARANCES] += ns
         for i in range(ns):
             c = clearance(kind, params, boxes, float(work[i, 3]), float(work[i, 4]), float(work[i, 5]))
             if c >= 0:
@@ -671,6 +674,7 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
         for i in range(ns):
             keep = True
             if work[i, 6] == NO_NODE and own + cl[i] <= step:
+                C[CCERTIFIED] += 1
                 keep = certify(kind, params, boxes, float(x), float(y), float(z), float(work[i, 3]),
                                float(work[i, 4]), float(work[i, 5]), own, cl[i], stack)
             if keep:

@@ -29,6 +29,7 @@ OPEN, CLOSED = 1, 0
 NO_NODE = -1
 # counters C[i]
 CN, CGEN, CEXP, CREP, CREDIR, CREV, CHSIZE, CHCOUNT, CFINAL, CROUND_EXP, CROUNDS, CNBLOCKS = range(12)
+CCLEARANCES, CCERTIFIED = 12, 13  # successors' clearances computed, successors' motions certified
 C_SIZE = 16
 # parameters P[i]
 (PSTEP, PK1, PK2, PTOL, PRADIUS, PUMAX, PFIXED, PRX, PRY, PRZ, PTX, PTY, PTZ, PAXIS_NORM,

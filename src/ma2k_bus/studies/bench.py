@@ -596,19 +596,34 @@ def _codec(batch_nodes: int, rounds: int = 2000) -> dict[str, float]:
             "bytes": len(data)}
 
 
+def _lockstep_sides(sx: Any, sy: Any) -> None:
+    """Run two searchers on the lockstep schedule, round by round (their counters are read)."""
+    bx = by = None
+    while True:
+        if bx is not None:
+            sx.receive(by)
+            sy.receive(bx)
+        ox, oy = sx.run_round(), sy.run_round()
+        bx, by = sx.take_batch(), sy.take_batch()
+        if ox is not None or oy is not None:
+            return
+
+
 def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
            compile_run: bool = True) -> dict[str, Any]:
     """What the compiled kernel costs and gains: the first compile (a process with an empty
     numba cache), a cached process's first and second plan, the whole ``ma2k plan`` process;
     per scenario the cost of a node in the sequential search and in the in-process lockstep
     search (heuristics C; search alone), and of a bidirectional searcher doing the
-    sequential search's own work (K3 = K4 = 0, no peer: the bookkeeping alone); encode +
-    decode per node batch."""
+    sequential search's own work (K3 = K4 = 0, no peer: the bookkeeping alone), and the
+    collision checks per generated node (successors' clearances and certified motions) of
+    both; encode + decode per node batch."""
     import re
     import tempfile
 
     from ma2k_bus.planner import BI_HEURISTICS, Task, prepare
-    from ma2k_bus.search.bidirectional import BiConfig, Searcher, X, run_lockstep
+    from ma2k_bus.search import Tree
+    from ma2k_bus.search.bidirectional import BiConfig, Searcher, X, Y, run_lockstep
     out: dict[str, Any] = {}
     if compile_run:
         with tempfile.TemporaryDirectory() as tmp:
@@ -644,6 +659,11 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
             bi = run_lockstep(a, b, config=cfg, model=task.states)
             bi_s = min(bi_s, time.perf_counter() - t0)
         assert bi is not None
+        # the collision work per generated node: the sequential tree and the two searchers
+        seq_tree = Tree(a, b, task.config, task.states)
+        seq_tree.run(1 << 62)
+        sides = [Searcher(role, p, q, cfg, task.states) for role, p, q in ((X, a, b), (Y, b, a))]
+        _lockstep_sides(*sides)
         same_s, same_nodes = float("inf"), 0
         for _ in range(repeats):
             side = Searcher(X, a, b, BiConfig(search=task.config, k3=0.0, k4=0.0, k5=100), task.states)
@@ -653,7 +673,10 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
             same_s, same_nodes = min(same_s, time.perf_counter() - t0), side.generated
         seq_us = seq_s / seq.stats.nodes_generated * 1e6
         bi_nodes = bi.nodes_x + bi.nodes_y
+        work_seq = (seq_tree.clearances + seq_tree.certified) / seq_tree.generated
+        work_bi = sum(s.clearances + s.certified for s in sides) / sum(s.generated for s in sides)
         rows.append({"scenario": name, "sequential_nodes": seq.stats.nodes_generated,
+                     "sequential_checks_per_node": work_seq, "lockstep_checks_per_node": work_bi,
                      "sequential_us_per_node": seq_us, "lockstep_nodes": bi_nodes,
                      "lockstep_us_per_node": bi_s / bi_nodes * 1e6,
                      "lockstep_ratio": bi_s / bi_nodes * 1e6 / seq_us,
@@ -674,11 +697,13 @@ def format_kernel(k: dict[str, Any]) -> str:
              f"whole `ma2k plan --scenario one-wall --json` process (warm cache): {ms(k['plan_process_s'])}"]
     lines += [f"warm in-process plan, {w['scenario']} C: {w['warm_plan_ms']:.1f} ms" for w in k["warm_plans"]]
     lines.append(f"{'scenario':16} {'seq T':>7} {'seq µs/node':>11} {'lockstep T':>10} {'lockstep µs/node':>16} "
-                 f"{'ratio':>6} {'same work µs/node':>17} {'ratio':>6} {'nodes/batch':>11}")
+                 f"{'ratio':>6} {'same work µs/node':>17} {'ratio':>6} {'nodes/batch':>11} "
+                 f"{'checks/node seq':>15} {'checks/node lockstep':>20}")
     for r in k["nodes"]:
         lines.append(f"{r['scenario']:16} {r['sequential_nodes']:>7} {r['sequential_us_per_node']:>11.3f} "
                      f"{r['lockstep_nodes']:>10} {r['lockstep_us_per_node']:>16.3f} {r['lockstep_ratio']:>6.2f} "
-                     f"{r['same_work_us_per_node']:>17.3f} {r['same_work_ratio']:>6.2f} {r['mean_batch_nodes']:>11.1f}")
+                     f"{r['same_work_us_per_node']:>17.3f} {r['same_work_ratio']:>6.2f} {r['mean_batch_nodes']:>11.1f} "
+                     f"{r['sequential_checks_per_node']:>15.2f} {r['lockstep_checks_per_node']:>20.2f}")
     lines += [f"node batch of {c['batch_nodes']:>3} nodes ({c['bytes']} bytes): encode {c['encode_us']:.1f} µs + "
               f"decode {c['decode_us']:.1f} µs" for c in k["codec"]]
     return "\n".join(lines)
