@@ -181,6 +181,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
+    from ma2k_bus.search.compiled import kernel
+    kernel()  # compiled (once per install) or loaded before any searcher process is spawned
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
@@ -371,8 +373,10 @@ def _until_signalled(*, stdin_eof: bool = False) -> None:
 def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
     from ma2k_bus.bus import open_session
+    from ma2k_bus.search.compiled import kernel
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    kernel()  # loaded (or compiled) before the searcher says it is up, not in its first plan
     bus = open_session(_bus_options(args))
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:

@@ -104,7 +104,10 @@ def _int_rows(name: str, value: Any, width: int) -> NDArray[np.int32]:
             raise ProtocolError(f"{name} must be (k, {width}) integers", field=name)
     if len(arr) > MAX_NODES:
         raise ProtocolError(f"{name}: {len(arr)} rows, more than {MAX_NODES}", field=name)
-    if len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
+    if len(arr) and arr.dtype == np.dtype("<i4"):  # the wire's own: negatives read unsigned are huge
+        if int(arr.view("<u4").max()) > UNITS_MAX:
+            raise ProtocolError(f"{name}: values outside 0..{UNITS_MAX}", field=name)
+    elif len(arr) and (arr.min() < 0 or arr.max() > UNITS_MAX):
         raise ProtocolError(f"{name}: values outside 0..{UNITS_MAX}", field=name)
     out = np.ascontiguousarray(arr, dtype="<i4")
     out.flags.writeable = False
@@ -130,8 +133,11 @@ def _floats(name: str, value: Any, count: int) -> NDArray[np.float64]:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
         if len(arr) != count:
             raise ProtocolError(f"{name}: {len(arr)} values for {count} nodes", field=name)
-    if len(arr) and not (arr.min() >= 0 and arr.max() < math.inf):  # NaN fails both
-        raise ProtocolError(f"{name}: values must be finite and >= 0", field=name)
+    # finite and >= 0: read as unsigned integers, such floats lie below the bits of +inf
+    # (negatives, infinities and NaN above); -0.0 alone is above and fine, checked exactly
+    if len(arr) and (arr.dtype != np.dtype("<f8") or int(arr.view("<u8").max()) >= 0x7FF0000000000000):
+        if not (arr.min() >= 0 and arr.max() < math.inf):  # NaN fails both
+            raise ProtocolError(f"{name}: values must be finite and >= 0", field=name)
     out = np.ascontiguousarray(arr, dtype="<f8")
     out.flags.writeable = False
     return out

@@ -576,24 +576,27 @@ def _first_plan_in_a_process() -> dict[str, float]:
     return json.loads(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
 
 
-def _codec(batch_nodes: int, rounds: int = 2000) -> dict[str, float]:
-    """Encode + decode of one node batch of ``batch_nodes`` nodes, as the searchers send it."""
+def _codec(batch_nodes: int, rounds: int = 200, chunks: int = 20) -> dict[str, float]:
+    """Encode + decode of one node batch of ``batch_nodes`` nodes, as the searchers send it:
+    the fastest of ``chunks`` chunks of ``rounds`` (a shared machine's noise only slows)."""
     from ma2k_bus.proto import NodeBatch, decode, encode
     rng = np.random.default_rng(0)
     coords = rng.integers(0, 1000, size=(batch_nodes, 3)).astype(np.int32)
     g = rng.integers(0, 100, size=batch_nodes).astype(np.float64) * 7
     msg = NodeBatch(session="bench", role="X", seq=1, expansions=4, coords=coords, g=g,
                     frontier_lo=(0, 0, 0), frontier_hi=(999, 999, 999))
-    t0 = time.perf_counter()
-    for _ in range(rounds):
-        encode(msg)
-    t1 = time.perf_counter()
     data = encode(msg)
-    for _ in range(rounds):
-        decode(data)
-    t2 = time.perf_counter()
-    return {"encode_us": (t1 - t0) / rounds * 1e6, "decode_us": (t2 - t1) / rounds * 1e6,
-            "bytes": len(data)}
+    enc = dec = float("inf")
+    for _ in range(chunks):
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            encode(msg)
+        t1 = time.perf_counter()
+        for _ in range(rounds):
+            decode(data)
+        t2 = time.perf_counter()
+        enc, dec = min(enc, t1 - t0), min(dec, t2 - t1)
+    return {"encode_us": enc / rounds * 1e6, "decode_us": dec / rounds * 1e6, "bytes": len(data)}
 
 
 def _lockstep_sides(sx: Any, sy: Any) -> None:
