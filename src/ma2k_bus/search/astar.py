@@ -213,7 +213,7 @@ class RepeatIndex:
 
 
 def _index_arrays(p: NDArray[np.float64], tolerance: int, units_max: int
-                  ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int32], NDArray[np.int32]]:
+                  ) -> tuple[NDArray[np.int32], NDArray[np.int64], NDArray[np.int32], NDArray[np.int64]]:
     """Set the index's parameters in ``p``; the block table (or a dummy), the block hash
     (or dummies) and the pool of blocks."""
     k = kernel()
@@ -223,13 +223,13 @@ def _index_arrays(p: NDArray[np.float64], tolerance: int, units_max: int
     p[k.PTOL], p[k.PCELL], p[k.PNB] = tolerance, cell, blocks
     dense = blocks ** 3 <= _DENSE_GRID_LIMIT
     p[k.PDENSE] = 1.0 if dense else 0.0
-    pool = np.zeros(16 * k.BLOCK, dtype=np.int32)
+    pool = np.zeros(16 * k.BLOCK, dtype=np.int64)
     if dense:
         return np.zeros(blocks ** 3, dtype=np.int32), np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int32), pool
     return (np.zeros(1, dtype=np.int32), np.full(1024, -1, dtype=np.int64), np.zeros(1024, dtype=np.int32), pool)
 
 
-def _grown_pool(pool: NDArray[np.int32], blocks: int) -> NDArray[np.int32]:
+def _grown_pool(pool: NDArray[np.int64], blocks: int) -> NDArray[np.int64]:
     return _grown(pool, blocks * kernel().BLOCK) if blocks * kernel().BLOCK > len(pool) else pool
 
 

@@ -263,8 +263,9 @@ def arc_free_many(kind, params, boxes, a, b, step):
 # --- the repeat index -------------------------------------------------------------------
 #
 # Cells of side tolerance + 1 (one node each at most), numbered with one padding cell on
-# each side, are grouped in blocks of 8 × 8 × 8; a block's 512 rows (node id + 1, 0 for
-# none) are allocated in the pool BP when its first node arrives. The block table is the
+# each side, are grouped in blocks of 8 × 8 × 8; a block's 512 entries are allocated in
+# the pool BP when its first node arrives. An entry (int64, 0 for none) is the node's row
+# (id + 1) above 24 bits and its offsets in the cell, a byte each (tolerance < 99). The block table is the
 # dense array G (block number + 1) or, for ranges too large for it, an open-addressing
 # hash HK/HV of the occupied blocks. The explored region's blocks stay few and close
 # together in memory, whatever the size of the range.
@@ -298,12 +299,9 @@ def _block_of(P, G, HK, HV, cx, cy, cz):
 
 
 @njit(cache=True)
-def index_get(P, G, HK, HV, BP, cx, cy, cz):
-    """The row (node id + 1) stored at padded cell (cx, cy, cz), 0 for none."""
-    b = _block_of(P, G, HK, HV, cx, cy, cz)
-    if b == 0:
-        return 0
-    return BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))]
+def _entry(row, x, y, z, c):
+    """A pool entry: the row (node id + 1) and the point's offsets inside its cell."""
+    return (row << 24) | ((x % c) << 16) | ((y % c) << 8) | (z % c)
 
 
 @njit(cache=True)
@@ -328,7 +326,7 @@ def index_put(P, C, G, HK, HV, BP, x, y, z, row):
             HK[s] = key
             HV[s] = b
             C[CHCOUNT] += 1
-    BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))] = row
+    BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))] = _entry(row, x, y, z, c)
 
 
 @njit(cache=True)
@@ -348,21 +346,43 @@ def rehash(HK, HV, NK, NV):
 @njit(cache=True)
 def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
-    tolerance, ties to the lower id; (−1, tolerance + 1) when there is none."""
+    tolerance, ties to the lower id; (−1, tolerance + 1) when there is none. The pool's
+    entries hold the nodes' offsets in their cells, so the distances are computed from the
+    pool alone."""
     tol = np.int64(P[PTOL])
     c = np.int64(P[PCELL])
     cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
     # per axis, a neighbouring cell can hold a point within the tolerance only when the
     # point is within the tolerance of that side of its own cell
     ox, oy, oz = x % c, y % c, z % c
-    best, best_d = 0, tol + 1
-    for dx in range(-1 if ox < tol else 0, 2 if ox >= 1 else 1):
-        for dy in range(-1 if oy < tol else 0, 2 if oy >= 1 else 1):
-            for dz in range(-1 if oz < tol else 0, 2 if oz >= 1 else 1):
-                row = index_get(P, G, HK, HV, BP, cx + dx, cy + dy, cz + dz)
-                if row:
-                    n = row - 1
-                    d = max(abs(I[n, IX] - x), abs(I[n, IY] - y), abs(I[n, IZ] - z))
+    lx, hx = (-1 if ox < tol else 0), (1 if ox >= 1 else 0)
+    ly, hy = (-1 if oy < tol else 0), (1 if oy >= 1 else 0)
+    lz, hz = (-1 if oz < tol else 0), (1 if oz >= 1 else 0)
+    bx, by, bz = cx & 7, cy & 7, cz & 7
+    best, best_d = np.int64(0), tol + 1
+    same = (bx + lx >= 0 and bx + hx <= 7 and by + ly >= 0 and by + hy <= 7
+            and bz + lz >= 0 and bz + hz <= 7)
+    base = np.int64(-1)
+    if same:  # every cell looked into lies in the centre cell's block: one block lookup
+        b = _block_of(P, G, HK, HV, cx, cy, cz)
+        if b == 0:
+            return NO_NODE, tol + 1
+        base = (b - 1) * BLOCK + ((bx << 6) | (by << 3) | bz)
+    for dx in range(lx, hx + 1):
+        for dy in range(ly, hy + 1):
+            for dz in range(lz, hz + 1):
+                if same:
+                    e = BP[base + (dx << 6) + (dy << 3) + dz]
+                else:
+                    nx, ny, nz = cx + dx, cy + dy, cz + dz
+                    b = _block_of(P, G, HK, HV, nx, ny, nz)
+                    e = BP[(b - 1) * BLOCK + (((nx & 7) << 6) | ((ny & 7) << 3) | (nz & 7))] if b else 0
+                if e:
+                    # the node's coordinates: its cell's corner and its offsets in the cell
+                    d = max(abs((cx + dx - 1) * c + ((e >> 16) & 255) - x),
+                            abs((cy + dy - 1) * c + ((e >> 8) & 255) - y),
+                            abs((cz + dz - 1) * c + (e & 255) - z))
+                    row = e >> 24
                     if d < best_d or (d == best_d and row < best):
                         best, best_d = row, d
     if best:
