@@ -127,7 +127,7 @@ def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
 
 def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
     k = kernel()
-    grid = np.zeros((cells, 7), dtype=np.int32)
+    grid = np.zeros((cells, 10), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),

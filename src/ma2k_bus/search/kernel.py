@@ -348,46 +348,45 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
     tolerance, ties to the lower id; (−1, tolerance + 1) when there is none. The pool's
     entries hold the nodes' offsets in their cells, so the distances are computed from the
-    pool alone."""
+    pool alone, without branches: each cell gives the key (distance, row), an empty one
+    the largest key, and the least key wins (the lower row on equal distances)."""
     tol = np.int64(P[PTOL])
     c = np.int64(P[PCELL])
-    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
-    # per axis, a neighbouring cell can hold a point within the tolerance only when the
-    # point is within the tolerance of that side of its own cell
-    ox, oy, oz = x % c, y % c, z % c
-    lx, hx = (-1 if ox < tol else 0), (1 if ox >= 1 else 0)
-    ly, hy = (-1 if oy < tol else 0), (1 if oy >= 1 else 0)
-    lz, hz = (-1 if oz < tol else 0), (1 if oz >= 1 else 0)
-    bx, by, bz = cx & 7, cy & 7, cz & 7
-    best, best_d = np.int64(0), tol + 1
-    same = (bx + lx >= 0 and bx + hx <= 7 and by + ly >= 0 and by + hy <= 7
-            and bz + lz >= 0 and bz + hz <= 7)
-    base = np.int64(-1)
-    if same:  # every cell looked into lies in the centre cell's block: one block lookup
-        b = _block_of(P, G, HK, HV, cx, cy, cz)
-        if b == 0:
-            return NO_NODE, tol + 1
-        base = (b - 1) * BLOCK + ((bx << 6) | (by << 3) | bz)
-    for dx in range(lx, hx + 1):
-        for dy in range(ly, hy + 1):
-            for dz in range(lz, hz + 1):
-                if same:
-                    e = BP[base + (dx << 6) + (dy << 3) + dz]
+    nb = np.int64(P[PNB])
+    dense = P[PDENSE] != 0.0
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1  # coordinates are >= 0: plain division
+    reach = 1 if tol > 0 else 0  # the 27 cells around (one for exact repeats): fixed loops
+    none = np.int64(1) << 62
+    best = none
+    mask = HK.shape[0] - 1
+    for dx in range(-reach, reach + 1):
+        nx = cx + dx
+        for dy in range(-reach, reach + 1):
+            ny = cy + dy
+            for dz in range(-reach, reach + 1):
+                nz = cz + dz
+                key = ((nx >> 3) * nb + (ny >> 3)) * nb + (nz >> 3)
+                if dense:
+                    blk = np.int64(G[key])
                 else:
-                    nx, ny, nz = cx + dx, cy + dy, cz + dz
-                    b = _block_of(P, G, HK, HV, nx, ny, nz)
-                    e = BP[(b - 1) * BLOCK + (((nx & 7) << 6) | ((ny & 7) << 3) | (nz & 7))] if b else 0
-                if e:
-                    # the node's coordinates: its cell's corner and its offsets in the cell
-                    d = max(abs((cx + dx - 1) * c + ((e >> 16) & 255) - x),
-                            abs((cy + dy - 1) * c + ((e >> 8) & 255) - y),
-                            abs((cz + dz - 1) * c + (e & 255) - z))
-                    row = e >> 24
-                    if d < best_d or (d == best_d and row < best):
-                        best, best_d = row, d
-    if best:
-        return best - 1, best_d
-    return NO_NODE, tol + 1
+                    blk = np.int64(0)
+                    slot = ((key * np.int64(-7046029254386353131)) >> 20) & mask
+                    while HK[slot] >= 0:
+                        if HK[slot] == key:
+                            blk = np.int64(HV[slot])
+                            break
+                        slot = (slot + 1) & mask
+                off = ((nx & 7) << 6) | ((ny & 7) << 3) | (nz & 7)
+                e = BP[max(blk - 1, 0) * BLOCK + off] if blk else np.int64(0)
+                # the node's coordinates: its cell's corner and its offsets in the cell
+                d = max(abs((nx - 1) * c + ((e >> 16) & 255) - x),
+                        abs((ny - 1) * c + ((e >> 8) & 255) - y),
+                        abs((nz - 1) * c + (e & 255) - z))
+                best = min(best, ((d << 40) | (e >> 24)) if e != 0 else none)
+    d_best = best >> 40
+    if best == none or d_best > tol:
+        return np.int64(NO_NODE), tol + 1
+    return (best & ((np.int64(1) << 40) - 1)) - 1, d_best
 
 
 # --- OPEN: a binary heap of node ids ordered by (f, h, id) ----------------------------------
@@ -743,9 +742,9 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     coarse cell's list of OPEN nodes (previous, next);
 #   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same coarse
 #     cell); OG (ocap,) their g;
-#   CELLS (ncells, 7) int32 per coarse cell: first opposite node, first own OPEN node, and
+#   CELLS (ncells, 10) int32 per coarse cell: first opposite node, first own OPEN node, and
 #     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
-#     nodes, its low corner in columns 4–6; column 3: own nodes); OWN_MAX (ncells,) a bound of the nearest-opposite
+#     nodes, its low corner in columns 4–6; column 3: own nodes, corner in 7–9); OWN_MAX (ncells,) a bound of the nearest-opposite
 #     distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
@@ -879,8 +878,13 @@ def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
     B[n, 2] = OSCR[3]
     cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
     head = CELLS[cell, 1]
-    if head == -2:  # never held a node: the cell joins the occupied list
-        CELLS[OCNT[ON_OCC_OWN], 3] = cell
+    if head == -2:  # never held a node: the cell joins the occupied list, with its low corner
+        i_occ = OCNT[ON_OCC_OWN]
+        side = np.int64(P[PCSIDE])
+        CELLS[i_occ, 3] = cell
+        CELLS[i_occ, 7] = (I[n, IX] // side) * side
+        CELLS[i_occ, 8] = (I[n, IY] // side) * side
+        CELLS[i_occ, 9] = (I[n, IZ] // side) * side
         OCNT[ON_OCC_OWN] += 1
         OWN_MAX[cell] = B[n, 1]
         head = -1
@@ -940,7 +944,7 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
     """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
     to date against them (ties keep the older node), recompute its h and move it in OPEN.
     Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
-    bounding box is to the cell are skipped."""
+    bounding box is to the cell are skipped, and so are such nodes in the other cells."""
     k = bc.shape[0]
     if k == 0:
         return
@@ -952,30 +956,29 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
         lo0, lo1, lo2 = min(lo0, bc[j, 0]), min(lo1, bc[j, 1]), min(lo2, bc[j, 2])
         hi0, hi1, hi2 = max(hi0, bc[j, 0]), max(hi1, bc[j, 1]), max(hi2, bc[j, 2])
     side = np.int64(P[PCSIDE])
-    kc = np.int64(P[PCK])
     k3, k4g = P[PK3], P[PK4G]
     for i in range(OCNT[ON_OCC_OWN]):
         cell = CELLS[i, 3]
         n = CELLS[cell, 1]
         if n < 0:
             continue
-        # the gap between the cell and the batch's bounding box, per axis
-        cz = cell % kc
-        cy = (cell // kc) % kc
-        cx = cell // (kc * kc)
-        gap = 0
-        for c, lo, hi in ((cx, lo0, hi0), (cy, lo1, hi1), (cz, lo2, hi2)):
-            clo = c * side
-            chi = clo + side - 1
-            if hi < clo:
-                gap = max(gap, clo - hi)
-            elif lo > chi:
-                gap = max(gap, lo - chi)
+        # the gap between the cell (from its low corner, listed beside it) and the batch's
+        # bounding box
+        c0, c1, c2 = CELLS[i, 7], CELLS[i, 8], CELLS[i, 9]
+        gap = max(0, c0 - hi0, lo0 - (c0 + side - 1), c1 - hi1, lo1 - (c1 + side - 1),
+                  c2 - hi2, lo2 - (c2 + side - 1))
         if gap >= OWN_MAX[cell]:
             continue
         top = 0.0
         while n >= 0:
             x, y, z = I[n, IX], I[n, IY], I[n, IZ]
+            # the node's gap to the batch's bounding box: no batch node is nearer than that
+            g = max(lo0 - x, x - hi0, lo1 - y, y - hi1, lo2 - z, z - hi2)
+            if g >= B[n, 1]:
+                if B[n, 1] > top:
+                    top = B[n, 1]
+                n = OI[n, 2]
+                continue
             bj, bd = 0, max(abs(x - bc[0, 0]), abs(y - bc[0, 1]), abs(z - bc[0, 2]))
             for j in range(1, k):
                 d = max(abs(x - bc[j, 0]), abs(y - bc[j, 1]), abs(z - bc[j, 2]))
