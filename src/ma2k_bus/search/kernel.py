@@ -807,14 +807,14 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg):
 
 
 @njit(cache=True)
-def _scan_cell(OC, CELLS, cell, x, y, z, best, best_d):
+def _scan_cell(OC, CELLS, cell, x, y, z, key):
+    """The least of ``key`` and the keys (distance << 32 | id) of the cell's nodes."""
     j = CELLS[cell, 0]
     while j >= 0:
         d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
-        if d < best_d or (d == best_d and j < best):
-            best, best_d = j, d
+        key = min(key, (np.int64(d) << 32) | j)
         j = OC[j, 3]
-    return best, best_d
+    return key
 
 
 @njit(cache=True)
@@ -828,19 +828,21 @@ def opposite_nearest(P, opp, x, y, z, hint):
 @njit(cache=True)
 def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
     """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z), ties to the
-    lower id; ``hint``, a node likely to be near (the parent's nearest), bounds the search
-    from the start (the answer does not depend on it). The index must not be empty."""
+    lower id (the least key distance << 32 | id); ``hint``, a node likely to be near (the
+    parent's nearest), bounds the search from the start (the answer does not depend on
+    it). The index must not be empty."""
     n = OCNT[ON_OPP]
-    best, best_d = -1, np.int64(1) << 40
+    key = np.int64(1) << 62
     if n <= _SMALL:
         for j in range(n):
             d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
-            if d < best_d:
-                best, best_d = j, d
-        return best, best_d, OG[best]
+            key = min(key, (np.int64(d) << 32) | j)
+        best = key & 0xFFFFFFFF
+        return best, key >> 32, OG[best]
     if hint >= 0:
-        best = hint
-        best_d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
+        d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
+        key = (np.int64(d) << 32) | hint
+    best_d = key >> 32
     side = np.int64(P[PCSIDE])
     k = np.int64(P[PCK])
     occupied = OCNT[ON_OCC_OPP]
@@ -853,8 +855,8 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
             for cy in range(lo1, hi1 + 1):
                 for cz in range(lo2, hi2 + 1):
                     cell = (cx * k + cy) * k + cz
-                    if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= best_d:
-                        best, best_d = _scan_cell(OC, CELLS, cell, x, y, z, best, best_d)
+                    if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= (key >> 32):
+                        key = _scan_cell(OC, CELLS, cell, x, y, z, key)
     else:
         top = side - 1
         for i in range(occupied):
@@ -863,9 +865,10 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
             g1 = CELLS[i, 5] - y
             g2 = CELLS[i, 6] - z
             g = max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top)
-            if g <= best_d:
-                best, best_d = _scan_cell(OC, CELLS, CELLS[i, 2], x, y, z, best, best_d)
-    return best, best_d, OG[best]
+            if g <= (key >> 32):
+                key = _scan_cell(OC, CELLS, CELLS[i, 2], x, y, z, key)
+    best = key & 0xFFFFFFFF
+    return best, key >> 32, OG[best]
 
 
 @njit(cache=True)
@@ -979,11 +982,11 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
                     top = B[n, 1]
                 n = OI[n, 2]
                 continue
-            bj, bd = 0, max(abs(x - bc[0, 0]), abs(y - bc[0, 1]), abs(z - bc[0, 2]))
-            for j in range(1, k):
+            bkey = np.int64(1) << 62  # the least (distance << 32 | index): ties to the older
+            for j in range(k):
                 d = max(abs(x - bc[j, 0]), abs(y - bc[j, 1]), abs(z - bc[j, 2]))
-                if d < bd:
-                    bj, bd = j, d
+                bkey = min(bkey, (np.int64(d) << 32) | j)
+            bj, bd = bkey & 0xFFFFFFFF, bkey >> 32
             if bd < B[n, 1]:
                 OI[n, 0] = first + bj
                 B[n, 1] = bd
