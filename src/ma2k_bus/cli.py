@@ -372,12 +372,15 @@ def _until_signalled(*, stdin_eof: bool = False) -> None:
 
 def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
+    import threading
     from ma2k_bus.bus import open_session
     from ma2k_bus.search.compiled import kernel
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    kernel()  # loaded (or compiled) before the searcher says it is up, not in its first plan
     bus = open_session(_bus_options(args))
+    # load (or compile) the kernel while the service starts, not in the first plan; in a
+    # thread, after joining the bus, so that neither joining nor watching the parent waits
+    threading.Thread(target=kernel, name="kernel-load", daemon=True).start()
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
             logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)

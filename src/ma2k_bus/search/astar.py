@@ -347,21 +347,10 @@ class Tree:
     def _col(self, col: int) -> NDArray[np.int32]:
         return self._arrays[0][:len(self), col]
 
-    @property
-    def parent(self) -> NDArray[np.int32]:
-        return self._col(self._k.PARENT)
-
-    @property
-    def depth(self) -> NDArray[np.int32]:
-        return self._col(self._k.DEPTH)
-
-    @property
-    def first_child(self) -> NDArray[np.int32]:
-        return self._col(self._k.CHILD)
-
-    @property
-    def next_sibling(self) -> NDArray[np.int32]:
-        return self._col(self._k.SIB)
+    parent = property(lambda self: self._col(self._k.PARENT))
+    depth = property(lambda self: self._col(self._k.DEPTH))
+    first_child = property(lambda self: self._col(self._k.CHILD))
+    next_sibling = property(lambda self: self._col(self._k.SIB))
 
     @property
     def status(self) -> NDArray[np.uint8]:

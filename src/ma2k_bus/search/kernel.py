@@ -404,6 +404,13 @@ def _before(I, F, P, a, b):
 
 
 @njit(cache=True)
+def _place(I, pos, n):
+    """Node n into heap slot pos."""
+    I[pos, HEAP] = n
+    I[n, HPOS] = pos
+
+
+@njit(cache=True)
 def _sift_up(I, F, C, P, pos):
     n = I[pos, HEAP]
     while pos > 0:
@@ -411,11 +418,9 @@ def _sift_up(I, F, C, P, pos):
         m = I[up, HEAP]
         if not _before(I, F, P, n, m):
             break
-        I[pos, HEAP] = m
-        I[m, HPOS] = pos
+        _place(I, pos, m)
         pos = up
-    I[pos, HEAP] = n
-    I[n, HPOS] = pos
+    _place(I, pos, n)
 
 
 @njit(cache=True)
@@ -431,11 +436,9 @@ def _sift_down(I, F, C, P, pos):
         m = I[child, HEAP]
         if not _before(I, F, P, m, n):
             break
-        I[pos, HEAP] = m
-        I[m, HPOS] = pos
+        _place(I, pos, m)
         pos = child
-    I[pos, HEAP] = n
-    I[n, HPOS] = pos
+    _place(I, pos, n)
 
 
 @njit(cache=True)
