@@ -35,14 +35,17 @@ def kernel() -> ModuleType:
 def _stamp_path(module: ModuleType) -> Path:
     import numba
     source = Path(module.__file__ or "kernel.py")
-    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    digest = hashlib.sha256()
+    for name in ("kernel.py", "kernel_layout.py", "compiled.py"):  # the code and what warm() calls
+        digest.update((source.parent / name).read_bytes())
     folder = None
     cache = getattr(module.run_search, "_cache", None)
     locator = getattr(cache, "_cache_path", None)
     if isinstance(locator, str):
         folder = Path(locator)
     folder = folder or source.parent / "__pycache__"
-    return folder / f"ma2k-kernel-{digest}-numba{numba.__version__}-py{sys.version_info[0]}{sys.version_info[1]}.warm"
+    return folder / (f"ma2k-kernel-{digest.hexdigest()[:16]}-numba{numba.__version__}"
+                     f"-py{sys.version_info[0]}{sys.version_info[1]}.warm")
 
 
 def _ensure_warm(module: ModuleType) -> None:
@@ -99,3 +102,4 @@ def warm() -> None:
     motions.free(q[:1], q[1:])
     motions.free(q[:1], q[1:], np.array([np.nan]), np.array([1.0]))
     motions.arcs_free(q[:1].astype(np.int64), q[1:].astype(np.int64), 7)
+    motions.arc_free((500, 500, 500), (520, 480, 510), 7)

@@ -58,7 +58,7 @@ class _Arcs:
         self.motion_free = motion_free
         # a certified validator checks a whole arc in one compiled call
         validator: Any = getattr(motion_free, "__self__", None)
-        self.arcs_free = getattr(validator, "arcs_free", None)
+        self.arc_free = getattr(validator, "arc_free", None)
         self.known: dict[tuple[Point, Point], bool] = {}
         self.checked = 0
 
@@ -66,8 +66,8 @@ class _Arcs:
         key = (a, b)
         got = self.known.get(key)
         if got is None:
-            if self.arcs_free is not None:
-                got = bool(self.arcs_free([a], [b], self.step)[0])
+            if self.arc_free is not None:
+                got = self.arc_free(a, b, self.step)
             else:
                 points = [a] + arc_points(a, b, self.step)
                 n = len(points) - 1
