@@ -174,3 +174,12 @@ def test_lockstep_stops_when_told_to_after_a_whole_round() -> None:
                      should_stop=stop_on_the_third_poll, poll_every=5)  # the compiled loop in between
     assert r.status is Status.TIME_LIMIT and r.rounds == 15
     assert r.expanded_x == r.expanded_y == 15 * cfg.k5
+
+
+def test_lockstep_reports_each_sides_counters() -> None:
+    su, gu, states, motions = task("two-obstacles")
+    r = run_lockstep(su[:3], gu[:3], config=BiConfig(k5=4), model=states)
+    assert r.status is Status.SOLVED and r.stats_x is not None and r.stats_y is not None
+    assert (r.stats_x.nodes_generated, r.stats_y.nodes_generated) == (r.nodes_x, r.nodes_y)
+    assert (r.stats_x.nodes_expanded, r.stats_y.nodes_expanded) == (r.expanded_x, r.expanded_y)
+    assert r.stats_x.repeats > 0 and r.stats_x.nodes_stored > 0

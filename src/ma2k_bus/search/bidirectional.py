@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.astar import SearchConfig, SearchModel, StopCondition, Tree, _grown
 from ma2k_bus.search.compiled import kernel
-from ma2k_bus.search.outcome import Status
+from ma2k_bus.search.outcome import SearchStats, Status
 
 X, Y = "X", "Y"  # the two roles: from the start, from the goal
 
@@ -296,6 +296,8 @@ class BiResult:
     rounds: int
     batches: int                      # node batches exchanged (both ways)
     batch_nodes: int                  # nodes carried in them
+    stats_x: SearchStats | None = None  # each side's own counters (path_length and cost 0)
+    stats_y: SearchStats | None = None
 
 
 def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -342,7 +344,8 @@ def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: 
     winner = next((s for s in (sx, sy) if outcome[s.role] is Status.SOLVED), None)
     empty = np.zeros((0, 3), dtype=np.int64)
     common = dict(nodes_x=sx.generated, nodes_y=sy.generated, expanded_x=sx.expanded,
-                  expanded_y=sy.expanded, rounds=rounds, batches=batches, batch_nodes=batch_nodes)
+                  expanded_y=sy.expanded, rounds=rounds, batches=batches, batch_nodes=batch_nodes,
+                  stats_x=sx.stats(None, 0.0), stats_y=sy.stats(None, 0.0))
     if winner is None:
         status = outcome[X] or outcome[Y] or Status.NO_PATH
         return BiResult(status=status, reason=f"{status.value} in round {rounds}", path=empty,
