@@ -163,6 +163,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     r = which.add_parser("report", help="run every benchmark and write docs/BENCHMARKS.md")
     r.add_argument("--out", default="docs/BENCHMARKS.md", help="the page to write (default docs/BENCHMARKS.md)")
     r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run (default 1000000)")
+    k = which.add_parser("kernel", help="the compiled kernel: compile and load times, cost per node, batch codec")
+    k.add_argument("--json", action="store_true", help="one JSON object")
+    k.add_argument("--no-compile", action="store_true", help="skip the run with an empty cache")
     m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
     m.add_argument("--nodes", type=int, default=1_000_000,
                    help="nodes to generate before the search is stopped (default 1000000)")
@@ -303,6 +306,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from ma2k_bus.planner import search_config
         from ma2k_bus.search.bidirectional import BiConfig
         BiConfig(search=search_config(scenario, arm, options), k3=args.k3, k4=args.k4, k5=args.k5)
+    from ma2k_bus.search.compiled import kernel
+    kernel()  # compiled (once per install) or loaded before any searcher process is spawned
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
@@ -477,7 +482,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.vs_ompl(seeds=10 if args.seeds is None else args.seeds), args.vs_json,
                      bench.format_vs_ompl)
     if args.which is None:
-        print("ma2k bench: say which benchmark (sequential, memory, distributed, bus, controller, report) "
+        print("ma2k bench: say which benchmark (sequential, memory, kernel, distributed, bus, controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
     if args.which == "sequential":
@@ -496,6 +501,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
                                config_file=args.config, prefix=args.prefix, secure=args.secure),
                      args.json, bench.format_bus)
+    if args.which == "kernel":
+        costs = bench.kernel(compile_run=not args.no_compile)
+        print(json.dumps(costs) if args.json else bench.format_kernel(costs))
+        return 0
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -508,7 +517,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
         text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
                             distributed_rows=bench.distributed(repeats=2),
-                            controller_rows=bench.controller(), bus_rows=bench.bus())
+                            controller_rows=bench.controller(), bus_rows=bench.bus(),
+                            kernel_costs=bench.kernel())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)
@@ -579,10 +589,15 @@ class _Stopper:
 
 def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
+    import threading
+    from ma2k_bus.search.compiled import kernel
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
     stopper = _Stopper()  # before the token: a stop that comes as soon as it is seen is kept
+    # load (or compile) the kernel while the service starts, not in the first plan; in a
+    # thread, after joining the bus, so that neither joining nor watching the parent waits
+    threading.Thread(target=kernel, name="kernel-load", daemon=True).start()
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
             logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)

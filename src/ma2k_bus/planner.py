@@ -320,8 +320,7 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
         return task
     options = options or PlanOptions()
     result: SearchResult = search(task.start_units[:3], task.goal_units[:3], config=task.config,
-                                  clearance=task.states.clearance, motion_free=task.motions.free,
-                                  should_stop=deadline(options.timeout_s))
+                                  model=task.states, should_stop=deadline(options.timeout_s))
     if not result.solved:
         return task.failed(result.status, result.reason, result.stats)
     return finish(task, result.path, result.stats)
@@ -349,8 +348,7 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
     from ma2k_bus.search.bidirectional import BiConfig, run_lockstep
     t0 = time.perf_counter()
     r = run_lockstep(task.start_units[:3], task.goal_units[:3],
-                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5),
-                     clearance=task.states.clearance, motion_free=task.motions.free,
+                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5), model=task.states,
                      should_stop=deadline(timeout_s))
     assert r.stats_x is not None and r.stats_y is not None
     x, y = side_counts(r.stats_x), side_counts(r.stats_y)

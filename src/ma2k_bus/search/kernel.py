@@ -1,0 +1,1183 @@
+"""The compiled search kernel (numba): the hot path of the search, in one implementation.
+
+Everything that runs per node lives here: the collision model's clearance and the exact
+motion certification, the production rules, the repeat index, OPEN, pointer redirection
+and revision of descendants, the termination test, and in the bidirectional searcher the
+nearest-opposite index and OPEN's re-evaluation on every batch. The Python modules
+(:mod:`~ma2k_bus.search.astar`, :mod:`~ma2k_bus.search.bidirectional`,
+:mod:`~ma2k_bus.world.collision`) hold the state in numpy arrays, grow them, and call in;
+docs/SEARCH.md describes the design. This module is imported only by code that searches
+or checks collisions (``import numba`` costs a third of a second).
+
+**The collision model as data.** A model is the tuple ``(kind, params, boxes)``: an int,
+a float64 vector and a float64 (k, 6) array of boxes (lo, hi; ±inf allowed).
+:func:`clearance` dispatches on the kind; :func:`certify` (clearance balls and bisection
+with an explicit stack) is the same for every kind. ``params[0]`` is, for every kind, the
+smallest piece certification bisects to. Adding a kind is a new constant, a new branch in
+:func:`clearance` and its parameter layout.
+
+**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV, BP)``: per node int32 columns ``I``
+(coordinates, parent, depth, first child, next sibling, and the heap: slot i of OPEN's
+binary heap in column HEAP, a node's slot in column HPOS), status bytes ``S``, float64
+columns ``F`` (h, clearance), int64 counters ``C``, float64 parameters ``P``, the fixed
+triad's rules ``R`` and the repeat index (blocks of cells in the pool ``BP``, found through
+a dense table ``G`` or an open-addressing hash ``HK``/``HV``). OPEN is ordered by (f, h, id). The arrays are preallocated and grown by the
+caller (doubling); a compiled loop that might run out of room returns :data:`NEED_ROOM`
+before it starts an expansion, and resumes where it stopped when called again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ma2k_bus.search.kernel_layout import *  # noqa: F403  (the layout's names are the kernel's)
+
+_RAD_TO_DEG = 180.0 / math.pi
+
+
+@intrinsic
+def _borrow(typingctx, arr):  # type: ignore[no-untyped-def]
+    """The same array without its reference count (a view that owns nothing). numba counts
+    references to every array a function takes, atomically; the loops below borrow their
+    arrays once, for the duration of the call that holds them, so that the many small
+    functions they call count nothing."""
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        ary = context.make_array(arr)(context, builder, value=args[0])
+        out = context.make_array(arr)(context, builder)
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        out.nitems, out.itemsize, out.data = ary.nitems, ary.itemsize, ary.data
+        out.shape, out.strides = ary.shape, ary.strides
+        return out._getvalue()
+    return arr(arr), codegen
+
+
+# --- the collision model ----------------------------------------------------------------
+
+@njit(cache=True)
+def wrist_point(params, q0, q1, q2):
+    """The wrist centre (mm) of a configuration in reference units."""
+    t1 = params[WP_LO] + q0 * params[WP_SCALE] + params[WP_OFFSET]
+    t2 = params[WP_LO + 1] + q1 * params[WP_SCALE + 1] + params[WP_OFFSET + 1]
+    if params[WP_PLANAR] != 0.0:
+        a2, a3, d1 = params[WP_A + 1], params[WP_A + 2], params[WP_D]
+        t23 = t2 + (params[WP_LO + 2] + q2 * params[WP_SCALE + 2]) + params[WP_OFFSET + 2]
+        r = a2 * math.cos(t2) + a3 * math.cos(t23)
+        return r * math.cos(t1), r * math.sin(t1), d1 + a2 * math.sin(t2) + a3 * math.sin(t23), r
+    # the general DH chain of the first three rows: frame-3 origin carried back to the base
+    t3 = params[WP_LO + 2] + q2 * params[WP_SCALE + 2] + params[WP_OFFSET + 2]
+    a3 = params[WP_A + 2]
+    px, py, pz = a3 * math.cos(t3), a3 * math.sin(t3), params[WP_D + 2]
+    for row, theta in ((1, t2), (0, t1)):
+        ct, st = math.cos(theta), math.sin(theta)
+        al = params[WP_ALPHA + row]
+        ca, sa = math.cos(al), math.sin(al)
+        a, d = params[WP_A + row], params[WP_D + row]
+        px, py, pz = (ct * px - st * ca * py + st * sa * pz + a * ct,
+                      st * px + ct * ca * py - ct * sa * pz + a * st,
+                      sa * py + ca * pz + d)
+    return px, py, pz, 0.0
+
+
+@njit(cache=True)
+def _wrist_clearance(params, boxes, q0, q1, q2):
+    px, py, pz, r = wrist_point(params, q0, q1, q2)
+    best = pz - params[WP_FLOOR]
+    if best < 0:
+        return -1.0
+    for b in range(boxes.shape[0]):
+        sq = 0.0
+        for k, c in ((0, px), (1, py), (2, pz)):
+            lo, hi = boxes[b, k], boxes[b, 3 + k]
+            if c < lo:
+                sq += (lo - c) * (lo - c)
+            elif c > hi:
+                sq += (c - hi) * (c - hi)
+        if sq <= 0.0:
+            return -1.0
+        if sq < best * best:
+            best = math.sqrt(sq)
+    if params[WP_PLANAR] == 0.0:
+        return best / params[WP_MM_PER_UNIT]
+    # the local Lipschitz bound (docs/SEARCH.md): rho (b + grow rho) <= distance
+    b = abs(r) * params[WP_RPU1] + math.hypot(r, pz - params[WP_D]) * params[WP_RPU2] + params[WP_LEVER3]
+    return 2.0 * best / (b + math.sqrt(b * b + 4.0 * params[WP_GROW] * best))
+
+
+@njit(cache=True)
+def _cspace_clearance(boxes, q0, q1, q2):
+    if boxes.shape[0] == 0:
+        return FAR
+    best = np.inf
+    for b in range(boxes.shape[0]):
+        outside = 0.0
+        inside = -np.inf
+        for k, c in ((0, q0), (1, q1), (2, q2)):
+            gap = max(boxes[b, k] - c, c - boxes[b, 3 + k])
+            if gap > outside:
+                outside = gap
+            if gap > inside:
+                inside = gap
+        d = outside if outside > 0 else inside
+        if d < best:
+            best = d
+    return best - HAIR
+
+
+@njit(cache=True)
+def clearance(kind, params, boxes, q0, q1, q2):
+    """A Chebyshev radius (units) around configuration q inside which every configuration
+    is free; < 0 where q itself collides."""
+    if kind == WRIST_CENTRE:
+        return _wrist_clearance(params, boxes, q0, q1, q2)
+    return _cspace_clearance(boxes, q0, q1, q2)
+
+
+@njit(cache=True)
+def certify(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, stack):
+    """Whether the straight motion a → b is free (ends included): the free balls of points
+    along it must cover it. ``ca``/``cb`` are the ends' clearances, NaN where unknown.
+    Uncovered pieces are bisected (an explicit stack) down to ``params[0]`` units; a piece
+    still uncovered then is taken as colliding."""
+    if ca != ca:
+        ca = clearance(kind, params, boxes, a0, a1, a2)
+    if cb != cb:
+        cb = clearance(kind, params, boxes, b0, b1, b2)
+    if ca < 0 or cb < 0:
+        return False
+    size = max(abs(b0 - a0), abs(b1 - a1), abs(b2 - a2))
+    if ca + cb > size:
+        return True
+    min_piece = params[0]  # ``stack``: (k, 9) room, grown here when a motion needs more
+    top = 0
+    stack[0, 0], stack[0, 1], stack[0, 2] = a0, a1, a2
+    stack[0, 3], stack[0, 4], stack[0, 5] = b0, b1, b2
+    stack[0, 6], stack[0, 7], stack[0, 8] = ca, cb, size
+    top = 1
+    while top > 0:
+        top -= 1
+        l0, l1, l2 = stack[top, 0], stack[top, 1], stack[top, 2]
+        h0, h1, h2 = stack[top, 3], stack[top, 4], stack[top, 5]
+        c_lo, c_hi, size = stack[top, 6], stack[top, 7], stack[top, 8]
+        m0, m1, m2 = 0.5 * (l0 + h0), 0.5 * (l1 + h1), 0.5 * (l2 + h2)
+        c = clearance(kind, params, boxes, m0, m1, m2)
+        half = 0.5 * size
+        if c < 0 or half < min_piece:
+            return False
+        if top + 2 > stack.shape[0]:
+            grown = np.empty((2 * stack.shape[0], 9))
+            grown[:top] = stack[:top]
+            stack = grown
+        if c + c_hi <= half:
+            stack[top, 0], stack[top, 1], stack[top, 2] = m0, m1, m2
+            stack[top, 3], stack[top, 4], stack[top, 5] = h0, h1, h2
+            stack[top, 6], stack[top, 7], stack[top, 8] = c, c_hi, half
+            top += 1
+        if c_lo + c <= half:
+            stack[top, 0], stack[top, 1], stack[top, 2] = l0, l1, l2
+            stack[top, 3], stack[top, 4], stack[top, 5] = m0, m1, m2
+            stack[top, 6], stack[top, 7], stack[top, 8] = c_lo, c, half
+            top += 1
+    return True
+
+
+@njit(cache=True)
+def clearances(kind, params, boxes, q):
+    """:func:`clearance` of configurations (N, 3)."""
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        out[i] = clearance(kind, params, boxes, q[i, 0], q[i, 1], q[i, 2])
+    return out
+
+
+@njit(cache=True)
+def certify_many(kind, params, boxes, a, b, ca, cb):
+    """:func:`certify` of motions a[i] → b[i] ((N, 3) each; clearances (N,), NaN unknown)."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    stack = np.empty((64, 9))
+    for i in range(a.shape[0]):
+        out[i] = certify(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+                         ca[i], cb[i], stack)
+    return out
+
+
+@njit(cache=True)
+def wrist_points(params, q):
+    """Wrist centres (N, 3) mm of configurations (N, 3) in reference units."""
+    out = np.empty((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        x, y, z, _ = wrist_point(params, q[i, 0], q[i, 1], q[i, 2])
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
+    return out
+
+
+# --- arcs ---------------------------------------------------------------------------------
+
+@njit(cache=True)
+def arc_point(a0, a1, a2, b0, b1, b2, i, n):
+    """Point i of n (1..n) on the arc a → b, rounded half up (n: the arc is b)."""
+    if i == n:
+        return b0, b1, b2
+    return (math.floor(a0 + (b0 - a0) * i / n + 0.5), math.floor(a1 + (b1 - a1) * i / n + 0.5),
+            math.floor(a2 + (b2 - a2) * i / n + 0.5))
+
+
+@njit(cache=True)
+def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step, stack):
+    """Whether the motion a → b (integer points) is free as the micro-steps make it:
+    straight when covered by the ends' balls or one step long, else through the rounded
+    points of ``ceil(Chebyshev / step)`` equal parts."""
+    d = max(abs(b0 - a0), abs(b1 - a1), abs(b2 - a2))
+    if ca + cb > d:
+        return True
+    n = max(1, -(-d // step))
+    p0, p1, p2 = a0, a1, a2
+    c_prev = ca
+    for i in range(1, n + 1):
+        q0, q1, q2 = arc_point(a0, a1, a2, b0, b1, b2, i, n)
+        c_next = cb if i == n else np.nan
+        if not certify(kind, params, boxes, float(p0), float(p1), float(p2), float(q0), float(q1),
+                       float(q2), c_prev, c_next, stack):
+            return False
+        p0, p1, p2 = q0, q1, q2
+        c_prev = np.nan
+    return True
+
+
+@njit(cache=True)
+def arc_free_many(kind, params, boxes, a, b, step):
+    """:func:`arc_free` of integer arcs a[i] → b[i], nothing known of the ends."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    stack = np.empty((64, 9))
+    for i in range(a.shape[0]):
+        out[i] = arc_free(kind, params, boxes, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+                          np.nan, np.nan, step, stack)
+    return out
+
+
+# --- the repeat index -------------------------------------------------------------------
+#
+# Cells of side tolerance + 1 (one node each at most), numbered with one padding cell on
+# each side, are grouped in blocks of 8 × 8 × 8; a block's 512 entries are allocated in
+# the pool BP when its first node arrives. An entry (int64, 0 for none) is the node's row
+# (id + 1) above 24 bits and its offsets in the cell, a byte each (tolerance < 99). The block table is the
+# dense array G (block number + 1) or, for ranges too large for it, an open-addressing
+# hash HK/HV of the occupied blocks. The explored region's blocks stay few and close
+# together in memory, whatever the size of the range.
+
+BLOCK = 512
+
+
+@njit(cache=True)
+def _hash_slot(HK, key):
+    mask = HK.shape[0] - 1
+    h = (key * np.int64(-7046029254386353131)) >> 20
+    return h & mask
+
+
+@njit(cache=True)
+def _block_of(P, G, HK, HV, cx, cy, cz):
+    """The block (number + 1, 0 for none) that holds padded cell (cx, cy, cz)."""
+    nb = np.int64(P[PNB])
+    key = ((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3)
+    if P[PDENSE] != 0.0:
+        return G[key]
+    mask = HK.shape[0] - 1
+    s = _hash_slot(HK, key)
+    while True:
+        k = HK[s]
+        if k == key:
+            return HV[s]
+        if k < 0:
+            return 0
+        s = (s + 1) & mask
+
+
+@njit(cache=True)
+def _entry(row, x, y, z, c):
+    """A pool entry: the row (node id + 1) and the point's offsets inside its cell."""
+    return (row << 24) | ((x % c) << 16) | ((y % c) << 8) | (z % c)
+
+
+@njit(cache=True)
+def index_put(P, C, G, HK, HV, BP, x, y, z, row):
+    """Store ``row`` (node id + 1) at the cell of point (x, y, z) (room made: a free block
+    in the pool, a free slot in the hash)."""
+    c = np.int64(P[PCELL])
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
+    b = _block_of(P, G, HK, HV, cx, cy, cz)
+    if b == 0:
+        b = C[CNBLOCKS] + 1
+        C[CNBLOCKS] = b
+        nb = np.int64(P[PNB])
+        key = ((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3)
+        if P[PDENSE] != 0.0:
+            G[key] = b
+        else:
+            mask = HK.shape[0] - 1
+            s = _hash_slot(HK, key)
+            while HK[s] >= 0:
+                s = (s + 1) & mask
+            HK[s] = key
+            HV[s] = b
+            C[CHCOUNT] += 1
+    BP[(b - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7))] = _entry(row, x, y, z, c)
+
+
+@njit(cache=True)
+def rehash(HK, HV, NK, NV):
+    """Copy the hash HK/HV into the empty (all −1) larger NK/NV."""
+    mask = NK.shape[0] - 1
+    for i in range(HK.shape[0]):
+        key = HK[i]
+        if key >= 0:
+            s = _hash_slot(NK, key)
+            while NK[s] >= 0:
+                s = (s + 1) & mask
+            NK[s] = key
+            NV[s] = HV[i]
+
+
+@njit(cache=True)
+def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
+    """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
+    tolerance, ties to the lower id; (−1, tolerance + 1) when there is none. The pool's
+    entries hold the nodes' offsets in their cells, so the distances are computed from the
+    pool alone, without branches: each cell gives the key (distance, row), an empty one
+    the largest key, and the least key wins (the lower row on equal distances)."""
+    tol = np.int64(P[PTOL])
+    c = np.int64(P[PCELL])
+    nb = np.int64(P[PNB])
+    dense = P[PDENSE] != 0.0
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1  # coordinates are >= 0: plain division
+    reach = 1 if tol > 0 else 0  # the 27 cells around (one for exact repeats): fixed loops
+    none = np.int64(1) << 62
+    best = none
+    mask = HK.shape[0] - 1
+    for dx in range(-reach, reach + 1):
+        nx = cx + dx
+        for dy in range(-reach, reach + 1):
+            ny = cy + dy
+            for dz in range(-reach, reach + 1):
+                nz = cz + dz
+                key = ((nx >> 3) * nb + (ny >> 3)) * nb + (nz >> 3)
+                if dense:
+                    blk = np.int64(G[key])
+                else:
+                    blk = np.int64(0)
+                    slot = ((key * np.int64(-7046029254386353131)) >> 20) & mask
+                    while HK[slot] >= 0:
+                        if HK[slot] == key:
+                            blk = np.int64(HV[slot])
+                            break
+                        slot = (slot + 1) & mask
+                off = ((nx & 7) << 6) | ((ny & 7) << 3) | (nz & 7)
+                e = BP[max(blk - 1, 0) * BLOCK + off] if blk else np.int64(0)
+                # the node's coordinates: its cell's corner and its offsets in the cell
+                d = max(abs((nx - 1) * c + ((e >> 16) & 255) - x),
+                        abs((ny - 1) * c + ((e >> 8) & 255) - y),
+                        abs((nz - 1) * c + (e & 255) - z))
+                best = min(best, ((d << 40) | (e >> 24)) if e != 0 else none)
+    d_best = best >> 40
+    if best == none or d_best > tol:
+        return np.int64(NO_NODE), tol + 1
+    return (best & ((np.int64(1) << 40) - 1)) - 1, d_best
+
+
+# --- OPEN: a binary heap of node ids ordered by (f, h, id) ----------------------------------
+
+@njit(cache=True)
+def _before(I, F, P, a, b):
+    step = np.int64(P[PSTEP])
+    fa = step * np.int64(I[a, DEPTH]) + F[a, FH]
+    fb = step * np.int64(I[b, DEPTH]) + F[b, FH]
+    if fa != fb:
+        return fa < fb
+    if F[a, FH] != F[b, FH]:
+        return F[a, FH] < F[b, FH]
+    return a < b
+
+
+@njit(cache=True)
+def _place(I, pos, n):
+    """Node n into heap slot pos."""
+    I[pos, HEAP] = n
+    I[n, HPOS] = pos
+
+
+@njit(cache=True)
+def _sift_up(I, F, C, P, pos):
+    n = I[pos, HEAP]
+    while pos > 0:
+        up = (pos - 1) >> 1
+        m = I[up, HEAP]
+        if not _before(I, F, P, n, m):
+            break
+        _place(I, pos, m)
+        pos = up
+    _place(I, pos, n)
+
+
+@njit(cache=True)
+def _sift_down(I, F, C, P, pos):
+    size = C[CHSIZE]
+    n = I[pos, HEAP]
+    while True:
+        child = 2 * pos + 1
+        if child >= size:
+            break
+        if child + 1 < size and _before(I, F, P, I[child + 1, HEAP], I[child, HEAP]):
+            child += 1
+        m = I[child, HEAP]
+        if not _before(I, F, P, m, n):
+            break
+        _place(I, pos, m)
+        pos = child
+    _place(I, pos, n)
+
+
+@njit(cache=True)
+def heap_update(I, F, C, P, n):
+    """Put node n in OPEN's heap, or move it after its key changed."""
+    pos = I[n, HPOS]
+    if pos < 0:
+        pos = C[CHSIZE]
+        C[CHSIZE] += 1
+        I[pos, HEAP] = n
+        I[n, HPOS] = pos
+        _sift_up(I, F, C, P, pos)
+    else:
+        _sift_up(I, F, C, P, pos)
+        _sift_down(I, F, C, P, I[n, HPOS])
+
+
+@njit(cache=True)
+def heap_pop(I, F, C, P):
+    """The best node of the heap, taken off it; −1 when it is empty."""
+    size = C[CHSIZE]
+    if size == 0:
+        return NO_NODE
+    n = I[0, HEAP]
+    I[n, HPOS] = -1
+    size -= 1
+    C[CHSIZE] = size
+    if size > 0:
+        last = I[size, HEAP]
+        I[0, HEAP] = last
+        I[last, HPOS] = 0
+        _sift_down(I, F, C, P, 0)
+    return n
+
+
+@njit(cache=True)
+def pop_best(t, opp):
+    """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _pop_best(I, S, F, C, P, OI, CELLS)
+
+
+# The internal functions take the arrays themselves, not the tuples: numba counts references
+# to every array taken out of a tuple, atomically, and that would cost more than the search.
+
+@njit(cache=True)
+def _pop_best(I, S, F, C, P, OI, CELLS):
+    while True:
+        n = heap_pop(I, F, C, P)
+        if n < 0 or S[n] == OPEN:
+            break
+    if n >= 0:
+        S[n] = CLOSED
+        if P[PBI] != 0.0:
+            _unlink_own(I, P, OI, CELLS, n)
+    return n
+
+
+# --- rules, heuristic, nodes ----------------------------------------------------------------
+
+@njit(cache=True)
+def rules(P, out, x, y, z):
+    """The six rule vectors at (x, y, z) into out (6, 3): +V1, +V2, +V3, −V1, −V2, −V3."""
+    dx = np.int64(P[PTX]) - x
+    dy = np.int64(P[PTY]) - y
+    dz = np.int64(P[PTZ]) - z
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if norm:
+        e10, e11, e12 = dx / norm, dy / norm, dz / norm
+    else:
+        e10, e11, e12 = 1.0, 0.0, 0.0
+    horiz = math.hypot(e10, e11)
+    if horiz > 1e-12:
+        e20, e21, e22 = -e11 / horiz, e10 / horiz, 0.0
+    else:
+        e20, e21, e22 = 0.0, 1.0, 0.0
+    e30 = e11 * e22 - e12 * e21
+    e31 = e12 * e20 - e10 * e22
+    e32 = e10 * e21 - e11 * e20
+    step = P[PSTEP]
+    for r, (a, b, c) in enumerate(((e10, e11, e12), (e20, e21, e22), (e30, e31, e32))):
+        scale = step / max(abs(a), abs(b), abs(c))
+        out[r, 0] = math.floor(a * scale + 0.5)
+        out[r, 1] = math.floor(b * scale + 0.5)
+        out[r, 2] = math.floor(c * scale + 0.5)
+        out[r + 3, 0] = -out[r, 0]
+        out[r + 3, 1] = -out[r, 1]
+        out[r + 3, 2] = -out[r, 2]
+
+
+@njit(cache=True)
+def base_heuristic(P, x, y, z):
+    """h = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
+    tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
+    d = max(abs(x - tx), abs(y - ty), abs(z - tz))
+    h = P[PK2] * max(0.0, d - P[PRADIUS])
+    if P[PK1] and P[PAXIS_NORM]:
+        rx, ry, rz = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
+        r0, r1, r2 = x - rx, y - ry, z - rz
+        norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        if norm:
+            a0, a1, a2 = tx - rx, ty - ry, tz - rz
+            cos = (r0 * a0 + r1 * a1 + r2 * a2) / (norm * P[PAXIS_NORM])
+            h += P[PK1] * (math.acos(min(1.0, max(-1.0, cos))) * _RAD_TO_DEG)
+    return h
+
+
+@njit(cache=True)
+def _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, parent, depth, h):
+    """Store a new OPEN node (room must have been made) and return its id."""
+    n = C[CN]
+    C[CN] = n + 1
+    I[n, IX], I[n, IY], I[n, IZ] = x, y, z
+    I[n, PARENT] = parent
+    I[n, DEPTH] = depth
+    I[n, CHILD] = NO_NODE
+    I[n, HPOS] = -1
+    if parent >= 0:
+        I[n, SIB] = I[parent, CHILD]
+        I[parent, CHILD] = n
+    else:
+        I[n, SIB] = NO_NODE
+    F[n, FH] = h
+    F[n, FCLEAR] = 0.0
+    S[n] = OPEN
+    index_put(P, C, G, HK, HV, BP, x, y, z, n + 1)
+    heap_update(I, F, C, P, n)
+    return n
+
+
+@njit(cache=True)
+def _target_clearance(P, kind, params, boxes):
+    if P[PTARGET_CLEAR] != P[PTARGET_CLEAR]:
+        P[PTARGET_CLEAR] = clearance(kind, params, boxes, P[PTX], P[PTY], P[PTZ])
+    return P[PTARGET_CLEAR]
+
+
+@njit(cache=True)
+def reaches_target(t, kind, params, boxes, n):
+    """The termination test: closer than the goal radius, with a free motion to the target
+    (through the points the micro-steps will take)."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    return _reaches_target(I, F, P, kind, params, boxes, n, np.empty((64, 9)))
+
+
+@njit(cache=True)
+def _reaches_target(I, F, P, kind, params, boxes, n, stack):
+    x, y, z = np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ])
+    tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
+    if max(abs(x - tx), abs(y - ty), abs(z - tz)) >= P[PRADIUS]:
+        return False
+    if x == tx and y == ty and z == tz:
+        return True
+    tc = _target_clearance(P, kind, params, boxes)
+    return arc_free(kind, params, boxes, x, y, z, tx, ty, tz, F[n, FCLEAR], tc, np.int64(P[PSTEP]), stack)
+
+
+@njit(cache=True)
+def _redirect(I, S, F, C, P, m, new_parent, new_depth, stack):
+    """Point m at new_parent and revise m's and its descendants' depth (OPEN ones move in
+    the heap). ``stack`` is scratch room of the tree's capacity."""
+    C[CREDIR] += 1
+    old = I[m, PARENT]
+    prev, c = NO_NODE, I[old, CHILD]
+    while c != m:
+        prev, c = c, I[c, SIB]
+    if prev == NO_NODE:
+        I[old, CHILD] = I[m, SIB]
+    else:
+        I[prev, SIB] = I[m, SIB]
+    I[m, PARENT] = new_parent
+    I[m, SIB] = I[new_parent, CHILD]
+    I[new_parent, CHILD] = m
+    delta = I[m, DEPTH] - new_depth
+    top = 0
+    stack[0] = m
+    top = 1
+    while top > 0:
+        top -= 1
+        n = stack[top]
+        I[n, DEPTH] -= delta
+        if n != m:
+            C[CREV] += 1
+        if S[n] == OPEN:
+            heap_update(I, F, C, P, n)
+        c = I[n, CHILD]
+        while c != NO_NODE:
+            stack[top] = c
+            top += 1
+            c = I[c, SIB]
+
+
+# --- one expansion ------------------------------------------------------------------------
+
+@njit(cache=True)
+def expand(t, kind, params, boxes, node, scratch, opp):
+    """Apply the six rules to ``node`` (already CLOSED) and set the pointers (the module
+    doc of :mod:`ma2k_bus.search.astar` is the definition). ``scratch`` is int32 room of
+    the tree's capacity; ``opp`` is the bidirectional searcher's state (a dummy for the
+    sequential search)."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+            kind, params, boxes, node, scratch, np.empty((6, 10), dtype=np.int64), np.empty(6),
+            np.empty((64, 9)))
+
+
+@njit(cache=True)
+def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+            kind, params, boxes, node, scratch, work, cl, stack):
+    step = np.int64(P[PSTEP])
+    umax = np.int64(P[PUMAX])
+    tol = np.int64(P[PTOL])
+    x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
+    # the caller's room, no allocation here: ``work`` (6, 10) columns 0–2 the rule vectors,
+    # 3–5 the successors, 6 the stored node each repeats and 7 its distance, 8 the nodes
+    # added, 9 the successor each was; ``cl`` (6,) the successors' clearances; ``stack``
+    # certification's
+    if P[PFIXED] != 0.0:
+        for i in range(6):
+            work[i, 0], work[i, 1], work[i, 2] = R[i, 0], R[i, 1], R[i, 2]
+    else:
+        rules(P, work, x, y, z)
+    ns = 0
+    for i in range(6):
+        s0, s1, s2 = x + work[i, 0], y + work[i, 1], z + work[i, 2]
+        if 0 <= min(s0, s1, s2) and max(s0, s1, s2) <= umax:
+            work[ns, 3], work[ns, 4], work[ns, 5] = s0, s1, s2
+            ns += 1
+    C[CEXP] += 1
+    if ns == 0:
+        return
+    own = F[node, FCLEAR]
+    known = own <= step  # else every successor lies inside this node's free ball
+    if known:
+        k = 0
+        C[CCLEARANCES] += ns
+        for i in range(ns):
+            c = clearance(kind, params, boxes, float(work[i, 3]), float(work[i, 4]), float(work[i, 5]))
+            if c >= 0:
+                work[k, 3], work[k, 4], work[k, 5] = work[i, 3], work[i, 4], work[i, 5]
+                cl[k] = c
+                k += 1
+        ns = k
+        if ns == 0:
+            return
+    C[CGEN] += ns
+    for i in range(ns):
+        work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
+    if known:
+        # the motions the two free balls do not cover, to successors that are no stored
+        # node's repeat, are certified; a blocked one is dropped
+        k = 0
+        for i in range(ns):
+            keep = True
+            if work[i, 6] == NO_NODE and own + cl[i] <= step:
+                C[CCERTIFIED] += 1
+                keep = certify(kind, params, boxes, float(x), float(y), float(z), float(work[i, 3]),
+                               float(work[i, 4]), float(work[i, 5]), own, cl[i], stack)
+            if keep:
+                work[k, 3], work[k, 4], work[k, 5] = work[i, 3], work[i, 4], work[i, 5]
+                cl[k], work[k, 6], work[k, 7] = cl[i], work[i, 6], work[i, 7]
+                k += 1
+        ns = k
+    new_depth = I[node, DEPTH] + 1
+    na = 0
+    for i in range(ns):
+        s0, s1, s2 = work[i, 3], work[i, 4], work[i, 5]
+        m, md = work[i, 6], work[i, 7]
+        for j in range(na):  # nodes added by this expansion are not in the index's answer
+            sib = work[j, 8]
+            sd = max(abs(I[sib, IX] - s0), abs(I[sib, IY] - s1), abs(I[sib, IZ] - s2))
+            if sd <= tol and (m == NO_NODE or sd < md or (sd == md and sib < m)):
+                m, md = sib, sd
+        if m == NO_NODE:
+            h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, s0, s1, s2, node)
+            work[na, 8] = _add_node(I, S, F, C, P, G, HK, HV, BP, s0, s1, s2, node, new_depth, h)
+            if P[PBI] != 0.0:
+                _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, work[na, 8])
+            work[na, 9] = i
+            na += 1
+            continue
+        C[CREP] += 1
+        if new_depth < I[m, DEPTH] and arc_free(
+                kind, params, boxes, x, y, z, np.int64(I[m, IX]), np.int64(I[m, IY]),
+                np.int64(I[m, IZ]), own, F[m, FCLEAR], step, stack):
+            _redirect(I, S, F, C, P, m, node, new_depth, scratch)
+    for j in range(na):
+        n = work[j, 8]
+        if known:
+            F[n, FCLEAR] = cl[work[j, 9]]
+        else:
+            F[n, FCLEAR] = clearance(kind, params, boxes, float(I[n, IX]), float(I[n, IY]),
+                                     float(I[n, IZ]))
+
+
+
+# --- the bidirectional searcher -------------------------------------------------------------
+#
+# ``opp`` is the tuple (B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR):
+#   B (cap, 3) float64 per own node: h without the opposite terms, distance to the nearest
+#     opposite node, that node's g; OI (cap, 3) int32: its id, and the node's links in its
+#     coarse cell's list of OPEN nodes (previous, next);
+#   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same coarse
+#     cell); OG (ocap,) their g;
+#   CELLS (ncells, 10) int32 per coarse cell: first opposite node, first own OPEN node, and
+#     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
+#     nodes, its low corner in columns 4–6; column 3: own nodes, corner in 7–9); OWN_MAX (ncells,) a bound of the nearest-opposite
+#     distance of the cell's own OPEN nodes;
+#   OCNT int64 counters (below); OSCR float64 scratch.
+# A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
+
+_SMALL = 32  # below this many opposite nodes a query looks at all of them
+
+
+@njit(cache=True)
+def _coarse(P, x, y, z):
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    return ((x // side) * k + y // side) * k + z // side
+
+
+@njit(cache=True)
+def _cell_gap(P, cell, x, y, z):
+    """Chebyshev distance from (x, y, z) to coarse cell ``cell`` (0 inside)."""
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    cz = cell % k
+    cy = (cell // k) % k
+    cx = cell // (k * k)
+    g = 0
+    for c, v in ((cx, x), (cy, y), (cz, z)):
+        lo = c * side
+        hi = lo + side - 1
+        if v < lo:
+            g = max(g, lo - v)
+        elif v > hi:
+            g = max(g, v - hi)
+    return g
+
+
+@njit(cache=True)
+def opposite_add(P, opp, bc, bg):
+    """Add the opposite nodes bc (k, 3) with g bg (k,) to the index (room made)."""
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
+
+
+@njit(cache=True)
+def _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg):
+    for j in range(bc.shape[0]):
+        i = OCNT[ON_OPP]
+        OCNT[ON_OPP] = i + 1
+        x, y, z = bc[j, 0], bc[j, 1], bc[j, 2]
+        OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
+        OG[i] = bg[j]
+        cell = _coarse(P, np.int64(x), np.int64(y), np.int64(z))
+        if CELLS[cell, 0] < 0:  # a new occupied cell: listed with its low corner
+            i_occ = OCNT[ON_OCC_OPP]
+            side = np.int64(P[PCSIDE])
+            CELLS[i_occ, 2] = cell
+            CELLS[i_occ, 4] = (x // side) * side
+            CELLS[i_occ, 5] = (y // side) * side
+            CELLS[i_occ, 6] = (z // side) * side
+            OCNT[ON_OCC_OPP] += 1
+        OC[i, 3] = CELLS[cell, 0]   # the lists run from the newest node to the oldest
+        CELLS[cell, 0] = i
+
+
+@njit(cache=True)
+def _scan_cell(OC, CELLS, cell, x, y, z, key):
+    """The least of ``key`` and the keys (distance << 32 | id) of the cell's nodes."""
+    j = CELLS[cell, 0]
+    while j >= 0:
+        d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
+        key = min(key, (np.int64(d) << 32) | j)
+        j = OC[j, 3]
+    return key
+
+
+@njit(cache=True)
+def opposite_nearest(P, opp, x, y, z, hint):
+    """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z) (see
+    :func:`_opposite_nearest`)."""
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
+
+
+@njit(cache=True)
+def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
+    """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z), ties to the
+    lower id (the least key distance << 32 | id); ``hint``, a node likely to be near (the
+    parent's nearest), bounds the search from the start (the answer does not depend on
+    it). The index must not be empty."""
+    n = OCNT[ON_OPP]
+    key = np.int64(1) << 62
+    if n <= _SMALL:
+        for j in range(n):
+            d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
+            key = min(key, (np.int64(d) << 32) | j)
+        best = key & 0xFFFFFFFF
+        return best, key >> 32, OG[best]
+    if hint >= 0:
+        d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
+        key = (np.int64(d) << 32) | hint
+    best_d = key >> 32
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    occupied = OCNT[ON_OCC_OPP]
+    span = 2 * (best_d // side + 1) + 1
+    if hint >= 0 and span * span * span < occupied:
+        # every cell within the hint's distance, from a box of cells around the point
+        lo0, lo1, lo2 = max(0, (x - best_d) // side), max(0, (y - best_d) // side), max(0, (z - best_d) // side)
+        hi0, hi1, hi2 = min(k - 1, (x + best_d) // side), min(k - 1, (y + best_d) // side), min(k - 1, (z + best_d) // side)
+        for cx in range(lo0, hi0 + 1):
+            for cy in range(lo1, hi1 + 1):
+                for cz in range(lo2, hi2 + 1):
+                    cell = (cx * k + cy) * k + cz
+                    if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= (key >> 32):
+                        key = _scan_cell(OC, CELLS, cell, x, y, z, key)
+    else:
+        top = side - 1
+        for i in range(occupied):
+            # the gap to the cell from its low corner, listed beside it (no division here)
+            g0 = CELLS[i, 4] - x
+            g1 = CELLS[i, 5] - y
+            g2 = CELLS[i, 6] - z
+            g = max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top)
+            if g <= (key >> 32):
+                key = _scan_cell(OC, CELLS, CELLS[i, 2], x, y, z, key)
+    best = key & 0xFFFFFFFF
+    return best, key >> 32, OG[best]
+
+
+@njit(cache=True)
+def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
+    """Store what node_heuristic found of the opposite tree for the new node n, and put n
+    in its coarse cell's list of OPEN nodes."""
+    OI[n, 0] = np.int64(OSCR[0])
+    B[n, 0] = OSCR[2]
+    B[n, 1] = OSCR[1]
+    B[n, 2] = OSCR[3]
+    cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
+    head = CELLS[cell, 1]
+    if head == -2:  # never held a node: the cell joins the occupied list, with its low corner
+        i_occ = OCNT[ON_OCC_OWN]
+        side = np.int64(P[PCSIDE])
+        CELLS[i_occ, 3] = cell
+        CELLS[i_occ, 7] = (I[n, IX] // side) * side
+        CELLS[i_occ, 8] = (I[n, IY] // side) * side
+        CELLS[i_occ, 9] = (I[n, IZ] // side) * side
+        OCNT[ON_OCC_OWN] += 1
+        OWN_MAX[cell] = B[n, 1]
+        head = -1
+    OI[n, 1] = -1
+    OI[n, 2] = head
+    if head >= 0:
+        OI[head, 1] = n
+    CELLS[cell, 1] = n
+    if B[n, 1] > OWN_MAX[cell]:
+        OWN_MAX[cell] = B[n, 1]
+
+
+@njit(cache=True)
+def _unlink_own(I, P, OI, CELLS, n):
+    prev, nxt = OI[n, 1], OI[n, 2]
+    if prev >= 0:
+        OI[prev, 2] = nxt
+    else:
+        cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
+        CELLS[cell, 1] = nxt
+    if nxt >= 0:
+        OI[nxt, 1] = prev
+
+
+@njit(cache=True)
+def node_heuristic(t, opp, x, y, z, parent):
+    """:func:`_node_heuristic` of the tree ``t``."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent)
+
+
+@njit(cache=True)
+def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent):
+    """The heuristic of a new node: the sequential one, plus K3 · (distance to the nearest
+    opposite node) + K4 · (its depth) for a bidirectional searcher (what was found is kept
+    in the scratch, for :func:`_record_opposite`)."""
+    base = base_heuristic(P, x, y, z)
+    if P[PBI] == 0.0:
+        return base
+    hint = np.int64(OI[parent, 0]) if parent >= 0 else np.int64(-1)
+    oid, od, og = _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
+    OSCR[0], OSCR[1], OSCR[2], OSCR[3] = oid, od, base, og
+    return base + P[PK3] * od + P[PK4G] * og
+
+
+@njit(cache=True)
+def receive(t, opp, bc, bg):
+    """:func:`_receive` into the tree ``t``."""
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, _borrow(bc), _borrow(bg))
+
+
+@njit(cache=True)
+def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
+    """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
+    to date against them (ties keep the older node), recompute its h and move it in OPEN.
+    Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
+    bounding box is to the cell are skipped, and so are such nodes in the other cells."""
+    k = bc.shape[0]
+    if k == 0:
+        return
+    first = OCNT[ON_OPP]
+    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
+    lo0, lo1, lo2 = bc[0, 0], bc[0, 1], bc[0, 2]
+    hi0, hi1, hi2 = lo0, lo1, lo2
+    for j in range(1, k):
+        lo0, lo1, lo2 = min(lo0, bc[j, 0]), min(lo1, bc[j, 1]), min(lo2, bc[j, 2])
+        hi0, hi1, hi2 = max(hi0, bc[j, 0]), max(hi1, bc[j, 1]), max(hi2, bc[j, 2])
+    side = np.int64(P[PCSIDE])
+    k3, k4g = P[PK3], P[PK4G]
+    for i in range(OCNT[ON_OCC_OWN]):
+        cell = CELLS[i, 3]
+        n = CELLS[cell, 1]
+        if n < 0:
+            continue
+        # the gap between the cell (from its low corner, listed beside it) and the batch's
+        # bounding box
+        c0, c1, c2 = CELLS[i, 7], CELLS[i, 8], CELLS[i, 9]
+        gap = max(0, c0 - hi0, lo0 - (c0 + side - 1), c1 - hi1, lo1 - (c1 + side - 1),
+                  c2 - hi2, lo2 - (c2 + side - 1))
+        if gap >= OWN_MAX[cell]:
+            continue
+        top = 0.0
+        while n >= 0:
+            x, y, z = I[n, IX], I[n, IY], I[n, IZ]
+            # the node's gap to the batch's bounding box: no batch node is nearer than that
+            g = max(lo0 - x, x - hi0, lo1 - y, y - hi1, lo2 - z, z - hi2)
+            if g >= B[n, 1]:
+                if B[n, 1] > top:
+                    top = B[n, 1]
+                n = OI[n, 2]
+                continue
+            bkey = np.int64(1) << 62  # the least (distance << 32 | index): ties to the older
+            for j in range(k):
+                d = max(abs(x - bc[j, 0]), abs(y - bc[j, 1]), abs(z - bc[j, 2]))
+                bkey = min(bkey, (np.int64(d) << 32) | j)
+            bj, bd = bkey & 0xFFFFFFFF, bkey >> 32
+            if bd < B[n, 1]:
+                OI[n, 0] = first + bj
+                B[n, 1] = bd
+                B[n, 2] = bg[bj]
+                F[n, FH] = B[n, 0] + k3 * B[n, 1] + k4g * B[n, 2]
+                heap_update(I, F, C, P, n)
+            if B[n, 1] > top:
+                top = B[n, 1]
+            n = OI[n, 2]
+        OWN_MAX[cell] = top
+
+
+@njit(cache=True)
+def _meets(I, F, P, B, OI, OC, kind, params, boxes, node, stack):
+    """The opposite node that ``node`` meets (within the meeting tolerance, free motion),
+    −1 for none."""
+    if B[node, 1] > P[PMEET]:
+        return -1
+    o = np.int64(OI[node, 0])
+    x, y, z = np.int64(I[node, IX]), np.int64(I[node, IY]), np.int64(I[node, IZ])
+    ox, oy, oz = np.int64(OC[o, 0]), np.int64(OC[o, 1]), np.int64(OC[o, 2])
+    if (ox == x and oy == y and oz == z) or arc_free(kind, params, boxes, x, y, z, ox, oy, oz,
+                                                     F[node, FCLEAR], np.nan, np.int64(P[PSTEP]), stack):
+        return o
+    return -1
+
+
+@njit(cache=True)
+def run_round(t, kind, params, boxes, opp, scratch):
+    """Up to K5 expansions (room for 6 · K5 nodes made): SOLVED when this side met the other
+    tree (OCNT[OMEET_OWN], OCNT[OMEET_OPP]: −2 for the target itself), NO_PATH when OPEN
+    ran out, NODE_LIMIT at the node limit, else RUNNING."""
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                      kind, _borrow(params), _borrow(boxes), _borrow(scratch), _borrow(w), _borrow(c),
+                      _borrow(k))
+
+
+@njit(cache=True)
+def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+               kind, params, boxes, scratch, work, cl, stack):
+    for _ in range(np.int64(P[PK5])):
+        node = _pop_best(I, S, F, C, P, OI, CELLS)
+        if node < 0:
+            return NO_PATH
+        o = _meets(I, F, P, B, OI, OC, kind, params, boxes, node, stack)
+        if o < 0 and _reaches_target(I, F, P, kind, params, boxes, node, stack):
+            o = -2
+        if o != -1:
+            OCNT[OMEET_OWN] = node
+            OCNT[OMEET_OPP] = o
+            return SOLVED
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                kind, params, boxes, node, scratch, work, cl, stack)
+        if C[CGEN] >= np.int64(P[PMAXN]):
+            return NODE_LIMIT
+    C[CROUNDS] += 1
+    return RUNNING
+
+
+@njit(cache=True)
+def _no_room(I, C, P, HK, BP, OC, OCNT, room):
+    """Whether a round or an expansion adding ``room`` nodes might not fit."""
+    return (C[CN] + room > I.shape[0] or OC.shape[0] < OCNT[ON_OPP] + room
+            or (C[CNBLOCKS] + room) * BLOCK > BP.shape[0]
+            or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + room) > HK.shape[0]))
+
+
+@njit(cache=True)
+def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JCNT, step):
+    """Receive the other side's last batch (its nodes OPREV..OSENT, from its arrays J)."""
+    first, last = JCNT[OPREV], JCNT[OSENT]
+    k = last - first
+    bc = np.empty((k, 3), dtype=np.int32)
+    bg = np.empty(k)
+    for j in range(k):
+        bc[j, 0], bc[j, 1], bc[j, 2] = J[first + j, 0], J[first + j, 1], J[first + j, 2]
+        bg[j] = step * J[first + j, DEPTH]
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg)
+
+
+@njit(cache=True)
+def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
+    """Both searchers on the lockstep schedule for at most ``max_rounds`` rounds: in each
+    round each side first takes the other's nodes of the previous round. Returns the two
+    sides' outcomes (RUNNING, RUNNING while neither ended) or NEED_ROOM before a round that
+    might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
+    I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1 = _borrow_tree(tx)
+    B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1 = _borrow_opp(ox)
+    I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2 = _borrow_tree(ty)
+    B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2 = _borrow_opp(oy)
+    params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
+    step = np.int64(P1[PSTEP])
+    room = 6 * np.int64(P1[PK5])
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
+    for _ in range(max_rounds):
+        if (_no_room(I1, C1, P1, HK1, BP1, OC1, OCNT1, room)
+                or _no_room(I2, C2, P2, HK2, BP2, OC2, OCNT2, room)):
+            return NEED_ROOM, NEED_ROOM
+        if stats[0] > 0:  # take in what the other side sent in the previous round
+            _batch_into(I1, F1, C1, P1, B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, I2, OCNT2, step)
+            _batch_into(I2, F2, C2, P2, B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, I1, OCNT1, step)
+        rx = _run_round(I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1, B1, OI1, OC1, OG1, CELLS1,
+                        OWN_MAX1, OCNT1, OSCR1, kind, params, boxes, sx, work, cl, stack)
+        ry = _run_round(I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2, B2, OI2, OC2, OG2, CELLS2,
+                        OWN_MAX2, OCNT2, OSCR2, kind, params, boxes, sy, work, cl, stack)
+        # each side's batch of this round: its nodes since the last one, taken next round
+        for CC, CNT in ((C1, OCNT1), (C2, OCNT2)):
+            n = CC[CN]
+            stats[1] += 1
+            stats[2] += n - CNT[OSENT]
+            CNT[OPREV] = CNT[OSENT]
+            CNT[OSENT] = n
+        stats[0] += 1
+        if rx != RUNNING or ry != RUNNING:
+            return rx, ry
+    return RUNNING, RUNNING
+
+
+# --- the sequential search ------------------------------------------------------------------
+
+@njit(cache=True)
+def _borrow_tree(t):
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    return (_borrow(I), _borrow(S), _borrow(F), _borrow(C), _borrow(P), _borrow(R), _borrow(G),
+            _borrow(HK), _borrow(HV), _borrow(BP))
+
+
+@njit(cache=True)
+def _borrow_opp(opp):
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    return (_borrow(B), _borrow(OI), _borrow(OC), _borrow(OG), _borrow(CELLS), _borrow(OWN_MAX),
+            _borrow(OCNT), _borrow(OSCR))
+
+
+@njit(cache=True)
+def init_root(t, kind, params, boxes, opp):
+    """Store the root (node 0) with its heuristic and clearance."""
+    I, S, F, C, P, R, G, HK, HV, BP = t
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    x, y, z = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
+    if P[PFIXED] != 0.0:
+        rules(P, R, x, y, z)
+    h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, -1)
+    n = _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, NO_NODE, 0, h)
+    if P[PBI] != 0.0:
+        _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n)
+    F[n, FCLEAR] = clearance(kind, params, boxes, float(x), float(y), float(z))
+
+
+@njit(cache=True)
+def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
+    """The sequential A* loop for at most ``max_expansions`` expansions: SOLVED (C[CFINAL]
+    the final node), NO_PATH, NODE_LIMIT, RUNNING (the budget ran out) or NEED_ROOM (before
+    an expansion that might not fit)."""
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    params, boxes, scratch = _borrow(params), _borrow(boxes), _borrow(scratch)
+    maxn = np.int64(P[PMAXN])
+    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
+    for _ in range(max_expansions):
+        if (C[CN] + 6 > I.shape[0] or (C[CNBLOCKS] + 6) * BLOCK > BP.shape[0]
+                or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0])):
+            return NEED_ROOM
+        node = _pop_best(I, S, F, C, P, OI, CELLS)
+        if node < 0:
+            return NO_PATH
+        if _reaches_target(I, F, P, kind, params, boxes, node, stack):
+            C[CFINAL] = node
+            return SOLVED
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                kind, params, boxes, node, scratch, work, cl, stack)
+        if C[CGEN] >= maxn:
+            return NODE_LIMIT
+    return RUNNING
+
+
+@njit(cache=True)
+def path_to_root(I, n):
+    """Coordinates from node n back to the root, (depth + 1, 3)."""
+    out = np.empty((I[n, DEPTH] + 1, 3), dtype=np.int64)
+    k = 0
+    while n != NO_NODE:
+        out[k, 0], out[k, 1], out[k, 2] = I[n, IX], I[n, IY], I[n, IZ]
+        n = I[n, PARENT]
+        k += 1
+    return out[:k]
