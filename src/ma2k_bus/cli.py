@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ma2k_bus.arm.model import load_arm
-from ma2k_bus.errors import Ma2kError
+from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
@@ -99,6 +99,9 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
     g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     g.add_argument("--config", help="a Zenoh json5 configuration file")
     g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
+    g.add_argument("--secure", metavar="DIR",
+                   help="join in the secure profile with this command's role's credentials from DIR (ma2k certs); "
+                        "TLS endpoints only")
 
 
 def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_connect: bool = True,
@@ -111,6 +114,11 @@ def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_conn
         keys.robot_token(args.robot_id, args.prefix)
     if args.command == "searcher" and args.id:
         keys.searcher_token(args.id, args.prefix)
+    if args.secure:
+        from ma2k_bus.bus import secure
+        return secure.bus_options(args.secure, secure.COMMAND_ROLES[args.command], prefix=args.prefix,
+                                  connect=args.connect or (), listen=args.listen or (), config_file=args.config,
+                                  connect_timeout_s=connect_timeout_s)
     connect = tuple(args.connect or ((DEFAULT_ENDPOINT,) if default_connect and not args.config else ()))
     return BusOptions(connect=connect, listen=tuple(args.listen or ()), config_file=args.config, mode=mode,
                       connect_timeout_s=connect_timeout_s)
@@ -139,7 +147,9 @@ def parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("robotd", help="run the robot daemon (owns one controller) until stopped")
     rd.add_argument("--robot-id", default="ma2000")
     rd.add_argument("--arm", help="arm model TOML file")
-    rd.add_argument("--scenario", help="re-check every micro-step against this scenario's obstacles")
+    rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles")
+    rd.add_argument("--max-command-s", type=float, default=600.0,
+                    help="the longest motion one command may run, seconds (default 600)")
     _add_parent_watch(rd)
     _add_bus(rd)
     rec = sub.add_parser("record", help="record every sample on the key space to an MCAP file")
@@ -147,6 +157,14 @@ def parser() -> argparse.ArgumentParser:
     rec.add_argument("--session", help="record only this plan session")
     rec.add_argument("--duration", type=float, help="stop after this many seconds (default: on a signal)")
     _add_bus(rec)
+    ct = sub.add_parser("certs", help="make the secure profile's credentials: a CA, a key and certificate per role")
+    ct.add_argument("--out", required=True, help="folder to write them in (created)")
+    ct.add_argument("--host", action="append",
+                    help="a host name or IP address the router's certificate is valid for (repeatable; "
+                         "default: 127.0.0.1 and localhost)")
+    ct.add_argument("--days", type=int, default=365, help="validity of every certificate, days (1..3650)")
+    ct.add_argument("--force", action="store_true", help="replace the credentials already in --out")
+    ct.add_argument("--prefix", default="ma2k", help="key prefix of the access control in the written configurations")
     rep = sub.add_parser("replay", help="publish a recording's samples again")
     rep.add_argument("file")
     pace = rep.add_mutually_exclusive_group()
@@ -181,7 +199,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
-        spawned = Spawned(args.prefix, robot=args.robot_id)
+        spawned = Spawned(args.prefix, robot=args.robot_id, secure=args.secure)
         args.connect, args.spawn = [spawned.endpoint], False
     try:
         return _plan_and_report(args, arm, scenario, options)
@@ -195,6 +213,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
+                                  secure=args.secure,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
                                   timeout_s=args.timeout or 60.0,
                                   notify=lambda line: print(f"ma2k plan: {line}", file=sys.stderr))
@@ -250,7 +269,7 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
     """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
     import time as _time
     from ma2k_bus.bus import open_session
-    from ma2k_bus.robotd.client import RobotRefused, execute, progress_bar
+    from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
     bus = open_session(_bus_options(args, connect_timeout_s=args.find_timeout))
     try:
         session = f"exec-{int(_time.time() * 1000) % 10**9}"
@@ -260,6 +279,9 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
                 final = execute(bus, args.robot_id, result.micro_steps, session=session,
                                 prefix=args.prefix, on_progress=None if args.json else progress_bar)
                 break
+            except RobotLost as exc:
+                print(f"\nma2k plan: execution failed: {exc}", file=sys.stderr)
+                return 1
             except RobotRefused as exc:
                 if "no robot daemon" not in str(exc) or _time.monotonic() > deadline:
                     print(f"ma2k plan: execution refused: {exc}", file=sys.stderr)
@@ -310,7 +332,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
-                               config_file=args.config, prefix=args.prefix), args.json, bench.format_bus)
+                               config_file=args.config, prefix=args.prefix, secure=args.secure),
+                     args.json, bench.format_bus)
     if args.which == "distributed":
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
                                        processes=not args.in_process_only, repeats=args.repeats),
@@ -378,10 +401,13 @@ def cmd_searcher(args: argparse.Namespace) -> int:
 
 def cmd_router(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import DEFAULT_ENDPOINT, open_session
-    if not args.listen and not args.config:
+    if not args.listen and not args.config and not args.secure:
         args.listen = [DEFAULT_ENDPOINT]
-    bus = open_session(_bus_options(args, mode="router", default_connect=False))
-    print(f"ma2k router listening on {', '.join(args.listen or ['(from the config)'])}", flush=True)
+    options = _bus_options(args, mode="router", default_connect=False)
+    bus = open_session(options)
+    where = ", ".join(options.listen or ["(from the config)"])
+    print(f"ma2k router listening on {where}" + (f" (secure profile, {args.secure})" if args.secure else ""),
+          flush=True)
     try:
         _until_signalled()
     finally:
@@ -397,6 +423,10 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     from ma2k_bus.robotd.safety import Limits
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     arm = load_arm(args.arm)
+    try:
+        limits = Limits.of(arm, max_command_s=args.max_command_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     motion_free = None
     if args.scenario:
         from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel
@@ -406,7 +436,7 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     sim.start()
     bus = open_session(_bus_options(args))
     try:
-        with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=Limits.of(arm),
+        with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
                          prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
             _until_signalled(stdin_eof=args.exit_with_parent)
@@ -440,11 +470,32 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    from ma2k_bus.bus import credentials, secure
+    from ma2k_bus.proto import keys
+    keys.everything(args.prefix)
+    hosts = args.host or list(credentials.DEFAULT_HOSTS)
+    written = secure.write_profile(args.out, hosts=hosts, days=args.days, force=args.force, prefix=args.prefix)
+    print(f"ma2k certs: wrote {len(written)} files in {args.out}: ca.pem, a key (owner-only) and a certificate "
+          f"for each of {', '.join(credentials.ROLES)}, and each role's Zenoh configuration\n"
+          f"  valid for {args.days} days; the router's certificate for {', '.join(hosts)}\n"
+          f"  copy to each host ca.pem and its role's .pem and .key; start each process with --secure DIR")
+    return 0
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from ma2k_bus.bus import open_session
-    from ma2k_bus.bus.record import check, replay
+    from ma2k_bus.bus.record import check, replay, replayed_keys
     check(args.file)  # a broken recording is reported before the bus is joined
-    bus = open_session(_bus_options(args, connect_timeout_s=10.0))
+    if args.secure:  # each key published by the role that owns it, with its credentials
+        from ma2k_bus.bus import secure
+        from ma2k_bus.proto import keys
+        keys.everything(args.prefix)  # the prefix and the endpoints, judged first
+        secure.check_endpoints(args.connect or (), "--connect")
+        bus: Any = secure.RoleSessions(args.secure, replayed_keys(args.file, args.keys), prefix=args.prefix,
+                                       connect=args.connect or (), config_file=args.config, connect_timeout_s=10.0)
+    else:
+        bus = open_session(_bus_options(args, connect_timeout_s=10.0))
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:
@@ -484,6 +535,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_robotd(args)
         if args.command == "replay":
             return cmd_replay(args)
+        if args.command == "certs":
+            return cmd_certs(args)
         for name in SHIPPED:
             print(f"{name:18} {load_scenario(name).description}")
         return 0

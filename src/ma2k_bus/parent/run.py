@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from ma2k_bus.bus import BusOptions, Inbox, Presence, free_tcp_endpoint, open_session
+from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session
+from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra, finish,
                               prepare, route_problem)
@@ -67,12 +68,18 @@ class RouterLost(BusError):
     """This process lost its link to the router mid-plan."""
 
 
+#: How long a retry looks for another idle pair before planning in this process.
+RETRY_FIND_S = 1.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class DistributedOptions:
     """k3, k4, k5: the bidirectional heuristic (the original's B: K3 = 1, K4 = 100, K5 = 4).
     mode: "lockstep" (repeatable) or "free" (poll, never wait).
     find_timeout_s: how long to wait for two idle searchers on the bus.
     spawn: start an embedded router and two searcher subprocesses.
+    secure: with ``spawn``, run that bus in the secure profile with the credentials in this
+        folder (``ma2k certs``); without, ``bus`` says how to join.
     timeout_s: the plan's time limit, retries included.
     notify: called with a line for the user when the plan is tried again (a searcher
         lost, a path refused, the router lost).
@@ -87,6 +94,7 @@ class DistributedOptions:
     spawn: bool = False
     prefix: str = keys.DEFAULT_PREFIX
     timeout_s: float = 60.0
+    secure: str | None = None
     notify: Callable[[str], None] = field(default=lambda line: None, compare=False)
 
 
@@ -114,12 +122,6 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
 
 def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
     return _answer(key, list(bus.get(key, payload=payload, timeout=timeout)), timeout)
-
-
-def _ask_all(bus: zenoh.Session, queries: list[tuple[str, bytes]], timeout: float) -> list[Announce]:
-    """Several queries at once (all sent before any answer is awaited); the answers in order."""
-    pending = [(key, bus.get(key, payload=payload, timeout=timeout)) for key, payload in queries]
-    return [_answer(key, list(handler), timeout) for key, handler in pending]
 
 
 def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
@@ -175,16 +177,25 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
 
 class Spawned:
     """An embedded router, two searcher subprocesses and, with ``robot``, a robot daemon
-    subprocess for that robot id; all stopped on close."""
+    subprocess for that robot id; all stopped on close. With ``secure`` (a folder of
+    credentials) the bus is the secure profile's: TLS, a certificate per role, the
+    router's access control."""
 
-    def __init__(self, prefix: str, *, robot: str | None = None) -> None:
-        self.endpoint = free_tcp_endpoint()
-        self.router = open_session(BusOptions(mode="router", listen=(self.endpoint,)))
+    def __init__(self, prefix: str, *, robot: str | None = None, secure: str | None = None) -> None:
+        self.prefix, self.secure = prefix, secure
+        self.endpoint, router = secure_profile.embedded_router(secure, prefix=prefix)
+        if secure:  # the children's credentials, judged before they start
+            secure_profile.role_files(secure, "searcher")
+            if robot is not None:
+                secure_profile.role_files(secure, "robotd")
+        self.router = open_session(router)
         self.procs = []
         base = [sys.executable, "-m", "ma2k_bus.cli"]
         # each child's stdin is a pipe this process never writes to: when this process ends,
         # however it ends, the pipe closes and the child stops (--exit-with-parent)
         common = ["--connect", self.endpoint, "--prefix", prefix, "--exit-with-parent"]
+        if secure:
+            common += ["--secure", secure]
         for _ in range(2):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + common,
@@ -192,6 +203,13 @@ class Spawned:
         if robot is not None:
             self.procs.append(subprocess.Popen(base + ["robotd", "--robot-id", robot] + common,
                                                stdin=subprocess.PIPE, stderr=subprocess.DEVNULL))
+
+    def client_options(self, connect_timeout_s: float | None = None) -> BusOptions:
+        """How a client of this process's role joins the spawned bus (as the parent)."""
+        if self.secure:
+            return secure_profile.bus_options(self.secure, "parent", prefix=self.prefix, connect=(self.endpoint,),
+                                              connect_timeout_s=connect_timeout_s)
+        return BusOptions(connect=(self.endpoint,), connect_timeout_s=connect_timeout_s)
 
     def close(self) -> None:
         for p in self.procs:
@@ -216,8 +234,8 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
     task = prepare(scenario, options=options)
     if isinstance(task, PlanResult):
         return task
-    spawned = Spawned(opts.prefix) if opts.spawn else None
-    bus_opts = BusOptions(connect=(spawned.endpoint,)) if spawned else opts.bus
+    spawned = Spawned(opts.prefix, secure=opts.secure) if opts.spawn else None
+    bus_opts = spawned.client_options() if spawned else opts.bus
     try:
         bus = open_session(bus_opts)
         try:
@@ -260,7 +278,8 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
         try:
             if left <= 0:
                 raise BusError(f"the plan's time limit ({opts.timeout_s:g} s) passed while trying again")
-            find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, opts.find_timeout_s)
+            # a retry looks briefly: when no other pair is idle now, this process plans
+            find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, RETRY_FIND_S)
             result, attempt = _plan(bus, task, opts, session, exclude=frozenset(excluded), timeout_s=left,
                                     find_s=find_s)
         except SearcherBusy:
@@ -350,8 +369,17 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
             for role, req in requests.items():  # for recorders: the query itself is not a sample
                 bus.put(keys.request(session, role, opts.prefix), encode(req))
             # both at once: each side's set-up overlaps the other's
-            _ask_all(bus, [(keys.searcher_request(sid, opts.prefix), encode(requests[role]))
-                           for sid, role in zip(ids, ("X", "Y"))], 5.0)
+            pending = [(sid, bus.get(keys.searcher_request(sid, opts.prefix), payload=encode(requests[role]),
+                                     timeout=5.0)) for sid, role in zip(ids, ("X", "Y"))]
+            for sid, replies in pending:
+                try:
+                    _answer(keys.searcher_request(sid, opts.prefix), list(replies), 5.0)
+                except SearcherBusy:
+                    raise
+                except BusError as exc:  # no answer, or a refusal of a request we made well
+                    if not _router_up(bus):
+                        raise RouterLost("the link to the router closed") from None
+                    raise SearcherLost(f"searcher {sid} did not take the plan: {exc}", sid) from None
             got: dict[str, HalfPath] = {}
             tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
             end = time.monotonic() + timeout_s + 15.0
