@@ -18,7 +18,8 @@ import subprocess
 import sys
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ import wire
 
 CLI = [sys.executable, "-m", "ma2k_bus.cli"]
 PREFIX = "atk"
+PARK = wire.ROBOT_PARK
 
 
 class Proc:
@@ -194,3 +196,68 @@ def wait_for(predicate: Any, timeout: float, what: str, poll: float = 0.02) -> A
             return got
         assert time.monotonic() < end, f"timed out waiting for {what}"
         time.sleep(poll)
+
+
+# --- the robot daemons -------------------------------------------------------------------
+
+def status(rig: Rig, rid: str) -> dict[str, Any]:
+    return rig.robot_status(rid)
+
+
+def settle(rig: Rig, rid: str, timeout: float = 20.0) -> dict[str, Any]:
+    """Wait until the daemon is not moving; the status then."""
+    return wait_for(lambda: (s := status(rig, rid))["state"] != "moving" and s, timeout, f"{rid} to stop moving")
+
+
+def goto(rig: Rig, rid: str, target: Sequence[int]) -> dict[str, Any]:
+    """Move the arm to ``target`` (a move command) and wait until it is there."""
+    answer = rig.robot(rid, "move", micro_steps=[list(target)])
+    assert answer.ok, f"{rid} refused a move to {list(target)}: {answer.replies}"
+    s = settle(rig, rid)
+    assert s["state"] == "idle" and max(abs(p - t) for p, t in zip(s["positions"], target)) <= 3, s
+    return s
+
+
+def along_waist(here: Sequence[int], n: int, step: int = 7) -> list[list[int]]:
+    """``n`` micro-steps moving the waist by ``step`` each, from ``here`` (towards the side
+    with room)."""
+    sign = 1 if here[0] <= 500 else -1
+    return [[here[0] + sign * step * k, *here[1:]] for k in range(n)]
+
+
+@contextmanager
+def watching(rig: Rig, rid: str) -> Iterator[wire.Samples]:
+    """The daemon's status stream while the block runs (unpacked with :func:`seen`)."""
+    s = wire.Samples(rig.bus, f"{PREFIX}/robot/{rid}/status")
+    try:
+        yield s
+    finally:
+        s.close()
+
+
+def seen(samples: wire.Samples) -> list[dict[str, Any]]:
+    return [wire.unpack(p) for _, _, p, _ in samples.got]
+
+
+def stop_motion(rig: Rig, rid: str) -> None:
+    """End whatever the daemon runs (stop), and wait for it to be still."""
+    rig.robot(rid, "stop")
+    settle(rig, rid)
+
+
+@pytest.fixture
+def plain(rig: Rig) -> Iterator[str]:
+    """``r-plain``, idle at the park pose; left still after the test."""
+    stop_motion(rig, "r-plain")
+    goto(rig, "r-plain", PARK)
+    yield "r-plain"
+    stop_motion(rig, "r-plain")
+
+
+@pytest.fixture
+def walled(rig: Rig, task_ends: Any) -> Iterator[str]:
+    """``r-wall``, idle at the reference task's start; left still after the test."""
+    stop_motion(rig, "r-wall")
+    goto(rig, "r-wall", task_ends[0])
+    yield "r-wall"
+    stop_motion(rig, "r-wall")

@@ -26,10 +26,12 @@ def seeds(session: str, robot: str, key: bytes) -> dict[str, list[tuple[str, dic
     return {
         "request": [("request", wire.request(session=session, role=r, peer="sb", start=start, goal=goal,
                                              parent_key=key, peer_key=key)) for r in "XY"],
+        # commands that leave the arm where it is (the suite's other tests rely on where it
+        # is); a motion command's checks are the robot daemon tests' business
         "command": [("robot-cmd", wire.robot_command(robot=robot, command=c, **over)) for c, over in (
             ("status", {}), ("hold", {}), ("resume", {}), ("stop", {}), ("gripper", {"closed": True}),
-            ("park", {}), ("jog", {"increments": [3, 0, 0, 0, 0, 0]}), ("move", {"micro_steps": [here]}),
-            ("execute", {"micro_steps": [here, here]}), ("sequence", {"sequence": "MA2K-SEQUENCE 1\nEND\n"}))],
+            ("execute", {"micro_steps": [[999, 999, 999, 999, 999, 999]], "interval_s": 0.02}),
+            ("sequence", {"sequence": "MA2K-SEQUENCE 1\nEND\n"}))],
         "session": [("batch", wire.batch(session=session, role="X", seq=1, coords=[start], g=[0.0])),
                     ("term", dict(session=session, role="Y", own=goal, theirs=start, round=3, cost=7.0)),
                     ("half", wire.half(session=session, role="X", path=hx, theirs=hy[-1])),

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 import wire
-from conftest import PREFIX, Rig, wait_for
+from conftest import PARK, PREFIX, Rig, goto, seen, watching
 
 
 class Attacker:
@@ -79,7 +79,7 @@ def assert_the_reference(code: int, out: dict[str, Any], err: str, reference: np
 
 
 def test_forged_half_paths_on_a_running_session_are_dropped_and_the_arm_runs_the_real_plan(
-        rig: Rig, reference: np.ndarray, in_the_wall: Any) -> None:
+        rig: Rig, plain: str, reference: np.ndarray, in_the_wall: Any) -> None:
     keys = wire.Keys()
 
     def forge_halves(session: str, req: dict[str, Any]) -> int:
@@ -213,3 +213,14 @@ def test_two_hostile_requests_do_not_keep_a_real_plan_from_completing(rig: Rig, 
             token.undeclare()
         for sid in ("ta", "tb"):
             rig.procs[sid].stop()
+
+
+def test_plan_execute_never_takes_the_arm_through_the_wall_on_its_way_to_the_start(
+        rig: Rig, plain: str, task_ends: Any, reference: np.ndarray, in_the_wall: Any) -> None:
+    # the arm left at the goal by some other command; the daemon has no scenario of its
+    # own: the approach to the plan's start is the parent's to check (or plan)
+    goto(rig, plain, [*task_ends[1][:3], *PARK[3:]])
+    with watching(rig, plain) as stream:
+        code, out, err = rig.plan("--execute", "--robot-id", plain)
+    positions = np.array([s["positions"] for s in seen(stream)])
+    assert not in_the_wall(positions).any(), f"the arm went into the wall (exit {code}: {err[-300:]})"
