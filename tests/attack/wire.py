@@ -224,40 +224,52 @@ def ask_many(bus: zenoh.Session, queries: Iterable[tuple[str, bytes]], timeout: 
     return [_replies(h) for h in pending]
 
 
-class Tokens:
-    """Liveliness tokens seen under a key expression, as they come and go."""
+class _Watched:
+    """Something filled by Zenoh callbacks that a test waits on."""
 
-    def __init__(self, bus: zenoh.Session, key: str) -> None:
-        self.alive: set[str] = set()
-        self.gone: dict[str, float] = {}
+    def __init__(self) -> None:
         self._cond = threading.Condition()
-        self._sub = bus.liveliness().declare_subscriber(key, self._on, history=True)
 
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._cond:
-            k = str(sample.key_expr)
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.alive.add(k)
-            else:
-                self.alive.discard(k)
-                self.gone[k] = time.monotonic()
-            self._cond.notify_all()
+    def _value(self) -> Any:
+        raise NotImplementedError
 
-    def wait(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
+    def wait(self, predicate: Callable[[Any], bool], timeout: float) -> bool:
+        """Wait until ``predicate`` holds of what was seen; False on timeout. (The
+        project's Presence.wait does the same: this client imports nothing of it.)"""
         end = time.monotonic() + timeout
         with self._cond:
-            while not predicate(self.alive):
+            while not predicate(self._value()):
                 left = end - time.monotonic()
                 if left <= 0:
                     return False
                 self._cond.wait(left)
             return True
 
+
+class Tokens(_Watched):
+    """Liveliness tokens seen under a key expression, as they come and go."""
+
+    def __init__(self, bus: zenoh.Session, key: str) -> None:
+        super().__init__()
+        self.alive: set[str] = set()
+        self._sub = bus.liveliness().declare_subscriber(key, self._on, history=True)
+
+    def _value(self) -> set[str]:
+        return self.alive
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(str(sample.key_expr))
+            else:
+                self.alive.discard(str(sample.key_expr))
+            self._cond.notify_all()
+
     def close(self) -> None:
         self._sub.undeclare()
 
 
-class Samples:
+class Samples(_Watched):
     """Every sample on a key expression: (arrival time, key, payload, attachment).
 
     ``on_sample(key, payload, attachment)`` is called for each on a thread of its own (a
@@ -265,14 +277,17 @@ class Samples:
 
     def __init__(self, bus: zenoh.Session, key: str,
                  on_sample: Callable[[str, bytes, bytes | None], None] | None = None) -> None:
+        super().__init__()
         self.got: list[tuple[float, str, bytes, bytes | None]] = []
-        self._cond = threading.Condition()
         self._hook = on_sample
         self._pending: queue.SimpleQueue[tuple[str, bytes, bytes | None] | None] = queue.SimpleQueue()
         self._relay = threading.Thread(target=self._run_hook, daemon=True) if on_sample else None
         if self._relay is not None:
             self._relay.start()
         self._sub = bus.declare_subscriber(key, self._on)
+
+    def _value(self) -> list[tuple[float, str, bytes, bytes | None]]:
+        return self.got
 
     def _run_hook(self) -> None:
         while (item := self._pending.get()) is not None:
@@ -287,16 +302,6 @@ class Samples:
         with self._cond:
             self.got.append(item)
             self._cond.notify_all()
-
-    def wait(self, predicate: Callable[[list], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        with self._cond:
-            while not predicate(self.got):
-                left = end - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return True
 
     def close(self) -> None:
         self._sub.undeclare()
