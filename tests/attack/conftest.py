@@ -210,9 +210,14 @@ def settle(rig: Rig, rid: str, timeout: float = 20.0) -> dict[str, Any]:
 
 
 def goto(rig: Rig, rid: str, target: Sequence[int]) -> dict[str, Any]:
-    """Move the arm to ``target`` (a move command) and wait until it is there."""
-    answer = rig.robot(rid, "move", micro_steps=[list(target)])
-    assert answer.ok, f"{rid} refused a move to {list(target)}: {answer.replies}"
+    """Take the arm to ``target`` along a straight joint line of micro-steps within the
+    joints' speeds (9 units a major joint, 27 a minor one, in 60 ms; an execute: the daemon
+    checks it like any motion) and wait until it is there."""
+    here = status(rig, rid)["positions"]
+    n = max(1, max(-(-abs(t - h) // lim) for h, t, lim in zip(here, target, (9, 9, 9, 27, 27, 27))))
+    steps = [[h + (t - h) * k // n for h, t in zip(here, target)] for k in range(n + 1)]
+    answer = rig.robot(rid, "execute", micro_steps=steps)
+    assert answer.ok, f"{rid} refused a motion to {list(target)}: {answer.replies}"
     s = settle(rig, rid)
     assert s["state"] == "idle" and max(abs(p - t) for p, t in zip(s["positions"], target)) <= 3, s
     return s

@@ -84,6 +84,17 @@ def test_a_sequence_with_jumps_never_makes_them(rig: Rig, plain: str, micro: lis
     assert max(abs(w - PARK[0]) for w in waist) <= 10, f"the arm jumped: waist went to {waist}"
 
 
+@pytest.mark.parametrize("command", ["park", "move"])
+def test_a_point_to_point_motion_whose_wrist_travels_furthest_is_taken(rig: Rig, plain: str, task_ends: Any,
+                                                                        command: str) -> None:
+    # the end of the reference plan: the roll 451 units from the park pose's, the waist 287
+    goto(rig, plain, task_ends[1])
+    answer = rig.robot(plain, command, **({"micro_steps": [list(PARK)]} if command == "move" else {}))
+    assert answer.ok, f"{command} back from the plan's goal was refused: {answer.replies}"
+    end = settle(rig, plain)
+    assert end["state"] == "idle" and max(abs(p - t) for p, t in zip(end["positions"], PARK)) <= 3, end
+
+
 def test_one_micro_step_far_ahead_is_refused_whatever_the_interval(rig: Rig, plain: str) -> None:
     # 490 units in one micro-step: within the speed limit averaged over 10 s, a jump the
     # servo makes at full power all the same
