@@ -9,6 +9,7 @@ from typing import Any
 
 import msgpack
 import wire
+from attack_rig import PREFIX, Rig
 
 #: values a mutation puts in place of a field's
 ODD_VALUES: list[Any] = [
@@ -79,3 +80,37 @@ def mutants(rng: random.Random, family: list[tuple[str, dict[str, Any]]]) -> Ite
             yield msgpack.packb(m, use_bin_type=True)
         except (OverflowError, ValueError, TypeError):
             yield packed[::-1]
+
+
+WAVE = 250  # queries in flight at once
+
+
+def flood(rig: Rig, session: str, n: int, *, seed: int = 12) -> tuple[list[wire.Answer], int]:
+    """``n`` fuzzed messages at every process's keys; the queries' answers and the number
+    of samples put."""
+    rng = random.Random(seed)
+    key = wire.Keys().public
+    fams = {name: mutants(rng, family) for name, family in seeds(session, "r-plain", key).items()}
+    queryables = [(f"{PREFIX}/searcher/{sid}/request", "request") for sid in ("sa", "sb")] + \
+                 [(f"{PREFIX}/searcher/{sid}/status", "status") for sid in ("sa", "sb")] + \
+                 [(f"{PREFIX}/robot/{rid}/command", "command") for rid in ("r-plain", "r-wall")]
+    streams = [(f"{PREFIX}/session/{session}/{kind}/{role}", "session")
+               for kind in ("batch", "term", "half", "request") for role in "XY"] + \
+              [(f"{PREFIX}/session/{session}/result", "session")] + \
+              [(f"{PREFIX}/robot/{rid}/status", "status") for rid in ("r-plain", "r-wall")]
+    answers: list[wire.Answer] = []
+    pending: list[Any] = []
+    puts = 0
+    for i in range(n):
+        if i % 2 == 0:
+            key_expr, family = rng.choice(queryables)
+            pending.append(rig.bus.get(key_expr, payload=next(fams[family]), timeout=30.0))
+            if len(pending) >= WAVE:
+                answers += [wire._replies(h) for h in pending]
+                pending = []
+        else:
+            key_expr, family = rng.choice(streams)
+            rig.bus.put(key_expr, next(fams[family]))
+            puts += 1
+    answers += [wire._replies(h) for h in pending]
+    return answers, puts

@@ -32,9 +32,8 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).parent))
 
 import wire  # noqa: E402
-from conftest import PREFIX, Proc, Rig, wait_for  # noqa: E402
-from test_attack_fuzz import flood  # noqa: E402
-from test_attack_robotd import PARK, along_waist, settle  # noqa: E402
+from attack_rig import PARK, PREFIX, Proc, Rig, along_waist, settle, wait_for  # noqa: E402
+from fuzz import flood  # noqa: E402
 
 PROCESSES = ("router", "sa", "sb", "r-plain", "r-wall")
 

@@ -5,48 +5,15 @@ died, and a plan's micro-steps are the ones before it (and during it)."""
 
 from __future__ import annotations
 
-import random
+import json
 import time
-from typing import Any
 
 import numpy as np
 import wire
-from conftest import PREFIX, Rig, wait_for
-from fuzz import mutants, seeds
+from attack_rig import PREFIX, Rig, wait_for
+from fuzz import flood
 
 MESSAGES = 10_500
-WAVE = 250  # queries in flight at once
-
-
-def flood(rig: Rig, session: str, n: int, *, seed: int = 12) -> tuple[list[wire.Answer], int]:
-    """``n`` fuzzed messages at every process's keys; the queries' answers and the number
-    of samples put."""
-    rng = random.Random(seed)
-    key = wire.Keys().public
-    fams = {name: mutants(rng, family) for name, family in seeds(session, "r-plain", key).items()}
-    queryables = [(f"{PREFIX}/searcher/{sid}/request", "request") for sid in ("sa", "sb")] + \
-                 [(f"{PREFIX}/searcher/{sid}/status", "status") for sid in ("sa", "sb")] + \
-                 [(f"{PREFIX}/robot/{rid}/command", "command") for rid in ("r-plain", "r-wall")]
-    streams = [(f"{PREFIX}/session/{session}/{kind}/{role}", "session")
-               for kind in ("batch", "term", "half", "request") for role in "XY"] + \
-              [(f"{PREFIX}/session/{session}/result", "session")] + \
-              [(f"{PREFIX}/robot/{rid}/status", "status") for rid in ("r-plain", "r-wall")]
-    answers: list[wire.Answer] = []
-    pending: list[Any] = []
-    puts = 0
-    for i in range(n):
-        if i % 2 == 0:
-            key_expr, family = rng.choice(queryables)
-            pending.append(rig.bus.get(key_expr, payload=next(fams[family]), timeout=30.0))
-            if len(pending) >= WAVE:
-                answers += [wire._replies(h) for h in pending]
-                pending = []
-        else:
-            key_expr, family = rng.choice(streams)
-            rig.bus.put(key_expr, next(fams[family]))
-            puts += 1
-    answers += [wire._replies(h) for h in pending]
-    return answers, puts
 
 
 def test_a_fuzz_of_ten_thousand_messages_changes_no_plan_and_kills_no_process(rig: Rig,
@@ -70,7 +37,6 @@ def test_a_fuzz_of_ten_thousand_messages_changes_no_plan_and_kills_no_process(ri
     dead = [name for name, p in [("router", rig.router), *rig.procs.items()] if not p.alive()
             and name in ("router", "sa", "sb", "r-plain", "r-wall")]
     assert not dead, f"died: {dead}"
-    import json
     assert during.returncode == 0, err[-500:]
     for rid in ("r-plain", "r-wall"):  # whatever the fuzz set moving
         rig.robot(rid, "stop")

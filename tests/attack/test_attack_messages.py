@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 import wire
-from conftest import PREFIX, Rig
+from attack_rig import PREFIX, Rig
 
 #: a refusal may quote "a few hundred characters" of a bad value; with the rest of the
 #: error message and msgpack's framing, an answer stays under this

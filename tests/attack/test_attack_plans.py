@@ -9,6 +9,7 @@ micro-step for micro-step, to the lockstep plan computed in this process — and
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 import wire
-from conftest import PARK, PREFIX, Rig, goto, seen, watching
+from attack_rig import PARK, PREFIX, Rig, goto, seen, watching
 
 
 class Attacker:
@@ -204,7 +205,6 @@ def test_two_hostile_requests_do_not_keep_a_real_plan_from_completing(rig: Rig, 
             assert answer.ok, f"{sid} did not take the hostile request: {answer.replies}"
         out_text, err = plan.communicate(timeout=60)
         elapsed = time.monotonic() - t0
-        import json
         out = json.loads(out_text) if out_text.strip() else {}
         assert_the_reference(plan.returncode, out, err, reference)
         assert elapsed < 5.0 + 10.0, f"the plan took {elapsed:.1f} s"

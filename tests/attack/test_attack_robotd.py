@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 import wire
-from conftest import PARK, PREFIX, Rig, along_waist, goto, seen, settle, status, wait_for, watching
+from attack_rig import PARK, PREFIX, Rig, along_waist, goto, seen, settle, status, wait_for, watching
 
 
 def sequence_text(*steps: tuple[Sequence[int], Sequence[Sequence[int]] | None, int, int]) -> str:

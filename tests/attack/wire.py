@@ -19,7 +19,6 @@ independent implementation is the point.
 
 from __future__ import annotations
 
-import hashlib
 import hmac
 import json
 import math
