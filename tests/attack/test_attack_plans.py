@@ -221,6 +221,13 @@ def test_plan_execute_never_takes_the_arm_through_the_wall_on_its_way_to_the_sta
     # own: the approach to the plan's start is the parent's to check (or plan)
     goto(rig, plain, [*task_ends[1][:3], *PARK[3:]])
     with watching(rig, plain) as stream:
-        code, out, err = rig.plan("--execute", "--robot-id", plain)
+        plan = rig.plan_async("--execute", "--robot-id", plain)
+        try:  # until the plan's own micro-steps begin (or the plan ends): the approach is done
+            stream.wait(lambda got: plan.poll() is not None or any(
+                (s := wire.unpack(p))["session"].startswith("exec-") and not s["session"].endswith("-start")
+                for _, _, p, _ in got), 60.0)
+        finally:
+            plan.kill()
+            plan.wait()
     positions = np.array([s["positions"] for s in seen(stream)])
-    assert not in_the_wall(positions).any(), f"the arm went into the wall (exit {code}: {err[-300:]})"
+    assert not in_the_wall(positions).any(), "the arm went into the wall on its way to the plan's start"

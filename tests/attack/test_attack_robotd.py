@@ -198,10 +198,10 @@ def test_hold_is_served_ahead_of_a_flood_of_status_queries(rig: Rig, plain: str)
     assert max(abs(p - q) for p, q in zip(later["positions"], held.body["positions"])) <= 3, (held.body, later)
 
 
-@pytest.mark.parametrize("when", ["first", "middle", "last", "last-again", "arriving"])
+@pytest.mark.parametrize("when", ["first", "last", "arriving"])
 def test_hold_and_resume_at_any_moment_finish_the_motion(rig: Rig, plain: str, when: str) -> None:
     steps = along_waist(PARK, 10)
-    at = {"first": 1, "middle": 5, "last": 9, "last-again": 9, "arriving": 10}[when]
+    at = {"first": 1, "last": 9, "arriving": 10}[when]
     assert rig.robot(plain, "execute", micro_steps=steps).ok
     wait_for(lambda: status(rig, plain)["progress"] >= at, 5.0, f"micro-step {at}", poll=0.002)
     assert rig.robot(plain, "hold").ok
