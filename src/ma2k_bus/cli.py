@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -18,72 +19,154 @@ from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.planner import HEURISTICS, PlanOptions, PlanResult, plan
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
+DESCRIPTION = """\
+Plan collision-free motions for the TecQuipment MA2000 arm and run them: an A* search in
+the arm's configuration space, sequential or as two searchers (in one process, or as two
+processes on any hosts exchanging node batches over a Zenoh bus), and a robot daemon that
+executes the plan on the arm's controller (a simulator)."""
+
+EPILOG = """\
+Start with: ma2k plan --scenario one-wall (add --distributed --spawn --execute for the
+whole system on this machine). Commands that join the bus connect to tcp/127.0.0.1:7447
+unless told otherwise (--connect, --config). Exit status: 0 success, 1 a plan or an
+execution that did not succeed, 2 bad usage or configuration (one line on stderr says why),
+130 interrupted.
+`ma2k COMMAND --help` tells each command's options."""
+
+
+#: defaults of the plan options that only some plans use (None in the parser, so that an
+#: option given where it does nothing can be refused)
+_PLAN_DEFAULTS: dict[str, Any] = {"mode": "lockstep", "k3": 1.0, "k4": 100.0, "k5": 4, "find_timeout": 10.0,
+                                  "robot_id": "ma2000"}
+
 
 def _add_plan(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan a collision-free continuous-path step")
+    p = sub.add_parser("plan", help="plan a collision-free continuous-path step",
+                       description="Plan a collision-free continuous-path step for the arm: sequential A* "
+                                   "by default, both searchers in this process with --bidirectional, two "
+                                   "searcher processes over the bus with --distributed; --execute runs it "
+                                   "on a robot daemon.")
     p.add_argument("--scenario", required=True, help=f"a shipped name ({', '.join(SHIPPED)}) or a file")
     p.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
-    p.add_argument("--heuristic", choices=sorted(HEURISTICS), help="the seed's K1/K2 pairs A, B, C")
+    p.add_argument("--heuristic", choices=sorted(HEURISTICS),
+                   help="K1 and K2 of the original thesis's heuristics: A (1, 1), B (1, 1.668), C (1, 100)")
     p.add_argument("--k1", type=float, help="weight of the deviation term (default: scenario's)")
     p.add_argument("--k2", type=float, help="weight of the distance term (default: scenario's)")
     p.add_argument("--step", type=int, help="micro-step amplitude, units (default: scenario's)")
-    p.add_argument("--triad", choices=("variable", "fixed"), default="variable")
+    p.add_argument("--triad", choices=("variable", "fixed"), default="variable",
+                   help="the production rules' directions: variable (E1 towards the goal from each node, "
+                        "the default) or fixed (E1 along the start-goal line)")
     p.add_argument("--repeat-tol", type=int, help="repeat tolerance, units (default: step - 1)")
-    p.add_argument("--max-nodes", type=int, default=1_000_000, help="limit on nodes generated")
-    p.add_argument("--timeout", type=float, help="limit on planning time, seconds")
+    p.add_argument("--max-nodes", type=int, default=1_000_000,
+                   help="limit on nodes generated (default 1000000)")
+    p.add_argument("--timeout", type=float,
+                   help="limit on planning time, seconds (default: none; 60 with --distributed)")
     p.add_argument("--no-shortcut", dest="shortcut", action="store_false",
-                   help="follow the search's nodes (the seed's micro-steps) instead of the shortcut route")
+                   help="follow the search's nodes instead of the shortcut route")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
-    p.add_argument("--plot", help="draw the seed's figure 6.6 for the plan (PNG/SVG/PDF)")
+    p.add_argument("--plot", help="draw the plan: joints, the wrist-centre path among the obstacles, its "
+                                  "distance to them (.png, .svg or .pdf)")
     b = p.add_argument_group("bidirectional search")
     b.add_argument("--bidirectional", action="store_true",
                    help="both searchers in this process, lockstep (the distributed run's reference)")
     b.add_argument("--distributed", action="store_true", help="two searcher processes over Zenoh")
     b.add_argument("--spawn", action="store_true",
-                   help="with --distributed: run an embedded router and two searchers, then stop them")
-    b.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
-    b.add_argument("--k3", type=float, default=1.0, help="weight of the distance to the other tree")
-    b.add_argument("--k4", type=float, default=100.0, help="weight of the other tree's g")
-    b.add_argument("--k5", type=int, default=4, help="expansions between exchanges")
-    b.add_argument("--find-timeout", type=float, default=10.0, help="seconds to wait for searchers")
+                   help="run an embedded router and what the plan needs on it (two searchers with "
+                        "--distributed, a robot daemon with --execute), then stop them")
+    b.add_argument("--mode", choices=("lockstep", "free"),
+                   help="with --distributed: lockstep (the default: the sides exchange batches in step, "
+                        "the result is repeatable) or free (poll, never wait; not repeatable)")
+    b.add_argument("--k3", type=float, help="weight of the distance to the other tree (default 1)")
+    b.add_argument("--k4", type=float, help="weight of the nearest opposite node's depth (default 100)")
+    b.add_argument("--k5", type=int, help="expansions between exchanges (default 4)")
+    b.add_argument("--find-timeout", type=float,
+                   help="seconds to wait for two searchers or for the robot daemon (default 10)")
     b.add_argument("--execute", action="store_true",
                    help="hand the micro-steps to the robot daemon and report the final position error")
-    b.add_argument("--robot-id", default="ma2000", help="the robot daemon to execute on")
+    b.add_argument("--robot-id", help="with --execute: the robot daemon to execute on (default ma2000)")
     b.add_argument("--no-speedup", action="store_true",
                    help="skip the sequential run that the speedup in the stats is measured against")
     _add_bus(p)
 
 
+def plan_usage(args: argparse.Namespace) -> None:
+    """:class:`ConfigError` for plan options that contradict each other or would be ignored;
+    then the defaults of the options left out are filled in."""
+    bidirectional = args.bidirectional or args.distributed
+    bus = args.distributed or args.execute
+    given = {name for name in _PLAN_DEFAULTS if getattr(args, name) is not None}
+    problem = None
+    if args.bidirectional and args.distributed:
+        problem = ("--bidirectional runs both searchers in this process, --distributed runs them as two "
+                   "processes over the bus: give one of them")
+    elif args.spawn and not bus:
+        problem = ("--spawn starts what the plan needs on the bus (searchers for --distributed, a robot "
+                   "daemon for --execute): add one of them or leave --spawn out")
+    elif args.spawn and (args.connect or args.listen or args.config):
+        problem = "--spawn runs its own router on loopback: --connect, --listen and --config have no use with it"
+    elif args.heuristic and (args.k1 is not None or args.k2 is not None):
+        problem = f"--heuristic {args.heuristic} sets both K1 and K2: give it or --k1/--k2, not both"
+    elif args.bidirectional and args.mode == "free":
+        problem = "--mode free needs --distributed: the in-process --bidirectional run is lockstep only"
+    elif not args.distributed and "mode" in given:
+        problem = "--mode is the exchange of the distributed searchers: add --distributed"
+    elif not bidirectional and (given & {"k3", "k4", "k5"} or args.no_speedup):
+        opt = next(f"--{k}" for k in ("k3", "k4", "k5") if k in given) if given & {"k3", "k4", "k5"} \
+            else "--no-speedup"
+        problem = f"{opt} is an option of the bidirectional search: add --bidirectional or --distributed"
+    elif not args.execute and "robot_id" in given:
+        problem = "--robot-id names the robot daemon that --execute hands the plan to: add --execute"
+    elif not bus and "find_timeout" in given:
+        problem = "--find-timeout bounds the wait for searchers (--distributed) or a robot daemon (--execute)"
+    elif not bus and (args.connect or args.listen or args.config or args.secure):
+        problem = "the bus options (--connect, --listen, --config, --secure) are for --distributed and --execute"
+    if problem:
+        raise ConfigError(problem)
+    for name, value in _PLAN_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    _positive(args, "find_timeout")
+
+
+def _positive(args: argparse.Namespace, *names: str) -> None:
+    """:class:`ConfigError` unless each option named is (absent or) a finite number > 0."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"--{name.replace('_', '-')} must be a positive number, not {value:g}")
+
+
 def _add_bench(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmarks")
+    p = sub.add_parser("bench", help="benchmarks (say which, or --vs ompl)")
     p.add_argument("--vs", choices=("ompl",), help="compare with OMPL's RRTConnect (needs the ompl extra)")
-    p.add_argument("--seeds", type=int, default=10, help="with --vs ompl: OMPL runs per scenario")
-    p.add_argument("--json", action="store_true", help="with --vs ompl: one JSON object per line")
+    p.add_argument("--seeds", type=int, help="with --vs ompl: OMPL runs per scenario (default 10)")
+    p.add_argument("--json", dest="vs_json", action="store_true", help="with --vs ompl: one JSON object per line")
     which = p.add_subparsers(dest="which")
     s = which.add_parser("sequential", help="scenarios × heuristics A/B/C, and the repeat tolerance")
     s.add_argument("--json", action="store_true", help="one JSON object per line")
-    s.add_argument("--scenario", action="append", help="limit to these scenarios")
-    s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept")
+    s.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
+    s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept (default 3)")
     d = which.add_parser("distributed", help="the parallel experiment: scenarios × A/B/C × mode × placement")
     d.add_argument("--json", action="store_true", help="one JSON object per line")
-    d.add_argument("--scenario", action="append", help="limit to these scenarios")
+    d.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
-    d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept")
+    d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept (default 1)")
     b = which.add_parser("bus", help="one lockstep round over the bus, without the search")
     b.add_argument("--json", action="store_true", help="one JSON object per line")
-    b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time")
-    b.add_argument("--nodes", type=int, default=6, help="nodes per batch")
+    b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time (default 1000)")
+    b.add_argument("--nodes", type=int, default=6, help="nodes per batch (default 6)")
     _add_bus(b)
     c = which.add_parser("controller", help="the controller simulator: ticks/s and tracking error")
-    c.add_argument("--json", action="store_true")
-    r = which.add_parser("report", help="run both benchmarks and write docs/BENCHMARKS.md")
-    r.add_argument("--out", default="docs/BENCHMARKS.md")
-    r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run")
+    c.add_argument("--json", action="store_true", help="one JSON object per line")
+    r = which.add_parser("report", help="run every benchmark and write docs/BENCHMARKS.md")
+    r.add_argument("--out", default="docs/BENCHMARKS.md", help="the page to write (default docs/BENCHMARKS.md)")
+    r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run (default 1000000)")
     m = which.add_parser("memory", help="peak memory per node on a search driven to N nodes")
-    m.add_argument("--nodes", type=int, default=1_000_000)
-    m.add_argument("--json", action="store_true")
+    m.add_argument("--nodes", type=int, default=1_000_000,
+                   help="nodes to generate before the search is stopped (default 1000000)")
+    m.add_argument("--json", action="store_true", help="one JSON object")
     m.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
 
 
@@ -95,10 +178,11 @@ def _add_parent_watch(p: argparse.ArgumentParser) -> None:
 
 def _add_bus(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("bus")
-    g.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
+    g.add_argument("--connect", action="append",
+                   help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)")
     g.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     g.add_argument("--config", help="a Zenoh json5 configuration file")
-    g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes")
+    g.add_argument("--prefix", default="ma2k", help="key prefix shared by the system's processes (default ma2k)")
     g.add_argument("--secure", metavar="DIR",
                    help="join in the secure profile with this command's role's credentials from DIR (ma2k certs); "
                         "TLS endpoints only")
@@ -125,28 +209,35 @@ def _bus_options(args: argparse.Namespace, *, mode: str = "client", default_conn
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ma2k", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    from ma2k_bus import __version__
+    ap = argparse.ArgumentParser(prog="ma2k", description=DESCRIPTION, epilog=EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"ma2k {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan(sub)
     _add_bench(sub)
     sub.add_parser("scenarios", help="list the shipped scenarios")
-    sw = sub.add_parser("sweep", help="the seed's parameter studies: CSV and PNG figures")
-    sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files")
-    sw.add_argument("--scenario", default="one-wall")
+    sw = sub.add_parser("sweep", help="the original thesis's parameter studies: CSV and PNG figures")
+    sw.add_argument("--out", default="out/sweep", help="folder for the CSV and PNG files (default out/sweep)")
+    sw.add_argument("--scenario", default="one-wall",
+                    help="the workspace of the K1-K5 studies and the trees (default one-wall)")
     sw.add_argument("--quick", action="store_true", help="a small grid (a smoke run)")
     res = sub.add_parser("results", help="run the studies and the OMPL comparison, write docs/RESULTS.md")
-    res.add_argument("--docs", default="docs", help="where RESULTS.md and results/ go")
+    res.add_argument("--docs", help="where RESULTS.md and results/ go (default: docs, the project's "
+                     "page; with --quick: out/results)")
     res.add_argument("--quick", action="store_true", help="small grids and few seeds (a smoke run)")
     srch = sub.add_parser("searcher", help="run a searcher process on the bus until stopped")
     srch.add_argument("--id", help="searcher id (default: a random one)")
-    srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    srch.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+                      help="what it logs on stderr (default INFO)")
     _add_parent_watch(srch)
     _add_bus(srch)
     rt = sub.add_parser("router", help="run a Zenoh router (the bus) until stopped")
     _add_bus(rt)
     rd = sub.add_parser("robotd", help="run the robot daemon (owns one controller) until stopped")
-    rd.add_argument("--robot-id", default="ma2000")
-    rd.add_argument("--arm", help="arm model TOML file")
+    rd.add_argument("--robot-id", default="ma2000",
+                    help="the name plans are executed on (plan --robot-id; default ma2000)")
+    rd.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
     rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles")
     rd.add_argument("--max-command-s", type=float, default=600.0,
                     help="the longest motion one command may run, seconds (default 600)")
@@ -166,13 +257,19 @@ def parser() -> argparse.ArgumentParser:
     ct.add_argument("--force", action="store_true", help="replace the credentials already in --out")
     ct.add_argument("--prefix", default="ma2k", help="key prefix of the access control in the written configurations")
     rep = sub.add_parser("replay", help="publish a recording's samples again")
-    rep.add_argument("file")
+    rep.add_argument("file", help="the .mcap recording (ma2k record)")
     pace = rep.add_mutually_exclusive_group()
     pace.add_argument("--speed", type=float, default=1.0, help="pacing factor (2 = twice as fast)")
     pace.add_argument("--fast", action="store_true", help="as fast as possible")
     rep.add_argument("--keys", help="replay only samples whose key matches this key expression")
     _add_bus(rep)
     return ap
+
+
+def results_folder(args: argparse.Namespace) -> str:
+    """Where ``ma2k results`` writes: ``--docs``, else the project's docs/ for the documented
+    regeneration and out/results for a smoke run (--quick), which must not overwrite them."""
+    return args.docs or ("out/results" if args.quick else "docs")
 
 
 def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) -> None:
@@ -187,6 +284,10 @@ def _write_sequence(result: PlanResult, arm_park: tuple[int, ...], path: str) ->
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from ma2k_bus.outputs import check_writable
+    plan_usage(args)
+    if args.plot:  # its format and matplotlib, before any folder is made for it
+        from ma2k_bus.plot import check_plot_target
+        check_plot_target(args.plot)
     arm = load_arm(args.arm)
     scenario = load_scenario(args.scenario)
     for what, path in (("the sequence", args.out), ("the JSON", args.json_out), ("the plot", args.plot)):
@@ -196,35 +297,76 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
+    if args.distributed or args.execute:  # the bus options (names, credentials) before the plan
+        _bus_options(args)
+    if args.distributed:  # the searchers would judge these only after the wait for them
+        from ma2k_bus.planner import search_config
+        from ma2k_bus.search.bidirectional import BiConfig
+        BiConfig(search=search_config(scenario, arm, options), k3=args.k3, k4=args.k4, k5=args.k5)
     spawned = None
     if args.spawn and args.execute:  # one embedded bus for the plan and its execution
         from ma2k_bus.parent.run import Spawned
-        spawned = Spawned(args.prefix, robot=args.robot_id, secure=args.secure)
+        spawned = Spawned(args.prefix, robot=args.robot_id, secure=args.secure,
+                          searchers=2 if args.distributed else 0)
+        _say("plan", f"started a router on {spawned.endpoint}" + (", two searchers" if args.distributed else "")
+             + f" and a robot daemon for robot {args.robot_id}")
         args.connect, args.spawn = [spawned.endpoint], False
     try:
-        return _plan_and_report(args, arm, scenario, options)
+        return _plan_and_report(args, arm, scenario, options, spawned=spawned is not None)
     finally:
         if spawned is not None:
             spawned.close()
 
 
-def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options: PlanOptions) -> int:
+def _say(command: str, line: str) -> None:
+    """A line for the user on stderr, at once: what the command waits for or is doing."""
+    print(f"ma2k {command}: {line}", file=sys.stderr, flush=True)
+
+
+def _where(options: Any) -> str:
+    """The endpoints a session connects to, in words."""
+    return ", ".join(options.connect) or f"the endpoints in {options.config_file}"
+
+
+def _join(args: argparse.Namespace, options: Any, *, hint: str) -> Any:
+    """The session of a command that joins the bus with ``options``; a wait for the router
+    is said at once, with ``hint`` (what the user can do about it)."""
+    from ma2k_bus.bus import open_session
+    return open_session(options, on_wait=lambda: _say(
+        args.command, f"waiting for the router at {_where(options)} ({hint})…"))
+
+
+def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options: PlanOptions, *,
+                     spawned: bool) -> int:
     if args.distributed:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
         dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
                                   secure=args.secure,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
-                                  timeout_s=args.timeout or 60.0,
-                                  notify=lambda line: print(f"ma2k plan: {line}", file=sys.stderr))
+                                  timeout_s=args.timeout or 60.0, notify=lambda line: _say("plan", line),
+                                  **({"searchers_hint": "the searchers --spawn started are coming up"}
+                                     if spawned else {}))
         result = plan_distributed(scenario, options=options, distributed=dist)
     elif args.bidirectional:
         from ma2k_bus.planner import plan_bidirectional
         result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
     else:
         result = plan(scenario, arm=arm, options=options)
+    if result.solved and not args.json:  # what was planned, before the arm moves
+        s = result.stats
+        ratio = lambda v: "–" if v is None else f"{v:.4f}"  # noqa: E731  (none when no node was generated)
+        print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
+              f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
+              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
+              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms", flush=True)
+        if "nodes_x" in result.extra:
+            e = result.extra
+            print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}, "
+                  f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""),
+                  flush=True)
     # the arm goes first: the sequential run that the speedup is measured against can wait
-    code = _execute(args, result) if args.execute and result.solved else 0
+    code = _execute(args, result, spawned=spawned) if args.execute and result.solved else 0
     if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
         from ma2k_bus.planner import speedup
         sequential = plan(scenario, arm=arm, options=options)
@@ -232,6 +374,9 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
             t = sequential.stats.nodes_generated
             result.extra.update(sequential_nodes=t, speedup=speedup(t, result.extra["nodes_x"],
                                                                     result.extra["nodes_y"]))
+            if not args.json and result.extra["speedup"] is not None:
+                print(f"  speedup {result.extra['speedup']:.2f} over the sequential search on the same task "
+                      f"(T = {t} nodes generated)")
     if args.json:
         print(json.dumps(result.to_json()))
     if args.json_out:
@@ -245,36 +390,45 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     if args.plot:
         from ma2k_bus.plot import plot_plan
         plot_plan(result, scenario, arm, args.plot)
-    if code:
-        return code
     if not args.json:
-        s = result.stats
-        ratio = lambda v: "–" if v is None else f"{v:.4f}"  # noqa: E731  (none when no node was generated)
-        print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
-              f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
-              f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
-              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms")
-        if "nodes_x" in result.extra:
-            e = result.extra
-            speed = f", speedup {e['speedup']:.2f}" if e.get("speedup") is not None else ""
-            print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}{speed}, "
-                  f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""))
         for label, value in (("sequence", args.out), ("plot", args.plot), ("json", args.json_out)):
             if value:
                 print(f"  {label}: {value}")
-    return 0
+    return code
 
 
-def _execute(args: argparse.Namespace, result: PlanResult) -> int:
+def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool) -> int:
     """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
     import time as _time
-    from ma2k_bus.bus import open_session
+    from ma2k_bus.bus import Presence
+    from ma2k_bus.proto import keys
     from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
-    bus = open_session(_bus_options(args, connect_timeout_s=args.find_timeout))
+    hint = "the robot daemon --spawn started is coming up" if spawned else "start `ma2k robotd` there, or use --spawn"
+    options = _bus_options(args, connect_timeout_s=args.find_timeout)
     try:
+        bus = _join(args, options, hint="start `ma2k router` there, or use --spawn")
+    except ConfigError as exc:  # no router: the plan is still written out
+        print(f"ma2k plan: execution failed: {exc}", file=sys.stderr)
+        return 2
+    try:
+        where = _where(options)
+        token = keys.robot_token(args.robot_id, args.prefix)
+        presence = Presence(bus, token)
+        try:
+            if not presence.wait(lambda alive: token in alive, timeout=0.3):
+                _say("plan", f"waiting up to {args.find_timeout:g} s for a robot daemon for robot {args.robot_id} "
+                             f"on {where} ({hint})…")
+                if not presence.wait(lambda alive: token in alive, timeout=args.find_timeout):
+                    print(f"ma2k plan: execution refused: no robot daemon for robot {args.robot_id} on {where} "
+                          f"within {args.find_timeout:g} s (start `ma2k robotd --robot-id {args.robot_id}` "
+                          "there, or use --spawn)", file=sys.stderr)
+                    return 1
+        finally:
+            presence.close()
         session = f"exec-{int(_time.time() * 1000) % 10**9}"
         deadline = _time.monotonic() + args.find_timeout
-        while True:  # the daemon may still be starting: ask again until it answers
+        _say("plan", f"robot {args.robot_id}: moving to the start, then the {len(result.micro_steps)} micro-steps")
+        while True:  # its token is up: its command queryable follows at once
             try:
                 final = execute(bus, args.robot_id, result.micro_steps, session=session,
                                 prefix=args.prefix, on_progress=None if args.json else progress_bar)
@@ -286,6 +440,7 @@ def _execute(args: argparse.Namespace, result: PlanResult) -> int:
                 if "no robot daemon" not in str(exc) or _time.monotonic() > deadline:
                     print(f"ma2k plan: execution refused: {exc}", file=sys.stderr)
                     return 1
+                _time.sleep(0.05)
     finally:
         bus.close()
     error = max(abs(p - t) for p, t in zip(final.positions, result.micro_steps[-1].tolist()))
@@ -312,8 +467,15 @@ def _emit(rows: list[dict[str, Any]], as_json: bool, table: Any) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from ma2k_bus.studies import bench
+    _positive(args, "seeds", "repeats")
+    if args.vs and args.which:
+        raise ConfigError(f"--vs ompl is a benchmark of its own: give it or {args.which}, not both")
+    if not args.vs and (args.seeds is not None or args.vs_json):
+        raise ConfigError("--seeds and --json before a benchmark's name are options of --vs ompl "
+                          "(a benchmark's own --json comes after its name)")
     if args.vs == "ompl":
-        return _emit(bench.vs_ompl(seeds=args.seeds), args.json, bench.format_vs_ompl)
+        return _emit(bench.vs_ompl(seeds=10 if args.seeds is None else args.seeds), args.vs_json,
+                     bench.format_vs_ompl)
     if args.which is None:
         print("ma2k bench: say which benchmark (sequential, memory, distributed, bus, controller, report) "
               "or --vs ompl", file=sys.stderr)
@@ -364,36 +526,67 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _until_signalled(*, stdin_eof: bool = False) -> None:
-    """Block until SIGINT or SIGTERM, or with ``stdin_eof`` until standard input ends."""
-    import signal
-    import threading
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    if stdin_eof:
-        def watch() -> None:
+class _Stopper:
+    """SIGINT and SIGTERM, from construction on, end :meth:`wait` (at once when one came
+    before it); with ``stdin_eof`` so does the end of standard input.
+
+    The waiting is the main thread's own: a ``select`` on standard input and on the signals'
+    wake-up pipe. A helper thread reading ``sys.stdin`` would hold the stdin buffer's lock
+    while it waits; at interpreter shutdown, closing ``sys.stdin`` waits a second for that
+    lock and then aborts the process with "Fatal Python error: _enter_buffered_busy".
+    """
+
+    def __init__(self) -> None:
+        import os
+        import signal
+        self._stopped = False
+        self._r, self._w = os.pipe()
+        for fd in (self._r, self._w):
+            os.set_blocking(fd, False)
+        signal.set_wakeup_fd(self._w)  # a signal's number is written here, ending a select
+        for sig in (signal.SIGINT, signal.SIGTERM):  # and, after the wait, ignored while stopping
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, *_: object) -> None:
+        self._stopped = True
+
+    def wait(self, *, stdin_eof: bool = False, timeout: float | None = None) -> None:
+        """Until a stop (or ``timeout`` seconds, when given)."""
+        import os
+        import select
+        import time
+        end = None if timeout is None else time.monotonic() + timeout
+        watched = [self._r]
+        if stdin_eof:
             try:
-                while sys.stdin.buffer.read(4096):
-                    pass
-            except (OSError, ValueError):
-                pass
-            stop.set()
-        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-    while not stop.wait(0.5):
-        pass
+                watched.append(sys.stdin.fileno())
+            except (AttributeError, OSError, ValueError):  # no standard input: its end is now
+                return
+        while not self._stopped:
+            left = None if end is None else end - time.monotonic()
+            if left is not None and left <= 0:
+                return
+            ready, _, _ = select.select(watched, [], [], left)
+            if self._r in ready:
+                os.read(self._r, 512)
+            if len(watched) > 1 and watched[1] in ready:
+                try:
+                    if not os.read(watched[1], 4096):
+                        return
+                except OSError:
+                    return
 
 
 def cmd_searcher(args: argparse.Namespace) -> int:
     import logging
-    from ma2k_bus.bus import open_session
     from ma2k_bus.searcher.service import SearcherService
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    bus = open_session(_bus_options(args))
+    bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
+    stopper = _Stopper()  # before the token: a stop that comes as soon as it is seen is kept
     try:
         with SearcherService(bus, searcher_id=args.id, prefix=args.prefix) as service:
             logging.getLogger("ma2k.searcher").info("searcher %s up", service.id)
-            _until_signalled(stdin_eof=args.exit_with_parent)
+            stopper.wait(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
     return 0
@@ -405,11 +598,12 @@ def cmd_router(args: argparse.Namespace) -> int:
         args.listen = [DEFAULT_ENDPOINT]
     options = _bus_options(args, mode="router", default_connect=False)
     bus = open_session(options)
+    stopper = _Stopper()
     where = ", ".join(options.listen or ["(from the config)"])
     print(f"ma2k router listening on {where}" + (f" (secure profile, {args.secure})" if args.secure else ""),
           flush=True)
     try:
-        _until_signalled()
+        stopper.wait()
     finally:
         bus.close()
     return 0
@@ -417,7 +611,6 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def cmd_robotd(args: argparse.Namespace) -> int:
     import logging
-    from ma2k_bus.bus import open_session
     from ma2k_bus.robotd.controller import RealClock, SimulatedController
     from ma2k_bus.robotd.daemon import RobotDaemon
     from ma2k_bus.robotd.safety import Limits
@@ -434,12 +627,13 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     clock = RealClock()
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
-    bus = open_session(_bus_options(args))
+    bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
+    stopper = _Stopper()
     try:
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
                          prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
-            _until_signalled(stdin_eof=args.exit_with_parent)
+            stopper.wait(stdin_eof=args.exit_with_parent)
     finally:
         bus.close()
         sim.close()
@@ -447,21 +641,26 @@ def cmd_robotd(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    import threading
-    from ma2k_bus.bus import open_session
+    import time
     from ma2k_bus.outputs import check_writable
     from ma2k_bus.bus.record import Recorder, session_keys
+    _positive(args, "duration")
+    end = None if args.duration is None else time.monotonic() + args.duration  # the wait for the router too
     key_expr = session_keys(args.session, args.prefix)  # a bad session id or path is reported
     check_writable(args.out, "recording")               # before waiting for the bus
-    bus = open_session(_bus_options(args))
+    options = _bus_options(args, connect_timeout_s=args.duration)  # a bad configuration is said as such
+    try:
+        bus = _join(args, options, hint="start `ma2k router` there")
+    except ConfigError as exc:
+        if args.duration is None:
+            raise
+        raise ConfigError(f"nothing recorded in the {args.duration:g} s of --duration: {exc}") from None
+    stopper = _Stopper()
     try:
         rec = Recorder(bus, args.out, key_expr=key_expr)
         print(f"ma2k record: recording {key_expr} to {args.out}", flush=True)
         try:
-            if args.duration is not None:
-                threading.Event().wait(args.duration)
-            else:
-                _until_signalled()
+            stopper.wait(timeout=None if end is None else max(0.0, end - time.monotonic()))
         finally:
             rec.close()
         print(f"ma2k record: {rec.count} samples", flush=True)
@@ -484,8 +683,8 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from ma2k_bus.bus import open_session
     from ma2k_bus.bus.record import check, replay, replayed_keys
+    _positive(args, "speed")
     check(args.file)  # a broken recording is reported before the bus is joined
     if args.secure:  # each key published by the role that owns it, with its credentials
         from ma2k_bus.bus import secure
@@ -495,7 +694,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         bus: Any = secure.RoleSessions(args.secure, replayed_keys(args.file, args.keys), prefix=args.prefix,
                                        connect=args.connect or (), config_file=args.config, connect_timeout_s=10.0)
     else:
-        bus = open_session(_bus_options(args, connect_timeout_s=10.0))
+        bus = _join(args, _bus_options(args, connect_timeout_s=10.0), hint="start `ma2k router` there")
     try:
         n = replay(bus, args.file, speed=None if args.fast else args.speed, key_filter=args.keys)
     finally:
@@ -506,6 +705,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command in ("searcher", "router", "robotd"):  # long-running: bounded after a flood
+        from ma2k_bus.bus.session import return_large_blocks
+        return_large_blocks()
     try:
         if args.command == "plan":
             return cmd_plan(args)
@@ -515,14 +717,17 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_searcher(args)
         if args.command == "results":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.studies.results import write_results
-            check_folder(args.docs, "the results")
-            print(write_results(args.docs, quick=args.quick,
+            from ma2k_bus.studies.results import needs, write_results
+            needs()  # before the folder is made
+            check_folder(results_folder(args), "the results")
+            print(write_results(results_folder(args), quick=args.quick,
                                 command="ma2k results" + (" --quick" if args.quick else "")))
             return 0
         if args.command == "sweep":
             from ma2k_bus.outputs import check_folder
-            from ma2k_bus.studies.sweep import QUICK, Grid, sweep
+            from ma2k_bus.studies.sweep import QUICK, Grid, needs, sweep
+            needs()
+            load_scenario(args.scenario)  # a bad name is reported before the folder is made
             check_folder(args.out, "the studies")
             for path in sweep(args.out, scenario=args.scenario, grid=QUICK if args.quick else Grid()).values():
                 print(path)

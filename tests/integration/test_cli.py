@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 from importlib import resources
@@ -95,7 +96,7 @@ def test_no_shortcut_follows_the_search_nodes(plain_json):
     d = one_json(p.stdout)
     assert d["stats"]["shortcut"] is False and plain_json["stats"]["shortcut"] is True
     assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
-    assert len(d["micro_steps"]) - 1 == plain_json["stats"]["search_cost_micro_steps"]
+    assert len(d["micro_steps"]) == plain_json["stats"]["micro_steps_without_shortcut"]
     assert len(plain_json["micro_steps"]) < len(d["micro_steps"])
     assert d["micro_steps"][0] == plain_json["micro_steps"][0] and d["micro_steps"][-1] == d["goal"]
 
@@ -104,6 +105,24 @@ def test_plan_is_repeatable_across_processes(plain_json, with_files):
     d, _, _ = with_files
     assert d["micro_steps"] == plain_json["micro_steps"]
     assert d["stats"]["nodes_generated"] == plain_json["stats"]["nodes_generated"]
+
+
+def test_bidirectional_json_reports_each_sides_counters_and_their_sums(plain_json):
+    p = ma2k("plan", "--scenario", "one-wall", "--json", "--bidirectional", "--no-speedup")
+    assert p.returncode == 0, p.stderr
+    out = one_json(p.stdout)
+    stats = out["stats"]
+    sides = stats["per_side"]
+    assert sorted(sides) == ["X", "Y"]
+    assert (sides["X"]["nodes_generated"], sides["Y"]["nodes_generated"]) == (stats["nodes_x"], stats["nodes_y"])
+    for key in ("nodes_generated", "nodes_expanded", "nodes_stored", "repeats", "redirects", "revised_descendants"):
+        assert stats[key] == sides["X"][key] + sides["Y"][key], key
+        assert sides["X"][key] > 0 and sides["Y"][key] > 0, key  # real counts, as the sequential run has
+        assert plain_json["stats"][key] > 0, key
+    for side in sides.values():  # a tree stores at most the nodes it generated, and its root
+        assert side["nodes_stored"] <= side["nodes_generated"] + 1
+    assert stats["cost"] == out["step"] * stats["path_length"]  # one meaning: the search path's g
+    assert "per_side" not in plain_json["stats"]
 
 
 def test_out_writes_a_sequence(with_files):
@@ -324,11 +343,14 @@ def test_a_goal_equal_to_the_start_is_a_plan_that_stays_put(tmp_path: Path) -> N
 def test_plan_refuses_an_unwritable_output_before_planning(tmp_path: Path, option: str, what: str) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    for target in (blocker / "out", tmp_path):  # below a file; a folder itself
+    folder = tmp_path / "a-folder.png"  # a name --plot would take, were it a file
+    folder.mkdir()
+    for target in (blocker / "out.png", folder):  # below a file; a folder itself
         p = ma2k("plan", "--scenario", "three-obstacles", option, str(target))
         assert p.returncode == 2 and f"cannot write {what}" in p.stderr, p.stderr
         assert p.stdout == ""  # nothing was planned
-    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file"]
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a-file", "a-folder.png"]
+    assert list(folder.iterdir()) == []
 
 
 def test_sweep_and_results_refuse_an_unwritable_folder(tmp_path: Path) -> None:
@@ -337,3 +359,118 @@ def test_sweep_and_results_refuse_an_unwritable_folder(tmp_path: Path) -> None:
     for args in (("sweep", "--quick", "--out"), ("results", "--quick", "--docs")):
         p = ma2k(*args, str(blocker / "inside"))
         assert p.returncode == 2 and "cannot write" in p.stderr, p.stderr
+
+
+# --- options that contradict each other or would be ignored ----------------------------------
+
+NO_ROUTER = ("--connect", "tcp/127.0.0.1:9")  # nothing listens there: a wait would end in "cannot join"
+
+
+@pytest.mark.parametrize("argv,says", [
+    (("--bidirectional", "--distributed"), "give one of them"),
+    (("--spawn",), "--spawn starts what the plan needs"),
+    (("--bidirectional", "--mode", "free"), "--mode free needs --distributed"),
+    (("--bidirectional", "--mode", "lockstep"), "--mode is the exchange of the distributed searchers"),
+    (("--plot", "out.xyz"), "not .xyz"),
+    (("--plot", "figure"), "not none"),
+    (("--k3", "2"), "--k3 is an option of the bidirectional search"),
+    (("--k5", "2"), "--k5 is an option of the bidirectional search"),
+    (("--no-speedup",), "--no-speedup is an option of the bidirectional search"),
+    (("--robot-id", "r1"), "--robot-id names the robot daemon"),
+    (("--heuristic", "A", "--k2", "5"), "--heuristic A sets both K1 and K2"),
+    (("--find-timeout", "5"), "--find-timeout bounds the wait"),
+    (NO_ROUTER, "the bus options"),
+    (("--distributed", "--spawn", *NO_ROUTER), "--spawn runs its own router"),
+    (("--execute", "--spawn", "--config", "x.json5"), "--spawn runs its own router"),
+    (("--distributed", "--find-timeout", "0", *NO_ROUTER), "--find-timeout must be a positive number"),
+    (("--distributed", "--k5", "200", "--find-timeout", "1", *NO_ROUTER), "k5 must be an integer 1..100"),
+    (("--distributed", "--k4", "-1", "--find-timeout", "1", *NO_ROUTER), "k4 must be a finite number >= 0"),
+    (("--execute", "--secure", "no-such-folder"), "--secure no-such-folder: no ca.pem there"),
+    (("--secure", "no-such-folder"), "the bus options"),
+])
+def test_plan_refuses_contradictory_or_ignored_options_before_any_work(tmp_path, monkeypatch, capsys,
+                                                                       argv, says) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(["plan", "--scenario", "one-wall", "--out", "plan.ma2kseq", *argv])
+    err = capsys.readouterr()
+    assert code == 2, err
+    (line,) = err.err.splitlines()
+    assert line.startswith("ma2k plan: ") and says in line, line
+    assert "cannot join the bus" not in line and err.out == ""
+    assert list(tmp_path.iterdir()) == []  # nothing planned, nothing written
+
+
+@pytest.mark.parametrize("argv,says", [
+    (("bench", "--json", "sequential"), "a benchmark's own --json comes after its name"),
+    (("bench", "--seeds", "3", "sequential"), "--seeds and --json before a benchmark's name"),
+    (("bench", "--vs", "ompl", "sequential"), "give it or sequential, not both"),
+    (("bench", "sequential", "--repeats", "0"), "--repeats must be a positive number"),
+    (("bench", "--vs", "ompl", "--seeds", "0"), "--seeds must be a positive number"),
+    (("record", "--out", "x.mcap", "--duration", "0", *NO_ROUTER), "--duration must be a positive number"),
+    (("replay", str(Path(__file__).parents[1] / "data" / "one-wall-lockstep.mcap"), "--speed", "0", *NO_ROUTER),
+     "--speed must be a positive number"),
+])
+def test_other_commands_refuse_ignored_or_bad_options_before_any_work(tmp_path, monkeypatch, capsys,
+                                                                      argv, says) -> None:
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(list(argv))
+    err = capsys.readouterr()
+    assert code == 2, err
+    (line,) = err.err.splitlines()
+    assert says in line, line
+    assert err.out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_spawn_with_execute_alone_plans_here_and_executes_on_a_spawned_robot_daemon() -> None:
+    # a valid use of --spawn without --distributed: the sequential plan, run on the arm
+    p = ma2k("plan", "--scenario", "one-wall", "--execute", "--spawn", "--json", timeout=120)
+    assert p.returncode == 0, p.stderr
+    out = one_json(p.stdout)
+    assert out["stats"]["executed"] is True and "nodes_x" not in out["stats"]
+
+
+# --- the words a user reads -------------------------------------------------------------------
+
+def _all_parsers() -> dict[str, argparse.ArgumentParser]:
+    out = {"ma2k": cli.parser()}
+    for name, sub in _subparsers(out["ma2k"]).items():
+        out[f"ma2k {name}"] = sub
+        nested = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
+        if nested:
+            out |= {f"ma2k {name} {k}": v for k, v in nested[0].choices.items()}
+    return out
+
+
+def test_every_option_of_every_command_says_what_it_does() -> None:
+    missing = [f"{label} {a.option_strings[0] if a.option_strings else a.dest}"
+               for label, p in _all_parsers().items() for a in p._actions
+               if a.help != argparse.SUPPRESS and not isinstance(a, argparse._SubParsersAction)
+               and not (a.help or "").strip()]
+    assert not missing, f"options without help text: {missing}"
+
+
+# the project speaks of itself: the original work is "the original thesis", said once in the
+# README with what it is; no internal names, no section signs (a random seed is fine)
+WORDS_NOT_FOR_USERS = re.compile(r"\bseed\b|\bseed's\b|\bSPEC\b|§|PVM tag")
+
+
+def test_help_readme_and_docs_use_no_word_a_user_was_never_told() -> None:
+    root = Path(__file__).parents[2]
+    texts = {label: p.format_help() for label, p in _all_parsers().items()}
+    texts |= {str(f.relative_to(root)): f.read_text() for f in [root / "README.md", *(root / "docs").glob("*.md")]}
+    found = {label: sorted(set(WORDS_NOT_FOR_USERS.findall(text))) for label, text in texts.items()}
+    assert not {k: v for k, v in found.items() if v}, found
+    readme = texts["README.md"]
+    assert readme.count("doctoral thesis") == 1 and "*the original thesis*" in readme
+    assert "tcp/127.0.0.1:7447" in readme and "[--scenario NAME]..." in readme
+
+
+def test_help_opens_with_a_sentence_for_users_and_version_prints_the_version() -> None:
+    from ma2k_bus import __version__
+    p = ma2k("--help")
+    assert p.returncode == 0
+    first = p.stdout.split("\n\n")[1]  # after the usage line
+    assert first.startswith("Plan collision-free motions for the TecQuipment MA2000 arm")
+    assert "tcp/127.0.0.1:7447" in p.stdout
+    p = ma2k("--version")
+    assert p.returncode == 0 and p.stdout.strip() == f"ma2k {__version__}"

@@ -38,12 +38,12 @@ import zenoh
 from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session
 from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
-from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra, finish,
-                              prepare, route_problem)
+from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra,
+                              bidirectional_stats, finish, prepare, route_problem, side_counts)
 from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
 from ma2k_bus.proto import PlanResult as ResultMessage
 from ma2k_bus.proto.auth import KeyPair, parent_label, verify
-from ma2k_bus.search import SearchStats, Status
+from ma2k_bus.search import Status
 from ma2k_bus.search.bidirectional import join_halves
 from ma2k_bus.world.scenario import Scenario
 
@@ -81,8 +81,11 @@ class DistributedOptions:
     secure: with ``spawn``, run that bus in the secure profile with the credentials in this
         folder (``ma2k certs``); without, ``bus`` says how to join.
     timeout_s: the plan's time limit, retries included.
-    notify: called with a line for the user when the plan is tried again (a searcher
-        lost, a path refused, the router lost).
+    notify: called with a line for the user when the plan waits (for the router, for
+        searchers), starts on a pair of searchers, or is tried again (a searcher lost, a
+        path refused, the router lost).
+    searchers_hint: what the user can do while the plan waits for searchers (said with the
+        wait; with ``spawn``, that they are starting).
     """
 
     k3: float = 1.0
@@ -96,6 +99,7 @@ class DistributedOptions:
     timeout_s: float = 60.0
     secure: str | None = None
     notify: Callable[[str], None] = field(default=lambda line: None, compare=False)
+    searchers_hint: str = "start `ma2k searcher` on two hosts, or use --spawn"
 
 
 @dataclass(frozen=True)
@@ -152,6 +156,7 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
     prefix_len = len(keys.searchers(opts.prefix)) - 1
     wait = opts.find_timeout_s if timeout_s is None else timeout_s
     end = time.monotonic() + wait
+    told = False
     while True:
         ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
         idle: list[_Searcher] = []
@@ -166,26 +171,34 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
             if status.state == "idle" and status.searcher == sid and status.key:
                 idle.append(_Searcher(sid, status.key))
             if len(idle) == 2:
+                opts.notify(f"planning on searchers {idle[0].id} (X) and {idle[1].id} (Y), {opts.mode}…")
                 return idle[0], idle[1]
         left = end - time.monotonic()
+        if not told and left > 0:
+            where = ", ".join(opts.bus.connect) or "the bus"
+            hint = "the searchers it started are coming up" if opts.spawn else opts.searchers_hint
+            opts.notify(f"waiting up to {left:.0f} s for two idle searchers on {where} ({hint})…")
+            told = True
         if left <= 0:
             skipped = f", {len(exclude)} left out after a failure" if exclude else ""
-            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:g} s "
+            raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:.3g} s "
                            f"(searchers up: {', '.join(ids) or 'none'}{skipped})")
         presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
 
 
 class Spawned:
-    """An embedded router, two searcher subprocesses and, with ``robot``, a robot daemon
-    subprocess for that robot id; all stopped on close. With ``secure`` (a folder of
+    """An embedded router, ``searchers`` searcher subprocesses and, with ``robot``, a robot
+    daemon subprocess for that robot id; all stopped on close. With ``secure`` (a folder of
     credentials) the bus is the secure profile's: TLS, a certificate per role, the
     router's access control."""
 
-    def __init__(self, prefix: str, *, robot: str | None = None, secure: str | None = None) -> None:
+    def __init__(self, prefix: str, *, robot: str | None = None, secure: str | None = None,
+                 searchers: int = 2) -> None:
         self.prefix, self.secure = prefix, secure
         self.endpoint, router = secure_profile.embedded_router(secure, prefix=prefix)
         if secure:  # the children's credentials, judged before they start
-            secure_profile.role_files(secure, "searcher")
+            if searchers:
+                secure_profile.role_files(secure, "searcher")
             if robot is not None:
                 secure_profile.role_files(secure, "robotd")
         self.router = open_session(router)
@@ -196,7 +209,7 @@ class Spawned:
         common = ["--connect", self.endpoint, "--prefix", prefix, "--exit-with-parent"]
         if secure:
             common += ["--secure", secure]
-        for _ in range(2):
+        for _ in range(searchers):
             sid = f"spawned-{uuid.uuid4().hex[:8]}"
             self.procs.append(subprocess.Popen(base + ["searcher", "--id", sid, "--log-level", "WARNING"] + common,
                                                stdin=subprocess.PIPE))
@@ -235,9 +248,13 @@ def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
     if isinstance(task, PlanResult):
         return task
     spawned = Spawned(opts.prefix, secure=opts.secure) if opts.spawn else None
-    bus_opts = spawned.client_options() if spawned else opts.bus
+    if spawned:
+        opts.notify(f"started a router on {spawned.endpoint} and two searcher processes")
+        opts = replace(opts, bus=spawned.client_options())
+    where = ", ".join(opts.bus.connect) or "the endpoints of the bus configuration"
     try:
-        bus = open_session(bus_opts)
+        bus = open_session(opts.bus, on_wait=lambda: opts.notify(
+            f"waiting for the router at {where} (start `ma2k router` there, or use --spawn)…"))
         try:
             return _run(bus, task, opts)
         finally:
@@ -330,8 +347,26 @@ def _give_up(task: Task, attempts: list[_Attempt], reason: str) -> PlanResult:
     return result
 
 
+def _routers(bus: zenoh.Session) -> set[str]:
+    """The routers this process is linked to now (a restarted router has a new id)."""
+    return {str(z) for z in bus.info.routers_zid()}
+
+
+def _router_changed(bus: zenoh.Session, router: set[str], settle_s: float = 0.5) -> bool:
+    """Whether the link to ``router`` is gone, now or within ``settle_s``: a router's end
+    shows first as tokens that go and queries that nobody answers, a moment before this
+    process's own link says so."""
+    end = time.monotonic() + settle_s
+    while True:
+        if _routers(bus) != router:
+            return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.05)
+
+
 def _router_up(bus: zenoh.Session) -> bool:
-    return bool(list(bus.info.routers_zid()))
+    return bool(_routers(bus))
 
 
 def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
@@ -345,6 +380,7 @@ def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
 def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str, *,
           exclude: frozenset[str], timeout_s: float, find_s: float) -> tuple[PlanResult, _Attempt]:
     t0 = time.perf_counter()
+    router = _routers(bus)  # when it changes mid-plan, the router was lost (or restarted)
     presence = Presence(bus, keys.searchers(opts.prefix))
     try:
         pair = find_searchers(bus, opts, presence, exclude=exclude, timeout_s=find_s)
@@ -377,7 +413,7 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                 except SearcherBusy:
                     raise
                 except BusError as exc:  # no answer, or a refusal of a request we made well
-                    if not _router_up(bus):
+                    if _router_changed(bus, router):
                         raise RouterLost("the link to the router closed") from None
                     raise SearcherLost(f"searcher {sid} did not take the plan: {exc}", sid) from None
             got: dict[str, HalfPath] = {}
@@ -390,12 +426,9 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                     continue
                 lost = [sid for key, sid in tokens.items() if key not in presence.alive()]
                 if lost:
-                    # when the router goes, every token goes with it: look at our own link
-                    # first, again a moment later (the tokens may go before the link does)
-                    for pause in (0.0, 0.2):
-                        time.sleep(pause)
-                        if not _router_up(bus):
-                            raise RouterLost("the link to the router closed")
+                    # when the router goes, every token goes with it: look at our own link first
+                    if _router_changed(bus, router):
+                        raise RouterLost("the link to the router closed")
                     raise SearcherLost(f"searcher {lost[0]} was lost mid-plan", lost[0])
                 if time.monotonic() > end:
                     return (task.failed(Status.ABORTED, "the searchers did not report within the time limit"),
@@ -413,16 +446,14 @@ def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, st
     """The plan from the two half paths, checked; the attempt says who is at fault when it
     cannot be used."""
     by_role = {"X": ids[0], "Y": ids[1]}
-    extra = {**bidirectional_extra(nodes_x=hx.nodes_generated, nodes_y=hy.nodes_generated,
-                                   half_x=len(hx.path), half_y=len(hy.path)),
+    x, y = side_counts(hx), side_counts(hy)
+    extra = {**bidirectional_extra(x=x, y=y, half_x=len(hx.path), half_y=len(hy.path)),
              "rounds": max(hx.rounds, hy.rounds),
              "messages": hx.batches_sent + hy.batches_sent, "bytes": hx.bytes_sent + hy.bytes_sent,
              "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode,
              "meeting_side": hx.meeting_side, "searchers": list(ids)}
-    stats = SearchStats(nodes_generated=hx.nodes_generated + hy.nodes_generated,
-                        nodes_expanded=hx.nodes_expanded + hy.nodes_expanded, nodes_stored=0,
-                        repeats=0, redirects=0, revised_descendants=0, path_length=0, cost=0.0,
-                        wall_time_s=time.perf_counter() - t0)
+    stats = bidirectional_stats(x, y, path_length=0, step=task.config.step,
+                                wall_time_s=time.perf_counter() - t0)
     solved = (hx.status == "solved", hy.status == "solved")
     if solved[0] != solved[1]:  # the two sides end together: one cannot have met alone
         why = (f"the searchers disagree: {ids[0]} (X) says {hx.status}, {ids[1]} (Y) says {hy.status}")

@@ -1,32 +1,35 @@
 """``ma2k results``: docs/RESULTS.md and its figures, made by one command, never by hand.
 
-It runs the seed's studies (:mod:`ma2k_bus.studies.sweep`), the bidirectional experiment on the
-three workspaces and the OMPL comparison in one go, and writes the tables beside the
-seed's, the figures, the machine and the command.
+It runs the original thesis's studies (:mod:`ma2k_bus.studies.sweep`), the bidirectional
+experiment on the three workspaces and the OMPL comparison in one go, and writes the tables
+beside the thesis's, the figures, the machine and the command.
 """
 
 from __future__ import annotations
 
 import csv
+import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+from ma2k_bus.extras import require
 from ma2k_bus.studies import bench
 from ma2k_bus.studies.sweep import QUICK, Grid, sweep
 
 WHY_DIFFERENT = """\
-Why our numbers differ from the seed's. The seed's arm geometry (its DH table and figure
-2.2), the exact inequalities of its wall and its two- and three-obstacle workspaces were
-lost with the document's figures. We use SPEC's geometry (docs/ARM.md: a 250 + 250 mm arm
-whose shoulder stands 300 mm above the base) and the wall as SPEC reads it; the two- and
-three-obstacle workspaces are this project's design (docs/SCENARIOS.md). Node counts
-depend on how far the start and goal sit from the obstacles in C-space and on how repeats
-are recognised (the seed does not say; we merge within one amplitude, docs/SEARCH.md), so
-the seed's columns are references, not bars. The bidirectional speedups depend most on the
-geometry: on ours the two greedy trees fill their own basins on either side of the wall and
-meet near a root (longitudinal factor near 0 for heuristics A and B), which the seed's
-workspaces evidently did not do."""
+Why our numbers differ from the original thesis's. Its arm geometry (its DH table and
+figure 2.2), the exact inequalities of its wall and its two- and three-obstacle workspaces
+were lost with the document's figures. We use this project's geometry (docs/ARM.md: a
+250 + 250 mm arm whose shoulder stands 300 mm above the base) and the wall as this project
+reads the thesis's description; the two- and three-obstacle workspaces are this project's
+design (docs/SCENARIOS.md). Node counts depend on how far the start and goal sit from the
+obstacles in C-space and on how repeats are recognised (the thesis does not say; we merge
+within one amplitude, docs/SEARCH.md), so the thesis's columns are references, not bars.
+The bidirectional speedups depend most on the geometry: on ours the two greedy trees fill
+their own basins on either side of the wall and meet near a root (longitudinal factor near
+0 for heuristics A and B), which the thesis's workspaces evidently did not do."""
 
 
 LIMITS = """\
@@ -36,10 +39,10 @@ start is much cheaper than the search from the goal (compare the two columns), t
 side gets past the obstacles first, at about the sequential count, and the goal side's
 tree can only save it part of the way down: the best speedup stays near 1 however K3 and
 K4 are set. The speedup grows where both directions are dear and each tree can save the
-other work. The seed took the two directions to cost "practically the same" (its §7.2:
-only the obstacles' placement relative to start and goal could tell them apart); its
-workspaces' figures were lost. On SPEC's one-wall the goal sits in a basin behind the
-wall that is dear to leave, so the goal's tree can save the start side little there
+other work. The original thesis took the two directions to cost "practically the same"
+(only the obstacles' placement relative to start and goal could tell them apart); its
+workspaces' figures were lost. On this project's one-wall the goal sits in a basin behind
+the wall that is dear to leave, so the goal's tree can save the start side little there
 (the best speedup column)."""
 
 
@@ -48,35 +51,48 @@ def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str, str]]) -> l
            "|" + "|".join("---" if s == "s" else "---:" for _, _, s in columns) + "|"]
     for r in rows:
         cells = []
-        for _, key, spec in columns:
+        for _, key, form in columns:
             v = r.get(key)
-            cells.append("–" if v is None or v == "" else (format(float(v), spec) if spec not in ("s", "d")
+            cells.append("–" if v is None or v == "" else (format(float(v), form) if form not in ("s", "d")
                                                             else str(v)))
         out.append("| " + " | ".join(cells) + " |")
     return out
 
 
+def needs() -> None:
+    """:class:`ConfigError` naming what ``ma2k results`` needs and is not installed."""
+    require("plot", "drawing the figures")
+    require("ompl", "the comparison with OMPL")
+
+
 def write_results(docs: str | Path = "docs", *, quick: bool = False, command: str = "ma2k results") -> Path:
-    """Run everything and write ``docs/RESULTS.md`` and ``docs/results/*.png``."""
+    """Run everything and write ``RESULTS.md`` and ``results/*.png`` into ``docs``.
+
+    What it needs (matplotlib, OMPL) is judged first (:class:`ConfigError`); the studies
+    run in a temporary folder, so that ``docs`` changes only once everything has run: a
+    run that fails or is interrupted leaves it as it was.
+    """
+    needs()
     folder = Path(docs)
-    figures = folder / "results"
-    figures.mkdir(parents=True, exist_ok=True)
-    files = sweep(figures, grid=QUICK if quick else Grid())
-    heur = list(csv.DictReader(files["heuristics.csv"].open()))
-    limits = list(csv.DictReader(files["limits.csv"].open()))
-    ompl_rows = bench.vs_ompl(seeds=3 if quick else 10, repeats=1 if quick else 3)
-    for name in list(files):
-        if name.endswith(".csv"):
-            files[name].unlink()  # the figures stay; the numbers are in the page
+    with tempfile.TemporaryDirectory(prefix="ma2k-results-") as work:
+        files = sweep(work, grid=QUICK if quick else Grid())
+        heur = list(csv.DictReader(files["heuristics.csv"].open()))
+        limits = list(csv.DictReader(files["limits.csv"].open()))
+        ompl_rows = bench.vs_ompl(seeds=3 if quick else 10, repeats=1 if quick else 3)
+        figures = folder / "results"
+        figures.mkdir(parents=True, exist_ok=True)
+        for name, path in files.items():
+            if name.endswith(".png"):  # the figures; the numbers are in the page
+                shutil.copyfile(path, figures / name)
     lines = ["# Results", "",
              f"Generated by `{command}` on {time.strftime('%Y-%m-%d')}; do not edit by hand.", "",
              f"Machine: {bench.machine()}.", "",
-             "## The seed's tables beside ours (§9.4)", "",
+             "## The original thesis's tables beside ours", "",
              "Nodes generated (the bidirectional rows: the larger side's), speedup against the "
              "sequential search with heuristic C on the same workspace, lockstep (repeatable).", ""]
     lines += _table(heur, [("workspace", "workspace", "s"), ("run", "run", "s"), ("nodes", "nodes", "s"),
                            ("speedup", "speedup", ".2f"), ("path length", "path_length", "s"),
-                           ("seed's nodes", "seed_nodes", "s")])
+                           ("the thesis's nodes", "thesis_nodes", "s")])
     lines += ["", "### What limits the speedup on our workspaces", "",
               "The sequential search with heuristic C run both ways on each workspace, and the "
               "best lockstep speedup found over the K3 × K4 grid "
@@ -90,19 +106,19 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
     lines += ["", "## Against OMPL", "",
               "OMPL's RRTConnect with its path simplification on the same scenarios and the same "
               "state check (motions sampled at 0.5 units, the simplified path re-checked with our "
-              "exact check: *valid*); cost: micro-steps at the scenario's amplitude along each "
+              "exact check: *valid*); steps: micro-steps at the scenario's amplitude along each "
               "planner's C-space route (OMPL's simplified path; ours after the shortcut, and once "
               "without it), ceil(Chebyshev / amplitude) per segment for all; time: OMPL's solve "
               "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine.", "", "```",
               bench.format_vs_ompl(ompl_rows), "```", "",
               "## Figures", ""]
-    captions = {"sequential_k1_k2.png": "Sequential search over K1 and K2 (seed figs 6.4, 6.5)",
-                "parallel_k1_k5.png": "Bidirectional, larger side's nodes over K1 and K5 (fig 9.1)",
-                "parallel_k3_k4.png": "Parallelisation factors, path length and nodes over K3 and K4 (figs 9.2–9.5)",
-                "trees.png": "Exploration trees after 10, 60, 90 and 1000 expansions (figs 6.7–6.10)"}
+    captions = {"sequential_k1_k2.png": "Sequential search over K1 and K2 (the original thesis's figures 6.4, 6.5)",
+                "parallel_k1_k5.png": "Bidirectional, larger side's nodes over K1 and K5 (its figure 9.1)",
+                "parallel_k3_k4.png": "Parallelisation factors, path length and nodes over K3 and K4 (its figures 9.2–9.5)",
+                "trees.png": "Exploration trees after 10, 60, 90 and 1000 expansions (its figures 6.7–6.10)"}
     for name, caption in captions.items():
         lines += [f"**{caption}**", "", f"![{caption}](results/{name})", ""]
-    lines += ["## Where and why we differ from the seed", "", WHY_DIFFERENT, ""]
+    lines += ["## Where and why we differ from the original thesis", "", WHY_DIFFERENT, ""]
     page = folder / "RESULTS.md"
     page.write_text("\n".join(lines))
     return page
