@@ -3,8 +3,8 @@ tests assert what must hold; this says how well it holds).
 
     .venv/bin/python tests/attack/measure.py [--json]
 
-- hold under a flood: 1,000 status queries sent, then a hold, during a motion; from the
-  hold's sending to its answer, and how far the arm moved after the answer;
+- hold under a flood: 0, 200 and 1,000 status queries sent, then a hold, during a motion;
+  from the hold's sending to its answer, and how far the arm moved after the answer;
 - resident memory of every process before and after floods of 10,500 fuzzed messages
   (after a plan, so that lazy imports and caches are warm), and again a few seconds later;
 - what the fuzz cost: the queries refused and accepted, the drops counted, the log written;
@@ -166,7 +166,8 @@ def main() -> int:
     try:
         rig.wait_up(rig.searcher("sa"), rig.searcher("sb"), rig.robotd("r-plain"),
                     rig.robotd("r-wall", "--scenario", "one-wall"))
-        figures = {"hold_under_flood": hold_under_flood(rig), "memory_under_flood": memory_under_flood(rig),
+        figures = {"hold_under_flood": [hold_under_flood(rig, queries=n) for n in (0, 200, 1000)],
+                   "memory_under_flood": memory_under_flood(rig),
                    "robot_lost": robot_lost(rig), "searcher_lost": searcher_lost(rig),
                    "router_restart": router_restart(rig)}
     finally:
