@@ -8,6 +8,8 @@ tests assert what must hold; this says how well it holds).
 - resident memory of every process before and after floods of 10,500 fuzzed messages
   (after a plan, so that lazy imports and caches are warm), and again a few seconds later;
 - what the fuzz cost: the queries refused and accepted, the drops counted, the log written;
+- executed clearance: the reference plan run on the simulated arm, how close the plan and
+  the arm itself come to the wall (the servo's tracking error against the plan's margin);
 - fault recovery: a searcher killed mid-plan (from the kill to the plan's answer), the
   router restarted mid-plan (from its return to the plan's answer), a robot daemon killed
   mid-execution (from the kill to the plan's exit).
@@ -31,6 +33,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+import numpy as np  # noqa: E402
 import wire  # noqa: E402
 from attack_rig import PARK, PREFIX, Proc, Rig, along_waist, settle, wait_for  # noqa: E402
 from fuzz import flood  # noqa: E402
@@ -158,6 +161,32 @@ def robot_lost(rig: Rig) -> dict[str, Any]:
             "message": err.strip().splitlines()[-1][:200] if err.strip() else ""}
 
 
+def executed_clearance(rig: Rig, runs: int = 3) -> dict[str, Any]:
+    """The reference plan executed from the park pose: how close its micro-steps and the
+    arm itself (the daemon's status stream) come to the wall, by the project's model."""
+    from ma2k_bus.planner import prepare
+    from ma2k_bus.world import load_scenario
+    states = prepare(load_scenario("one-wall")).states
+    rows = []
+    for _ in range(runs):
+        rig.robot("r-plain", "stop")
+        rig.robot("r-plain", "park")
+        settle(rig, "r-plain")
+        stream = wire.Samples(rig.bus, f"{PREFIX}/robot/r-plain/status")
+        code, out, err = rig.plan("--execute", "--robot-id", "r-plain")
+        stream.close()
+        assert code == 0, err
+        arm = np.array([wire.unpack(p)["positions"][:3] for _, _, p, _ in stream.got], dtype=np.float64)
+        mm = states.clearance_mm(arm)
+        inside = arm[mm < 0]
+        rows.append({"plan_min_clearance_mm": round(float(states.clearance_mm(
+            np.array(out["micro_steps"], dtype=np.float64)[:, :3]).min()), 2),
+            "arm_samples": len(arm), "arm_samples_inside": int((mm < 0).sum()),
+            "arm_inside_at": inside[:2].astype(int).tolist(),
+            "wrist_centre_mm": states.wrist_centres(inside[:2]).round(1).tolist()})
+    return {"runs": rows}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -169,7 +198,7 @@ def main() -> int:
         figures = {"hold_under_flood": [hold_under_flood(rig, queries=n) for n in (0, 200, 1000)],
                    "memory_under_flood": memory_under_flood(rig),
                    "robot_lost": robot_lost(rig), "searcher_lost": searcher_lost(rig),
-                   "router_restart": router_restart(rig)}
+                   "router_restart": router_restart(rig), "executed_clearance": executed_clearance(rig)}
     finally:
         rig.close()
     print(json.dumps(figures, indent=None if args.json else 1))
