@@ -352,7 +352,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
                                   timeout_s=args.timeout or 60.0, notify=lambda line: _say("plan", line),
                                   **({"searchers_hint": "the searchers --spawn started are coming up"}
                                      if spawned else {}))
-        result = plan_distributed(scenario, options=options, distributed=dist)
+        result = plan_distributed(scenario, arm=arm, options=options, distributed=dist)
     elif args.bidirectional:
         from ma2k_bus.planner import plan_bidirectional
         result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
@@ -371,7 +371,7 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
                   f"{e.get('messages', 0)} batches" + (f", {e['bytes']} bytes" if "bytes" in e else ""),
                   flush=True)
     # the arm goes first: the sequential run that the speedup is measured against can wait
-    code = _execute(args, result, spawned=spawned) if args.execute and result.solved else 0
+    code = _execute(args, result, spawned=spawned, scenario=scenario, arm=arm) if args.execute and result.solved else 0
     if (args.distributed or args.bidirectional) and result.solved and not args.no_speedup:
         from ma2k_bus.planner import speedup
         sequential = plan(scenario, arm=arm, options=options)
@@ -402,9 +402,13 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     return code
 
 
-def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool) -> int:
-    """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived."""
+def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool, scenario: Any, arm: Any) -> int:
+    """Hand the plan to the robot daemon; print what happened. 0 when the arm arrived. The
+    move from where the arm is to the plan's start is checked with the plan's own model
+    first (a robot daemon may have no obstacles to check it against)."""
     import time as _time
+    from ma2k_bus.planner import approach_problem
+    approach = lambda here, start: approach_problem(scenario, arm, here, start)  # noqa: E731
     from ma2k_bus.bus import Presence
     from ma2k_bus.proto import keys
     from ma2k_bus.robotd.client import RobotLost, RobotRefused, execute, progress_bar
@@ -436,7 +440,8 @@ def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool) -> 
         while True:  # its token is up: its command queryable follows at once
             try:
                 final = execute(bus, args.robot_id, result.micro_steps, session=session,
-                                prefix=args.prefix, on_progress=None if args.json else progress_bar)
+                                prefix=args.prefix, on_progress=None if args.json else progress_bar,
+                                approach=approach)
                 break
             except RobotLost as exc:
                 print(f"\nma2k plan: execution failed: {exc}", file=sys.stderr)

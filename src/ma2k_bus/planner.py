@@ -145,6 +145,32 @@ def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> Se
         max_nodes=options.max_nodes, units_max=arm.units_max)
 
 
+def collision_model(scenario: Scenario, arm: ArmModel) -> tuple[WristCentreModel, CertifiedMotionValidator]:
+    """The scenario's collision model for ``arm``: its states and its exact motion check."""
+    states = WristCentreModel(arm, scenario.world)
+    return states, CertifiedMotionValidator(states)
+
+
+def approach_problem(scenario: Scenario, arm: ArmModel, here: ArrayLike, start: ArrayLike) -> str | None:
+    """Why the arm at ``here`` (6 references) cannot go straight, in joint space, to a
+    plan's ``start`` as ``ma2k plan --execute`` sends it there first, or None: that motion
+    is certified with the scenario's own model, as the plan's own motions are."""
+    states, motions = collision_model(scenario, arm)
+    a = np.asarray(here, dtype=np.float64)[:3]
+    b = np.asarray(start, dtype=np.float64)[:3]
+    if motions.free(a[None, :], b[None, :])[0]:
+        return None
+    n = max(2, int(np.ceil(np.abs(b - a).max())) + 1)  # name what is in the way, unit by unit
+    points = a + (b - a) * np.linspace(0.0, 1.0, n)[:, None]
+    blocked = np.nonzero(~states.free(points))[0]
+    where = scenario.world.offender(states.wrist_centres(points[blocked[0]:blocked[0] + 1])[0]) \
+        if len(blocked) else None
+    inside = f" through '{where}'" if where else " (it grazes an obstacle)"
+    return (f"the arm at {np.asarray(here).astype(int).tolist()} cannot go straight to the plan's start "
+            f"{np.asarray(start).astype(int).tolist()}: that motion would pass{inside}; bring the arm to "
+            f"the start another way first (e.g. `jog` or `move` to a free pose beside it)")
+
+
 def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
             options: PlanOptions | None = None) -> Task | PlanResult:
     """Solve the start and goal poses and build the collision model; a failed
@@ -164,7 +190,7 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
     except KinematicsError as exc:
         return _failed(scenario, config, t0, Status.INVALID_GOAL, f"goal pose: {exc}")
     start_u, goal_u = to_units(arm, start_q), to_units(arm, goal_q)
-    states = WristCentreModel(arm, scenario.world)
+    states, motions = collision_model(scenario, arm)
     for label, u, status in (("start", start_u, Status.INVALID_START), ("goal", goal_u, Status.INVALID_GOAL)):
         try:
             arm.check_units(u)
@@ -175,7 +201,7 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
             return _failed(scenario, config, t0, status,
                            f"{label} wrist centre is inside the forbidden region '{where}'", start_u, goal_u)
     return Task(scenario=scenario, arm=arm, config=config, start_units=start_u, goal_units=goal_u,
-                states=states, motions=CertifiedMotionValidator(states), t0=t0,
+                states=states, motions=motions, t0=t0,
                 shortcut=options.shortcut)
 
 

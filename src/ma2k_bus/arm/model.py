@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -64,6 +64,9 @@ class ArmModel:
     joints: tuple[Joint, ...]
     units_max: int = 999
     park_units: tuple[int, ...] = (500, 500, 167, 500, 500, 500)
+    #: the TOML text a user's model was read from ("" for the shipped model): what a plan
+    #: request carries, so that searchers on other hosts plan with the same arm
+    source_text: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.joints) != 6:
@@ -184,4 +187,5 @@ def _read_arm(path: str | Path | None) -> ArmModel:
         raise ArmModelError(f"cannot read arm model {path}: {exc.strerror or exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ArmModelError(f"{path}: not valid TOML: {exc}") from exc
-    return arm_from_dict(data, source=source)
+    arm = arm_from_dict(data, source=source)
+    return arm if path is None else replace(arm, source_text=text)

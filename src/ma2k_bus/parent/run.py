@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from ma2k_bus.arm.model import ArmModel
 from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session
 from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
@@ -68,8 +69,15 @@ class RouterLost(BusError):
     """This process lost its link to the router mid-plan."""
 
 
-#: How long a retry looks for another idle pair before planning in this process.
-RETRY_FIND_S = 1.0
+#: How long a retry looks for another idle pair before planning in this process: a
+#: searcher dropped by a try that ended early may not have seen this parent's token at all,
+#: and gives the request 2 s (the searcher's PARENT_GRACE_S) before it is idle again.
+RETRY_FIND_S = 3.5
+#: How long a searcher may take to answer its status.
+STATUS_TIMEOUT_S = 1.0
+#: Once one half path is in, how long the other may take (both sides end together:
+#: the searchers' own end game is 10 s).
+HALF_GAP_S = 12.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,14 +126,10 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
         goal=tuple(int(v) for v in task.goal_units[:3]), step=cfg.step, k1=cfg.k1, k2=cfg.k2,
         k3=opts.k3, k4=opts.k4, k5=opts.k5, repeat_tolerance=cfg.tolerance, mode=opts.mode,
         max_nodes=cfg.max_nodes, timeout_s=timeout_s, floor_clearance=world.floor_clearance,
-        boxes=boxes, arm="", parent_key=parent_key)
+        boxes=boxes, arm=task.arm.source_text, parent_key=parent_key)
     x, y = pair
     return {"X": PlanRequest(role="X", peer=y.id, peer_key=y.key, **common),
             "Y": PlanRequest(role="Y", peer=x.id, peer_key=x.key, **common)}
-
-
-def _ask(bus: zenoh.Session, key: str, payload: bytes, timeout: float) -> Announce:
-    return _answer(key, list(bus.get(key, payload=payload, timeout=timeout)), timeout)
 
 
 def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
@@ -160,11 +164,12 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
     while True:
         ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
         idle: list[_Searcher] = []
-        for sid in ids:
-            if sid in exclude:
-                continue
+        # every status asked at once: one searcher slow to answer (or never) delays no other
+        asked = [(sid, bus.get(keys.searcher_status(sid, opts.prefix), timeout=STATUS_TIMEOUT_S))
+                 for sid in ids if sid not in exclude]
+        for sid, replies in asked:
             try:
-                status = _ask(bus, keys.searcher_status(sid, opts.prefix), b"", 2.0)
+                status = _answer(keys.searcher_status(sid, opts.prefix), list(replies), STATUS_TIMEOUT_S)
             except (BusError, ProtocolError):
                 continue
             # a searcher that cannot authenticate its messages (no key) cannot serve
@@ -239,12 +244,13 @@ class Spawned:
         self.router.close()
 
 
-def plan_distributed(scenario: Scenario, *, options: PlanOptions | None = None,
+def plan_distributed(scenario: Scenario, *, arm: ArmModel | None = None, options: PlanOptions | None = None,
                      distributed: DistributedOptions | None = None) -> PlanResult:
-    """Plan with two searcher processes over Zenoh. Raises :class:`BusError` when the bus
-    cannot run the plan at all (no router, not two idle searchers)."""
+    """Plan with two searcher processes over Zenoh (``arm``: the shipped model by default; a
+    user's model travels to the searchers in the request). Raises :class:`BusError` when
+    the bus cannot run the plan at all (no router, not two idle searchers)."""
     opts = distributed or DistributedOptions()
-    task = prepare(scenario, options=options)
+    task = prepare(scenario, arm=arm, options=options)
     if isinstance(task, PlanResult):
         return task
     spawned = Spawned(opts.prefix, secure=opts.secure) if opts.spawn else None
@@ -418,12 +424,29 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                     raise SearcherLost(f"searcher {sid} did not take the plan: {exc}", sid) from None
             got: dict[str, HalfPath] = {}
             tokens = {keys.searcher_token(sid, opts.prefix): sid for sid in ids}
+            by_role = dict(zip("XY", ids))
             end = time.monotonic() + timeout_s + 15.0
+            other_by: float | None = None  # once one half is in, when the other must be
             while len(got) < 2:
                 msg = halves.get(0.05)
-                if isinstance(msg, HalfPath):
-                    got.setdefault(msg.role, msg)  # a role's first authentic half is its half
+                if isinstance(msg, HalfPath) and msg.role not in got:  # a role's first authentic half
+                    got[msg.role] = msg
+                    # judged as it comes: a bad one ends the try at once (our token goes,
+                    # and with it the partner's search), without waiting for the other
+                    problem = _half_problem(task, msg)
+                    if problem is not None:
+                        sid = by_role[msg.role]
+                        why = f"the half path from searcher {sid} ({msg.role}) is refused: {problem}"
+                        return task.failed(Status.REJECTED, why), _Attempt(session, list(ids), why, [sid])
+                    # an aborted side has stopped its peer too: its half follows at once, if at all
+                    other_by = time.monotonic() + (1.0 if msg.status == "aborted" else HALF_GAP_S)
                     continue
+                now = time.monotonic()
+                if other_by is not None and now > other_by:
+                    (missing,) = set("XY") - set(got)
+                    why = (f"searcher {by_role[missing]} ({missing}) sent no half path after its peer's "
+                           f"({got[next(iter(got))].status})")
+                    return task.failed(Status.ABORTED, why), _Attempt(session, list(ids), why, [by_role[missing]])
                 lost = [sid for key, sid in tokens.items() if key not in presence.alive()]
                 if lost:
                     # when the router goes, every token goes with it: look at our own link first
@@ -441,11 +464,20 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
     return _join(task, opts, session, ids, got["X"], got["Y"], t0)
 
 
+def _half_problem(task: Task, half: HalfPath) -> str | None:
+    """What is wrong with a solved half path on its own (None for a half that is not
+    solved: it carries no path): it must begin at its side's root and be a route the
+    search could have made (:func:`~ma2k_bus.planner.route_problem`)."""
+    if half.status != "solved":
+        return None
+    root = task.start_units[:3] if half.role == "X" else task.goal_units[:3]
+    return route_problem(task, half.path.astype(np.int64), first=root)
+
+
 def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, str], hx: HalfPath,
           hy: HalfPath, t0: float) -> tuple[PlanResult, _Attempt]:
     """The plan from the two half paths, checked; the attempt says who is at fault when it
     cannot be used."""
-    by_role = {"X": ids[0], "Y": ids[1]}
     x, y = side_counts(hx), side_counts(hy)
     extra = {**bidirectional_extra(x=x, y=y, half_x=len(hx.path), half_y=len(hy.path)),
              "rounds": max(hx.rounds, hy.rounds),
@@ -463,14 +495,12 @@ def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, st
         status = Status(bad.status) if bad.status in {s.value for s in Status} else Status.ABORTED
         result = task.failed(status, f"{bad.role}: {bad.reason}", stats)
         result.extra.update(extra)
-        return result, _Attempt(session, list(ids), status.value)
-    # each half on its own, then the arc where they meet
-    for half, root in ((hx, task.start_units[:3]), (hy, task.goal_units[:3])):
-        problem = route_problem(task, half.path.astype(np.int64), first=root)
-        if problem is not None:
-            sid = by_role[half.role]
-            why = f"the half path from searcher {sid} ({half.role}) is refused: {problem}"
-            return task.failed(Status.REJECTED, why, stats), _Attempt(session, list(ids), why, [sid])
+        # an abort is a fault of the pair (a peer that never came, a gap), not an outcome
+        # of the search: the plan is tried again without them
+        aborted = status is Status.ABORTED
+        return result, _Attempt(session, list(ids), result.reason if aborted else status.value,
+                                list(ids) if aborted else [])
+    # each half was checked on its own as it came: now the arc where they meet
     path = join_halves(hx.path.astype(np.int64), hy.path.astype(np.int64))
     meeting = np.vstack([hx.path[-1:], hy.path[-1:]]).astype(np.int64)
     problem = route_problem(task, meeting, first=meeting[0])

@@ -53,9 +53,17 @@ def command(bus: zenoh.Session, cmd: RobotCommand, *, prefix: str = keys.DEFAULT
 
 def execute(bus: zenoh.Session, robot: str, micro_steps: np.ndarray, *, session: str = "",
             prefix: str = keys.DEFAULT_PREFIX, interval_s: float = 0.06,
-            on_progress: Callable[[RobotStatus], None] | None = None) -> RobotStatus:
+            on_progress: Callable[[RobotStatus], None] | None = None,
+            approach: Callable[[tuple[int, ...], np.ndarray], str | None] | None = None) -> RobotStatus:
     """Move ``robot`` point to point to the first micro-step, then run the continuous-path
-    step, waiting for each to end; the final status ("idle" when the arm arrived)."""
+    step, waiting for each to end; the final status ("idle" when the arm arrived).
+    ``approach(here, start)`` judges the move to the start from where the arm is: a reason
+    it returns refuses the whole execution (:class:`RobotRefused`) before anything moves."""
+    if approach is not None:
+        here = command(bus, RobotCommand(robot=robot, command="status"), prefix=prefix).positions
+        why = approach(here, np.asarray(micro_steps)[0])
+        if why is not None:
+            raise RobotRefused(why)
     first = _run(bus, robot, "move", np.asarray(micro_steps)[:1], f"{session}-start" if session else "start",
                  prefix, interval_s, None)
     if first.state != "idle":

@@ -33,6 +33,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,7 @@ from ma2k_bus.robotd.safety import NOMINAL_INTERVAL_S, Limits, check_continuous_
 log = logging.getLogger("ma2k.robotd")
 
 URGENT = ("hold", "stop")
+COMMANDER_GRACE_S = 2.0  # how long a commander's token may take to be seen
 QUEUED_COMMANDS = 64   # commands waiting their turn; beyond, a command is refused at once
 
 
@@ -71,6 +73,9 @@ class _Job:
     program: Any = None      # a Sequence, for the "sequence" command
     progress: int = 0
     cancelled: bool = False
+    ends_by: float = float("inf")  # (clock time) a sequence may run until then, waits included
+    commander_seen: bool = False   # its token has been seen: from then on, its end is a loss
+    commander_by: float = 0.0      # (monotonic) a token not seen by then is lost all the same
 
 
 class _GuardedClock:
@@ -90,6 +95,8 @@ class _GuardedClock:
             d._watch_commander(self.job)
             if self.job.cancelled:
                 raise _Cancelled()
+            if d.clock.now() > self.job.ends_by:
+                raise MotionRefused(f"the sequence ran longer than one command may ({d.limits.max_command_s:g} s)")
             if d._hold:
                 start = d.clock.now()
                 d._wait_while_held(self.job)
@@ -297,6 +304,7 @@ class RobotDaemon:
                     return f"the robot is in fault ({self.fault}); send a new command"
                 if self._job is not None and cmd.commander:
                     self._job.commander = cmd.commander  # the resumer's token is watched now
+                    self._job.commander_seen, self._job.commander_by = False, time.monotonic() + COMMANDER_GRACE_S
                 self._set(_hold=False, state="moving" if self._job is not None else "idle",
                           fault="" if self.fault == "commander lost" else self.fault)
                 self._wake.notify_all()
@@ -388,6 +396,7 @@ class RobotDaemon:
         return None
 
     def _start(self, job: _Job) -> None:
+        job.commander_by = time.monotonic() + COMMANDER_GRACE_S
         with self._lock:
             old = self._job
             if old is not None:  # a held motion gives way to the new one
@@ -439,14 +448,22 @@ class RobotDaemon:
                 self._set(state=state, fault=fault)
 
     def _watch_commander(self, job: _Job) -> None:
-        """Hold when the job's commander token is gone; the job then has no commander."""
-        if job.commander and job.commander not in self._presence.alive():
-            with self._lock:
-                if self._job is job and self.state == "moving":
-                    job.commander = ""
-                    self._set(state="holding", fault="commander lost")
-            if self._job is job:
-                self.hold()
+        """Hold when the job's commander token is gone; the job then has no commander. A
+        command may overtake its commander's token on the way here: a token not seen yet
+        counts as gone only after :data:`COMMANDER_GRACE_S`."""
+        if not job.commander:
+            return
+        if job.commander in self._presence.alive():
+            job.commander_seen = True
+            return
+        if not job.commander_seen and time.monotonic() < job.commander_by:
+            return
+        with self._lock:
+            if self._job is job and self.state == "moving":
+                job.commander = ""
+                self._set(state="holding", fault="commander lost")
+        if self._job is job:
+            self.hold()
 
     def _wait_while_held(self, job: _Job) -> None:
         with self._lock:
@@ -537,7 +554,15 @@ class RobotDaemon:
     def _run_program(self, job: _Job) -> None:
         """Run a sequence: every motion checked, a hold (or a lost commander) stops it
         within a tick, a stop ends it (every wait goes through :class:`_GuardedClock`)."""
-        done = _guarded_robot(self, job).run_sequence(job.program)
+        job.ends_by = self.clock.now() + self.limits.max_command_s
+
+        def step_done(k: int) -> None:
+            with self._lock:
+                job.progress = k
+                if self._job is job:
+                    self.progress = k
+            self._changed.set()
+        done = _guarded_robot(self, job).run_sequence(job.program, on_step=step_done)
         with self._lock:
             if self._job is job:
                 self.progress = len(done)

@@ -16,6 +16,7 @@ import math
 import struct
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -23,7 +24,7 @@ import numpy as np
 
 from ma2k_bus.arm.model import load_arm
 from ma2k_bus.errors import Ma2kError, SequenceError
-from ma2k_bus.robotd.controller import (D_GAINS, DEFAULT_GAINS, ERRORS, I_GAINS, LATCH_A, LATCH_B,
+from ma2k_bus.robotd.controller import (D_GAINS, DEFAULT_GAINS, ERRORS, I_GAINS, LATCH_A, LATCH_B, AccessViolation,
                                         P_GAINS, POSITIONS, POWERS, REFS, SHARED_FLAG, TICK_S,
                                         Clock, ControllerLink)
 from ma2k_bus.sequence import Sequence as Program
@@ -97,15 +98,37 @@ class Io8255:
         self.link.write_latch(LATCH_B, self._latch_b_out & ~SHARED_FLAG)
 
     @contextmanager
-    def ram(self) -> Iterator[ControllerLink]:
+    def ram(self) -> Iterator[_RamSession]:
         """Wait for the RAM, use it, hand it back: ``with io.ram() as r: r.read_ram(...)``.
-        Thread-safe: one session at a time."""
+        Thread-safe: one session at a time. An access refused because it came too late —
+        the controller took the RAM back for its next cycle while this host was busy
+        elsewhere (a loaded machine) — waits for the next release and is made again, once."""
         with self._lock:
             self.wait_release()
             try:
-                yield self.link
+                yield _RamSession(self)
             finally:
                 self.clear_bit7()
+
+
+class _RamSession:
+    """The shared RAM during one session of :meth:`Io8255.ram`."""
+
+    def __init__(self, io: Io8255) -> None:
+        self._io = io
+
+    def read_ram(self, address: int, count: int) -> bytes:
+        return self._again(lambda: self._io.link.read_ram(address, count))
+
+    def write_ram(self, address: int, data: bytes) -> None:
+        self._again(lambda: self._io.link.write_ram(address, data))
+
+    def _again(self, access: Callable[[], Any]) -> Any:
+        try:
+            return access()
+        except AccessViolation:
+            self._io.wait_release()
+            return access()
 
 
 def _six(name: str, values: Sequence[int], lo: int = 0, hi: int = UNITS_MAX) -> tuple[int, ...]:
@@ -330,7 +353,8 @@ class Robot:
         return continuous_path_step(steps)
 
     # --- sequences ----------------------------------------------------------------------
-    def run_sequence(self, program: Program, *, max_steps: int = 10_000) -> list[int]:
+    def run_sequence(self, program: Program, *, max_steps: int = 10_000,
+                     on_step: Callable[[int], None] | None = None) -> list[int]:
         """Execute a sequence from step 0; returns the step numbers executed, in order.
 
         MODE 1 is a decision step: if process input INPUT is on, go to step JUMP, else on.
@@ -341,7 +365,7 @@ class Robot:
         a subsequence), JUMP −1 returns after the step that entered it (outside a
         subsequence it goes on to the next step, so a program may end with its
         subsequences); subsequences do not nest. ``max_steps`` bounds the steps executed
-        (a sequence may loop).
+        (a sequence may loop). ``on_step(k)`` is told after each step how many have run.
         """
         executed: list[int] = []
         index, return_to = 0, None
@@ -360,6 +384,8 @@ class Robot:
             if step.mode not in (2, 3):
                 raise SequenceError(f"step {index}: MODE {step.mode} is not supported (1, 2, 3 are)")
             self._move(step, index)
+            if on_step is not None:
+                on_step(len(executed))
             if step.jump > 0:
                 if return_to is not None:
                     raise SequenceError(f"step {index}: JUMP {step.jump} inside a subsequence "

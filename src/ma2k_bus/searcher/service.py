@@ -53,6 +53,8 @@ log = logging.getLogger("ma2k.searcher")
 ENDGAME_S = 10.0
 #: How long a searcher that accepted a request waits to see the parent's token.
 PARENT_GRACE_S = 2.0
+#: How long it waits for its peer to be ready (both got their requests at once).
+PEER_GRACE_S = 3.0
 _SLICE_S = 0.05
 
 
@@ -207,9 +209,14 @@ class PlanRun:
         core: Searcher | None = None
         try:
             core = searcher_for(req, self.model)
-            # wait for the peer's ready token; give up with the parent or at the deadline
+            # wait for the peer's ready token; give up with the parent, or when the peer does
+            # not come (a request naming a peer that never asked for us holds us no longer)
+            peer_end = time.monotonic() + PEER_GRACE_S
             while not self.presence.wait(lambda alive: self.peer_ready in alive, timeout=_SLICE_S):
                 self._check_alive(peer=False)
+                if time.monotonic() > peer_end:
+                    raise PeerLost(f"searcher {self.req.peer} ({self.peer_role}) never became ready "
+                                   f"within {PEER_GRACE_S:g} s")
             outcome = self._search(core)
         except PeerLost as exc:
             outcome = _Outcome("aborted", str(exc), None)
@@ -390,6 +397,10 @@ class SearcherService:
             return self._refuse(query, req.session, "bad-request", str(exc), exc.field or "arm")
         except Ma2kError as exc:
             return self._refuse(query, req.session, "bad-request", str(exc), "arm")
+        except Exception as exc:  # the TOML reader's own limits (a deeply nested value: RecursionError)
+            self._drop(str(query.key_expr), f"arm: unreadable: {type(exc).__name__}")
+            return self._refuse(query, req.session, "bad-request",
+                                f"arm is not a TOML arm model that can be read ({type(exc).__name__})", "arm")
         with self._lock:
             if self._closed:
                 return self._refuse(query, req.session, "closing", "the searcher is stopping")
