@@ -647,14 +647,20 @@ def cmd_robotd(args: argparse.Namespace) -> int:
     clock = RealClock()
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
-    bus = _join(args, _bus_options(args), hint="start `ma2k router` there")
+    options = _bus_options(args)
+    bus = _join(args, options, hint="start `ma2k router` there")
+    hold_bus = None
     stopper = _Stopper()
     try:
+        from ma2k_bus.bus import open_session
+        hold_bus = open_session(options)  # hold and stop on a link of their own
         with RobotDaemon(bus, robot_id=args.robot_id, link=sim, clock=clock, limits=limits,
-                         prefix=args.prefix, park=arm.park_units, motion_free=motion_free):
+                         prefix=args.prefix, park=arm.park_units, motion_free=motion_free, hold_bus=hold_bus):
             logging.getLogger("ma2k.robotd").info("robot daemon %s up (simulated controller)", args.robot_id)
             stopper.wait(stdin_eof=args.exit_with_parent)
     finally:
+        if hold_bus is not None:
+            hold_bus.close()
         bus.close()
         sim.close()
     return 0

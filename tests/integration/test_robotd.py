@@ -313,3 +313,31 @@ def test_a_move_after_an_execute_starts_from_where_the_arm_is_commanded(rig: Rig
             assert st.state == "moving" and time.monotonic() < deadline, st
             time.sleep(0.05)
         assert max(abs(p - t) for p, t in zip(st.positions, target)) <= 3
+
+
+def test_a_hold_is_served_while_other_commands_wait(rig: Rig) -> None:
+    # the command server is stuck on a slow command and more wait behind it: hold and stop
+    # have a queue and a thread of their own (and, on the hold key, a link of their own)
+    import threading
+    steps = line(60, step=5)
+    rig.cmd(command="execute", micro_steps=steps, session="busy")
+    release = threading.Event()
+    slow = rig.daemon._apply
+    rig.daemon._apply = lambda cmd: (release.wait(10), slow(cmd))[1]  # type: ignore[method-assign]
+    def queued() -> None:  # what becomes of them is not the point: that they wait is
+        try:
+            rig.cmd(command="jog", increments=(1, 0, 0, 0, 0, 0))
+        except RobotRefused:
+            pass
+    waiting = [threading.Thread(target=queued) for _ in range(5)]
+    for t in waiting:
+        t.start()
+    try:
+        held = command(rig.client, RobotCommand(robot="r1", command="hold"), prefix="rt")
+        assert held.state == "holding" and not release.is_set()  # while the command server waits
+        assert command(rig.client, RobotCommand(robot="r1", command="stop"), prefix="rt").state == "idle"
+    finally:
+        release.set()
+        for t in waiting:
+            t.join(timeout=10)
+        rig.daemon._apply = slow  # type: ignore[method-assign]

@@ -62,7 +62,7 @@ def grants(prefix: str = keys.DEFAULT_PREFIX) -> list[Grant]:
     """What each role may do on the keys of the system under ``prefix``."""
     p = prefix
     searcher_queries = (keys.searcher_status(A, p), keys.searcher_request(A, p))
-    robot_queries = (keys.robot_command(A, p),)
+    robot_queries = (keys.robot_command(A, p), keys.robot_hold(A, p))
     session_tokens = (keys.ready(A, A, p), keys.parent(A, p))
     peer_stream = (keys.batch(A, A, p), keys.term(A, A, p))
     return [

@@ -9,6 +9,7 @@ on one bus never see each other's messages::
     <prefix>/searcher/<id>/status           queryable: the searcher's Announce
     <prefix>/robot/<id>                     liveliness token of the daemon owning that robot
     <prefix>/robot/<id>/command             queryable: a RobotCommand, answered RobotStatus or Error
+    <prefix>/robot/<id>/hold                queryable: hold and stop alone, on a session of their own
     <prefix>/robot/<id>/status              the daemon's RobotStatus stream
     <prefix>/robot/<id>/commander/<name>    liveliness of a client commanding that robot
     <prefix>/session/<session>/batch/<role> node batches (tag 1) from that role
@@ -87,6 +88,12 @@ def robot_token(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
 
 def robot_command(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
     return f"{robot_token(robot, prefix)}/command"
+
+
+def robot_hold(robot: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """Where ``hold`` and ``stop`` go: the daemon serves it on a Zenoh session (a link) of
+    its own, so a flood of other commands queued on the command key's link delays them not."""
+    return f"{robot_token(robot, prefix)}/hold"
 
 
 def robot_status(robot: str, prefix: str = DEFAULT_PREFIX) -> str:

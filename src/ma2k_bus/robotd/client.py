@@ -38,8 +38,13 @@ def progress_bar(status: RobotStatus) -> None:
 
 def command(bus: zenoh.Session, cmd: RobotCommand, *, prefix: str = keys.DEFAULT_PREFIX,
             timeout_s: float = 5.0) -> RobotStatus:
-    """Send one command; the daemon's status on acceptance, :class:`RobotRefused` otherwise."""
-    replies = list(bus.get(keys.robot_command(cmd.robot, prefix), payload=encode(cmd), timeout=timeout_s))
+    """Send one command; the daemon's status on acceptance, :class:`RobotRefused` otherwise.
+    ``hold`` and ``stop`` go to the daemon's hold key (served on a link of its own) at
+    Zenoh's real-time priority, sent at once (not batched)."""
+    urgent = cmd.command in ("hold", "stop")  # to the daemon's own link for them (keys.robot_hold)
+    key = keys.robot_hold(cmd.robot, prefix) if urgent else keys.robot_command(cmd.robot, prefix)
+    replies = list(bus.get(key, payload=encode(cmd), timeout=timeout_s,
+                           priority=zenoh.Priority.REAL_TIME if urgent else None, express=urgent or None))
     if not replies:
         raise RobotRefused(f"no robot daemon answers for robot {cmd.robot}")
     reply = replies[0]

@@ -140,7 +140,9 @@ class RobotDaemon:
     def __init__(self, bus: zenoh.Session, *, robot_id: str, link: ControllerLink, clock: Clock,
                  limits: Limits, prefix: str = keys.DEFAULT_PREFIX,
                  park: tuple[int, ...] = (500, 500, 167, 500, 500, 500),
-                 motion_free: Any = None) -> None:
+                 motion_free: Any = None, hold_bus: zenoh.Session | None = None) -> None:
+        """``hold_bus``: a second session (a link of its own to the router) for the hold key;
+        None serves it on ``bus``."""
         self.bus, self.id, self.prefix, self.clock = bus, robot_id, prefix, clock
         token_key = keys.robot_token(robot_id, prefix)
         if list(bus.liveliness().get(token_key, timeout=1.0)):
@@ -172,6 +174,8 @@ class RobotDaemon:
         for t in self._threads:
             t.start()
         self._queryable = bus.declare_queryable(keys.robot_command(robot_id, prefix), self._on_command)
+        self._hold_queryable = (hold_bus or bus).declare_queryable(keys.robot_hold(robot_id, prefix),
+                                                                   self._on_hold)
         self._token = bus.liveliness().declare_token(token_key)
 
     @property
@@ -227,6 +231,18 @@ class RobotDaemon:
                 self._queued.put_nowait((query, cmd))
             except queue.Full:
                 self._refuse(query, f"busy: {QUEUED_COMMANDS} commands are already waiting")
+
+    def _on_hold(self, query: zenoh.Query) -> None:
+        """The hold key: hold and stop only, straight to their queue."""
+        try:
+            cmd = decode(query.payload.to_bytes() if query.payload is not None else b"")
+        except ProtocolError as exc:
+            self._drops(str(query.key_expr), f"malformed: {exc}")
+            return self._refuse(query, f"malformed command: {exc}", exc.field or "")
+        if not isinstance(cmd, RobotCommand) or cmd.robot != self.id or cmd.command not in URGENT:
+            self._drops(str(query.key_expr), "not a hold or stop for this robot")
+            return self._refuse(query, "this key takes hold and stop for this robot only")
+        self._urgent.put((query, cmd))
 
     def _serve_urgent(self) -> None:
         while not self._closed:
@@ -577,6 +593,7 @@ class RobotDaemon:
         self._changed.set()
         self._token.undeclare()
         self._queryable.undeclare()
+        self._hold_queryable.undeclare()
         for t in self._threads:
             t.join(timeout=2)
         self._presence.close()
