@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from netns import HOSTS, Namespaces, needs_root
 
 from ma2k_bus.planner import plan_bidirectional
@@ -41,8 +43,9 @@ def test_a_plan_across_four_hosts_equals_the_in_process_lockstep_run(hosts: Name
 
 
 @needs_root
+@pytest.mark.parametrize("profile", ["open", "secure"])
 def test_the_launcher_starts_every_process_on_its_host_and_runs_the_plan_on_the_arm(
-        hosts: Namespaces, tmp_path: Path) -> None:
+        hosts: Namespaces, tmp_path: Path, profile: str) -> None:
     # a stand-in for ssh: "ssh [OPTION]... HOST COMMAND" runs COMMAND in HOST's namespace
     by_addr = "\n".join(f"    {addr}) ns={hosts.ns[h]} ;;" for h, addr in HOSTS.items())
     fake_ssh = tmp_path / "ssh"
@@ -58,8 +61,14 @@ exec ip netns exec "$ns" bash -c "$*"
     fake_ssh.chmod(0o755)
     env = {**os.environ, "MA2K_SSH": str(fake_ssh), "MA2K_DIR": str(REPO),
            "MA2K_BIN": str(Path(sys.executable).parent / "ma2k")}
+    secure: list[str] = []
+    if profile == "secure":  # credentials for the router's address, at one path for every host
+        made = subprocess.run([env["MA2K_BIN"], "certs", "--out", str(tmp_path / "creds"), "--host", HOSTS["r"]],
+                              capture_output=True, text=True)
+        assert made.returncode == 0, made.stderr
+        secure = ["--secure", str(tmp_path / "creds")]
     launcher = subprocess.Popen(
-        ["ip", "netns", "exec", hosts.ns["p"], "bash", str(REPO / "deploy" / "launch.sh"),
+        ["ip", "netns", "exec", hosts.ns["p"], "bash", str(REPO / "deploy" / "launch.sh"), *secure,
          "--robot", HOSTS["d"], HOSTS["r"], HOSTS["x"], HOSTS["y"],
          "--scenario", "one-wall", "--json", "--no-speedup", "--execute"],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
