@@ -59,3 +59,14 @@ def samples_v2() -> dict[str, object]:
     out["robot-status"] = replace(out["robot-status"], dropped=3)
     out["announce"] = replace(out["announce"], key=bytes(range(64, 96)))
     return out
+
+
+def samples_v3() -> dict[str, object]:
+    """The samples with the fields version 3 added set (tests/data/proto_v3_golden.json)."""
+    from dataclasses import replace
+    out = samples_v2()
+    out["request"] = replace(out["request"], collision="whole-arm", padding_mm=32.5,
+                             meeting="best", meeting_rounds=33, lag=2)
+    out["batch"] = replace(out["batch"], met=2)
+    out["half"] = replace(out["half"], search_s=0.125, send_s=0.0625, wait_s=0.03125)
+    return out

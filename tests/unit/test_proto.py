@@ -12,21 +12,52 @@ import pytest
 
 from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
-from proto_samples import samples, samples_v2
+from proto_samples import samples, samples_v2, samples_v3
 
 DATA = Path(__file__).parents[1] / "data"
 GOLDEN_V1 = json.loads((DATA / "proto_v1_golden.json").read_text())
-GOLDEN = json.loads((DATA / "proto_v2_golden.json").read_text())
+GOLDEN_V2 = json.loads((DATA / "proto_v2_golden.json").read_text())
+GOLDEN = json.loads((DATA / "proto_v3_golden.json").read_text())
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
-def test_encoding_matches_the_golden_bytes_of_version_2(kind: str) -> None:
-    assert encode(samples_v2()[kind]).hex() == GOLDEN[kind]
+def test_encoding_matches_the_golden_bytes_of_version_3(kind: str) -> None:
+    assert encode(samples_v3()[kind]).hex() == GOLDEN[kind]
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
 def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
-    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v2()[kind]
+    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v3()[kind]
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN_V2))
+def test_version_2_bytes_still_decode_with_the_new_fields_at_their_defaults(kind: str) -> None:
+    got = decode(bytes.fromhex(GOLDEN_V2[kind]))
+    assert got == samples_v2()[kind]
+    if isinstance(got, PlanRequest):  # a version 2 request: the original model, the first meeting, lag 1
+        assert (got.collision, got.padding_mm) == ("wrist-centre", 20.0)
+        assert (got.meeting, got.lag) == ("first", 1)
+
+
+@pytest.mark.parametrize("field, value", [("collision", "whole-arm"), ("padding_mm", 30.0), ("lag", 2),
+                                          ("meeting", "best"), ("meeting_rounds", 33)])
+def test_a_version_2_request_may_not_carry_a_field_of_version_3(field: str, value: object) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN_V2["request"]), raw=False)
+    body[field] = value
+    with pytest.raises(ProtocolError, match="unexpected"):
+        decode(msgpack.packb(body, use_bin_type=True))
+
+
+@pytest.mark.parametrize("field, value", [("collision", "capsules"), ("collision", None),
+                                          ("padding_mm", -1.0), ("padding_mm", math.inf), ("padding_mm", "20"),
+                                          ("meeting", "last"), ("lag", 0), ("lag", 65), ("meeting_rounds", -1),
+                                          ("meeting_rounds", 1001)])
+def test_a_request_with_a_bad_model_meeting_or_lag_is_refused_naming_the_field(field, value) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN["request"]), raw=False)
+    body[field] = value
+    with pytest.raises(ProtocolError) as err:
+        decode(msgpack.packb(body, use_bin_type=True))
+    assert err.value.field == field
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN_V1))
@@ -41,7 +72,7 @@ def test_a_version_1_message_may_not_carry_a_field_of_version_2() -> None:
         decode(msgpack.packb(body, use_bin_type=True))
 
 
-@pytest.mark.parametrize("version", [1.0, 2.0, True, "2", 3, 0, None])
+@pytest.mark.parametrize("version", [1.0, 2.0, 3.0, True, "2", 4, 0, None])
 def test_versions_must_be_integers_it_knows(version) -> None:
     body = msgpack.unpackb(bytes.fromhex(GOLDEN["announce"]), raw=False)
     body["v"] = version
@@ -79,7 +110,8 @@ def _bad(body: dict) -> bytes:
 
 
 @pytest.mark.parametrize("mutate, field", [
-    (lambda b: b.update(v=3), "v"),
+    (lambda b: b.update(v=4), "v"),
+    (lambda b: b.update(met=-2), "met"),
     (lambda b: b.update(v=2.0), "v"),
     (lambda b: b.update(v=True), "v"),
     (lambda b: b.pop("v"), "v"),

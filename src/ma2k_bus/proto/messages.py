@@ -1,6 +1,6 @@
 """Every message on the bus: frozen dataclasses, pure encode/decode over msgpack.
 
-Wire form (version 2): a msgpack map ``{"v": 2, "k": KIND, ...fields}`` packed with
+Wire form (version 3): a msgpack map ``{"v": 3, "k": KIND, ...fields}`` packed with
 ``use_bin_type=True``; arrays travel as raw little-endian bytes with their shape implied
 by the field (coordinates are int32 triples, costs float64). Decoding is strict: a payload
 larger than :data:`MAX_PAYLOAD`, not a map, with a version that is not one of
@@ -14,8 +14,14 @@ Version 2 added the public keys that authenticate a session's messages
 (:mod:`ma2k_bus.proto.auth`: ``PlanRequest.parent_key``/``peer_key``, ``Announce.key``),
 the per-side search counters of a half path, the robot's ``stop`` and ``jog`` commands
 (``RobotCommand.increments``) and the robot's dropped-message count
-(``RobotStatus.dropped``). Version 1 messages (recordings) still decode: the fields
-version 2 added take their defaults. Encoding always writes version 2.
+(``RobotStatus.dropped``). Version 3 added the collision model a plan request asks for
+(``PlanRequest.collision``, ``"wrist-centre"`` or ``"whole-arm"``, and ``padding_mm``), how
+the search ends and its lockstep lag (``PlanRequest.meeting``/``meeting_rounds``/``lag``),
+the round of the sender's first meeting in a node batch (``NodeBatch.met``) and where a
+side's time went in its half path (``HalfPath.search_s``/``send_s``/``wait_s``). Version 1
+and 2 messages (recordings) still decode: the fields a later version added take their
+defaults (a version 2 request was for the wrist-centre model, the first-meeting
+termination and lag 1, as version 2 searchers ran). Encoding always writes version 3.
 """
 
 from __future__ import annotations
@@ -31,8 +37,9 @@ from numpy.typing import NDArray
 
 from ma2k_bus.errors import Ma2kError
 
-VERSION: Final = 2
-VERSIONS: Final = (1, 2)                      # what decode accepts
+VERSION: Final = 3
+VERSIONS: Final = (1, 2, 3)                   # what decode accepts
+COLLISIONS: Final = ("wrist-centre", "whole-arm")
 MAX_PAYLOAD: Final = 16 * 1024 * 1024       # bytes
 MAX_NODES: Final = 1_000_000                  # nodes in one batch or half path
 MAX_TEXT: Final = 4096                        # characters of a free-text field
@@ -42,6 +49,8 @@ KEY_BYTES: Final = 32                         # an X25519 public key
 UNITS_MAX: Final = 65535
 ROLES: Final = ("X", "Y")
 MODES: Final = ("lockstep", "free")
+MEETINGS: Final = ("first", "best")
+MAX_LAG: Final = 64
 BATCH_STATUSES: Final = ("", "solved", "stopped", "no_path", "node_limit", "time_limit", "aborted")
 
 
@@ -208,6 +217,11 @@ class PlanRequest:
     arm: str                          # the arm model, as TOML text ("" = the shipped model)
     parent_key: bytes = b""           # the parent's public key for this session (v2)
     peer_key: bytes = b""             # the peer searcher's public key, from its status (v2)
+    collision: str = "wrist-centre"   # the collision model (v3)
+    padding_mm: float = 20.0          # the whole-arm model's padding (v3)
+    meeting: str = "first"            # "first" or "best" (v3; before: "first")
+    meeting_rounds: int = 0           # "best": rounds after the first meeting, percent (v3)
+    lag: int = 1                      # lockstep: round r takes in the peer's batch r - lag (v3)
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -231,6 +245,11 @@ class PlanRequest:
             raise ProtocolError("arm model text is larger than 64 KiB", field="arm")
         _check_key("parent_key", self.parent_key)
         _check_key("peer_key", self.peer_key)
+        _check_choice("collision", self.collision, COLLISIONS)
+        _check_float("padding_mm", self.padding_mm, 0.0, 500.0)
+        _check_choice("meeting", self.meeting, MEETINGS)
+        _check_int("meeting_rounds", self.meeting_rounds, 0, 1000)
+        _check_int("lag", self.lag, 1, MAX_LAG)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -253,6 +272,7 @@ class NodeBatch:
     frontier_lo: tuple[int, int, int]
     frontier_hi: tuple[int, int, int]
     status: str = ""
+    met: int = -1
 
     @property
     def final(self) -> bool:
@@ -268,6 +288,7 @@ class NodeBatch:
         _check_point("frontier_lo", self.frontier_lo)
         _check_point("frontier_hi", self.frontier_hi)
         _check_choice("status", self.status, BATCH_STATUSES)
+        _check_int("met", self.met, -1, 2**31 - 1)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, NodeBatch) and _same(self, other)
@@ -319,6 +340,9 @@ class HalfPath:
     repeats: int = 0
     redirects: int = 0
     revised_descendants: int = 0
+    search_s: float = 0.0             # where the side's time went (v3): its own search,
+    send_s: float = 0.0               # encoding, tagging and publishing its batches,
+    wait_s: float = 0.0               # waiting for the peer's batches
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -335,6 +359,8 @@ class HalfPath:
                      "nodes_stored", "repeats", "redirects", "revised_descendants"):
             _check_int(name, getattr(self, name), 0, 2**62)
         _check_float("wall_time_s", self.wall_time_s, 0.0)
+        for name in ("search_s", "send_s", "wait_s"):
+            _check_float(name, getattr(self, name), 0.0)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, HalfPath) and _same(self, other)
@@ -501,8 +527,15 @@ _ADDED_IN_2: dict[type, frozenset[str]] = {
     PlanRequest: frozenset({"parent_key", "peer_key"}), Announce: frozenset({"key"}),
     HalfPath: frozenset({"nodes_stored", "repeats", "redirects", "revised_descendants"}),
     RobotCommand: frozenset({"increments"}), RobotStatus: frozenset({"dropped"})}
-_FIELDS_OF = {1: {cls: names - _ADDED_IN_2.get(cls, frozenset()) for cls, names in _FIELDS.items()},
-              2: _FIELDS}
+#: the fields version 3 added
+_ADDED_IN_3: dict[type, frozenset[str]] = {
+    PlanRequest: frozenset({"collision", "padding_mm", "meeting", "meeting_rounds", "lag"}),
+    NodeBatch: frozenset({"met"}), HalfPath: frozenset({"search_s", "send_s", "wait_s"})}
+_FIELDS_OF = {
+    1: {cls: names - _ADDED_IN_2.get(cls, frozenset()) - _ADDED_IN_3.get(cls, frozenset())
+        for cls, names in _FIELDS.items()},
+    2: {cls: names - _ADDED_IN_3.get(cls, frozenset()) for cls, names in _FIELDS.items()},
+    3: _FIELDS}
 
 
 def _same(a: Any, b: Any) -> bool:
