@@ -17,7 +17,7 @@ a bad one is refused naming who sent it.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -26,12 +26,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.arm.model import ArmModel, load_arm
-from ma2k_bus.errors import KinematicsError
+from ma2k_bus.errors import ConfigError, KinematicsError, ScenarioError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps
 from ma2k_bus.search import SearchConfig, SearchResult, SearchStats, Status, deadline, search
 from ma2k_bus.search.shortcut import path_cost, shortcut
-from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
-from ma2k_bus.world.scenario import Scenario
+from ma2k_bus.world.collision import CertifiedMotionValidator, WholeArmModel, WristCentreModel
+from ma2k_bus.world.geometry import World
+from ma2k_bus.world.scenario import COLLISION_MODELS, Scenario
+
+#: A collision model the planner searches with.
+StateModel = WristCentreModel | WholeArmModel
 
 #: The original thesis's heuristics for the sequential search.
 HEURISTICS: dict[str, tuple[float, float]] = {"A": (1.0, 1.0), "B": (1.0, 1.668), "C": (1.0, 100.0)}
@@ -42,6 +46,8 @@ class PlanOptions:
     """What a plan may override of the scenario, plus limits. None keeps the scenario's value.
 
     timeout_s: wall-clock limit on the search (None: no limit).
+    collision: "wrist-centre" or "whole-arm" over the scenario's model; padding_mm over its
+        padding (the whole-arm model's margin, mm).
     current: the arm's current configuration (6 references) used to choose among the start
         pose's IK solutions; None means the arm model's park pose.
     shortcut: straighten the search's path before making micro-steps
@@ -57,6 +63,8 @@ class PlanOptions:
     timeout_s: float | None = None
     current: tuple[int, ...] | None = None
     shortcut: bool = True
+    collision: str | None = None
+    padding_mm: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,10 +99,13 @@ class PlanResult:
             "k2": self.config.k2,
             "triad": self.config.triad,
             "repeat_tolerance": self.config.tolerance,
+            "collision": self.extra.get("collision"),
+            "padding_mm": self.extra.get("padding_mm"),
             "start": None if self.start_units is None else self.start_units.tolist(),
             "goal": None if self.goal_units is None else self.goal_units.tolist(),
             "micro_steps": self.micro_steps.tolist(),
-            "stats": {**self.stats.to_dict(), "micro_steps": len(self.micro_steps), **self.extra},
+            "stats": {**self.stats.to_dict(), "micro_steps": len(self.micro_steps),
+                      **{k: v for k, v in self.extra.items() if k not in ("collision", "padding_mm")}},
         }
 
 
@@ -118,7 +129,7 @@ class Task:
     config: SearchConfig
     start_units: NDArray[np.int64]
     goal_units: NDArray[np.int64]
-    states: WristCentreModel
+    states: StateModel
     motions: CertifiedMotionValidator
     t0: float
     shortcut: bool = True
@@ -132,7 +143,8 @@ def _failed(scenario: Scenario, config: SearchConfig, t0: float, status: Status,
             start: Any = None, goal: Any = None, stats: SearchStats | None = None) -> PlanResult:
     return PlanResult(status=status, reason=reason, scenario=scenario.name, config=config,
                       start_units=start, goal_units=goal, path=np.zeros((0, 3), dtype=np.int64),
-                      micro_steps=np.zeros((0, 6), dtype=np.int64), stats=stats or _empty_stats(t0))
+                      micro_steps=np.zeros((0, 6), dtype=np.int64), stats=stats or _empty_stats(t0),
+                      extra=model_summary(scenario))
 
 
 def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> SearchConfig:
@@ -145,27 +157,92 @@ def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> Se
         max_nodes=options.max_nodes, units_max=arm.units_max)
 
 
-def collision_model(scenario: Scenario, arm: ArmModel) -> tuple[WristCentreModel, CertifiedMotionValidator]:
-    """The scenario's collision model for ``arm``: its states and its exact motion check."""
-    states = WristCentreModel(arm, scenario.world)
+def with_model(scenario: Scenario, options: PlanOptions | None) -> Scenario:
+    """The scenario with the options' collision model and padding over its own."""
+    if options is None or (options.collision is None and options.padding_mm is None):
+        return scenario
+    if options.collision is not None and options.collision not in COLLISION_MODELS:
+        raise ConfigError(f"collision must be one of {', '.join(COLLISION_MODELS)}, not {options.collision!r}")
+    try:
+        return replace(scenario,
+                       collision=options.collision if options.collision is not None else scenario.collision,
+                       padding_mm=float(options.padding_mm) if options.padding_mm is not None else scenario.padding_mm)
+    except ScenarioError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def collision_model(scenario: Scenario, arm: ArmModel) -> tuple[StateModel, CertifiedMotionValidator]:
+    """The scenario's collision model for ``arm`` (its ``collision`` and ``padding_mm``):
+    its states and its exact motion check."""
+    states: StateModel
+    if scenario.collision == "whole-arm":
+        states = WholeArmModel(arm, scenario.world, padding_mm=scenario.padding_mm)
+    else:
+        states = WristCentreModel(arm, scenario.world)
     return states, CertifiedMotionValidator(states)
+
+
+def model_summary(scenario: Scenario) -> dict[str, Any]:
+    """The model a plan was checked with, for its JSON."""
+    return {"collision": scenario.collision,
+            "padding_mm": scenario.padding_mm if scenario.collision == "whole-arm" else None}
+
+
+def offender(states: StateModel, world: World, q: ArrayLike) -> str | None:
+    """What collides at configuration ``q`` (3 or 6 references), in words, or None: under
+    the whole-arm model, with six joints, the exact arm first and then the search's hand
+    ball; with three, the search's model."""
+    q = np.asarray(q, dtype=np.float64).reshape(-1)
+    if isinstance(states, WholeArmModel):
+        if len(q) >= 6:
+            return states.offender6(q[:6]) or states.offender6(q[:6], ball=True)
+        q6 = np.concatenate([q[:3], np.full(3, 500.0)])
+        return states.offender6(q6, ball=True)
+    where = world.offender(states.wrist_centres(q[None, :3])[0])
+    return None if where is None else f"inside '{where}'"
+
+
+def motions_free(task_states: StateModel, motions: CertifiedMotionValidator, a: NDArray[np.float64],
+                 b: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether the motions a[i] → b[i] between arm configurations (N, 6) are free, certified:
+    with all six joints (the exact hand) under the whole-arm model, with the first three
+    (the wrist centre) under the original one."""
+    if isinstance(task_states, WholeArmModel):
+        return task_states.motions6_free(a, b)
+    return motions.free(a[:, :3], b[:, :3])
+
+
+def motion_check(scenario: Scenario, arm: ArmModel) -> Any:
+    """The scenario's model as a check of six-joint motions, ``(a, b) -> free`` over (N, 6)
+    rows, certified: what the robot daemon's optional obstacle re-check calls."""
+    states, motions = collision_model(scenario, arm)
+    return lambda a, b: motions_free(states, motions, np.asarray(a, dtype=np.float64).reshape(-1, 6),
+                                     np.asarray(b, dtype=np.float64).reshape(-1, 6))
+
+
+def _what_blocks(a: NDArray[np.float64], b: NDArray[np.float64],
+                 offender_at: Callable[[NDArray[np.float64]], str | None]) -> str | None:
+    """What the straight motion a → b (6 references each) runs into, looked for in quarter
+    units with ``offender_at`` (a configuration → what collides there, or None)."""
+    n = max(2, int(np.ceil(np.abs(b - a).max())) * 4 + 1)
+    for t in np.linspace(0.0, 1.0, n):
+        where = offender_at(a + (b - a) * t)
+        if where is not None:
+            return where
+    return None
 
 
 def approach_problem(scenario: Scenario, arm: ArmModel, here: ArrayLike, start: ArrayLike) -> str | None:
     """Why the arm at ``here`` (6 references) cannot go straight, in joint space, to a
     plan's ``start`` as ``ma2k plan --execute`` sends it there first, or None: that motion
-    is certified with the scenario's own model, as the plan's own motions are."""
+    is certified with the plan's own model (the scenario's), as the plan's own motions are."""
     states, motions = collision_model(scenario, arm)
-    a = np.asarray(here, dtype=np.float64)[:3]
-    b = np.asarray(start, dtype=np.float64)[:3]
-    if motions.free(a[None, :], b[None, :])[0]:
+    a = np.asarray(here, dtype=np.float64).reshape(6)
+    b = np.asarray(start, dtype=np.float64).reshape(6)
+    if motions_free(states, motions, a[None, :], b[None, :])[0]:
         return None
-    n = max(2, int(np.ceil(np.abs(b - a).max())) + 1)  # name what is in the way, unit by unit
-    points = a + (b - a) * np.linspace(0.0, 1.0, n)[:, None]
-    blocked = np.nonzero(~states.free(points))[0]
-    where = scenario.world.offender(states.wrist_centres(points[blocked[0]:blocked[0] + 1])[0]) \
-        if len(blocked) else None
-    inside = f" through '{where}'" if where else " (it grazes an obstacle)"
+    where = _what_blocks(a, b, lambda c: offender(states, scenario.world, c))
+    inside = f" ({where})" if where else " (it grazes an obstacle)"
     return (f"the arm at {np.asarray(here).astype(int).tolist()} cannot go straight to the plan's start "
             f"{np.asarray(start).astype(int).tolist()}: that motion would pass{inside}; bring the arm to "
             f"the start another way first (e.g. `jog` or `move` to a free pose beside it)")
@@ -178,6 +255,7 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
     t0 = time.perf_counter()
     arm = arm or load_arm()
     options = options or PlanOptions()
+    scenario = with_model(scenario, options)
     config = search_config(scenario, arm, options)
     current = np.array(options.current if options.current is not None else arm.park_units)
     try:
@@ -196,6 +274,15 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
             arm.check_units(u)
         except KinematicsError as exc:
             return _failed(scenario, config, t0, status, f"{label} pose: {exc}", start_u, goal_u)
+        if isinstance(states, WholeArmModel):
+            where = offender(states, scenario.world, u)
+            if where is not None:
+                ball = "ball" in where
+                why = (f" (the search holds the hand as a {states.hand_ball:g} mm ball about the wrist centre, "
+                       "docs/SCENARIOS.md)") if ball else ""
+                return _failed(scenario, config, t0, status,
+                               f"{label} pose under the whole-arm model: {where}{why}", start_u, goal_u)
+            continue
         where = scenario.world.offender(states.wrist_centres(u[None, :3].astype(np.float64))[0])
         if where is not None:
             return _failed(scenario, config, t0, status,
@@ -240,8 +327,8 @@ def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None
     free = task.motions.free(np.array(a, dtype=np.float64), np.array(b, dtype=np.float64))
     if not free.all():
         k = int(np.argmin(free))
-        where = task.scenario.world.offender(task.states.wrist_centres(np.array([b[k]], np.float64))[0])
-        inside = f" (inside '{where}')" if where is not None else ""
+        where = offender(task.states, task.scenario.world, np.array(b[k], np.float64))
+        inside = f" ({where})" if where is not None else ""
         return f"the motion {a[k]} -> {b[k]} collides{inside}"
     return None
 
@@ -266,6 +353,7 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1,
                      route_vertices=len(route))
     extra["shortcut"] = task.shortcut
+    extra.update(model_summary(task.scenario))
     # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
     # plan may fail where "hold" (the arm waits at the route's vertices while the wrist
     # goes on) does not; whichever is returned is checked whole, here, exactly.
@@ -289,12 +377,14 @@ def micro_steps_problem(task: Task, steps: NDArray[np.int64]) -> str | None:
     problem = check_micro_steps(steps, start=task.start_units, goal=task.goal_units, step=task.config.step,
                                 units_max=task.arm.units_max)
     if problem is None and len(steps) > 1:
-        arm_steps = steps[:, :3].astype(np.float64)
-        free = task.motions.free(arm_steps[:-1], arm_steps[1:])
+        q = steps.astype(np.float64)
+        free = motions_free(task.states, task.motions, q[:-1], q[1:])
         if not free.all():
             k = int(np.argmin(free)) + 1
-            where = task.scenario.world.offender(task.states.wrist_centres(arm_steps[k:k + 1])[0])
-            problem = f"micro-step {k} collides" + (f" (inside '{where}')" if where is not None else "")
+            states, world = task.states, task.scenario.world
+            exact = states.offender6 if isinstance(states, WholeArmModel) else None  # the exact arm only
+            where = _what_blocks(q[k - 1], q[k], exact or (lambda c: offender(states, world, c)))
+            problem = f"micro-step {k} collides" + (f" ({where})" if where is not None else "")
     return problem
 
 
@@ -358,23 +448,30 @@ BI_HEURISTICS: dict[str, tuple[float, float]] = {"A": (1.0, 12.92), "B": (1.0, 1
 
 def plan_bidirectional(scenario: Scenario, *, arm: ArmModel | None = None,
                        options: PlanOptions | None = None, k3: float = 1.0, k4: float = 100.0,
-                       k5: int = 4) -> PlanResult:
+                       k5: int = 4, meeting: str | None = None, meeting_rounds: int | None = None,
+                       lag: int | None = None) -> PlanResult:
     """Plan with the two searchers in this process, on the lockstep schedule (the reference
-    the distributed run must reproduce). ``stats.extra`` has nodes_x, nodes_y, rounds,
-    batches and batch_nodes."""
+    the distributed run must reproduce). ``meeting``, ``meeting_rounds`` and ``lag`` are
+    :class:`~ma2k_bus.search.bidirectional.BiConfig`'s (None: its defaults). ``stats.extra``
+    has nodes_x, nodes_y, rounds, batches and batch_nodes."""
     task = prepare(scenario, arm=arm, options=options)
     if isinstance(task, PlanResult):
         return task
-    return bidirectional(task, k3=k3, k4=k4, k5=k5, timeout_s=(options or PlanOptions()).timeout_s)
+    return bidirectional(task, k3=k3, k4=k4, k5=k5, timeout_s=(options or PlanOptions()).timeout_s,
+                         meeting=meeting, meeting_rounds=meeting_rounds, lag=lag)
 
 
-def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float | None) -> PlanResult:
+def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float | None,
+                  meeting: str | None = None, meeting_rounds: int | None = None,
+                  lag: int | None = None) -> PlanResult:
     """:func:`plan_bidirectional` of a prepared task (also the parent's fallback when no
     searchers are left on the bus)."""
-    from ma2k_bus.search.bidirectional import BiConfig, run_lockstep
+    from ma2k_bus.search.bidirectional import DEFAULT_LAG, MEETING_ROUNDS, BiConfig, run_lockstep
     t0 = time.perf_counter()
-    r = run_lockstep(task.start_units[:3], task.goal_units[:3],
-                     config=BiConfig(search=task.config, k3=k3, k4=k4, k5=k5), model=task.states,
+    cfg = BiConfig(search=task.config, k3=k3, k4=k4, k5=k5, meeting=meeting or "best",
+                   meeting_rounds=MEETING_ROUNDS if meeting_rounds is None else meeting_rounds,
+                   lag=DEFAULT_LAG if lag is None else lag)
+    r = run_lockstep(task.start_units[:3], task.goal_units[:3], config=cfg, model=task.states,
                      should_stop=deadline(timeout_s))
     assert r.stats_x is not None and r.stats_y is not None
     x, y = side_counts(r.stats_x), side_counts(r.stats_y)
@@ -382,7 +479,8 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
                                 wall_time_s=time.perf_counter() - t0)
     extra = {**bidirectional_extra(x=x, y=y, half_x=len(r.half_x), half_y=len(r.half_y)),
              "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
-             "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None}
+             "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None,
+             "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag}
     if r.status is not Status.SOLVED:
         return task.failed(r.status, r.reason, stats)
     return finish(task, r.path, stats, extra)

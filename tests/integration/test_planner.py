@@ -361,3 +361,17 @@ def test_route_problem_says_what_is_wrong(one_wall, arm, one_wall_plan, mutate, 
     from ma2k_bus.planner import prepare, route_problem
     task = prepare(one_wall, arm=arm)
     assert says in route_problem(task, mutate(one_wall_plan.path))
+
+
+@pytest.mark.parametrize("name", ["one-wall", "two-obstacles", "three-obstacles"])
+def test_the_default_bidirectional_path_is_within_ten_percent_of_the_sequential_one(name: str) -> None:
+    # the same K1, K2 (the sequential plan's heuristic C); the default meeting "best"
+    from ma2k_bus.planner import plan_bidirectional
+    sc = load_scenario(name)
+    seq = plan(sc, options=PlanOptions(k1=1.0, k2=100.0))
+    bi = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0))
+    first = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0), meeting="first")
+    assert seq.solved and bi.solved and first.solved
+    assert bi.stats.cost <= 1.10 * seq.stats.cost, (bi.stats.cost, seq.stats.cost)
+    assert len(bi.micro_steps) <= 1.10 * len(seq.micro_steps)
+    assert bi.stats.cost <= first.stats.cost  # never dearer than the first meeting it started from

@@ -37,7 +37,8 @@ def compute(name: str, mode: str, label: str) -> dict[str, Any]:
                   "revised_descendants": s.revised_descendants}
     else:
         k3, k4 = BI_HEURISTICS[label]
-        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0), k3=k3, k4=k4, k5=4)
+        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0), k3=k3, k4=k4, k5=4,
+                               meeting="first", lag=1)  # the original thesis's termination and schedule
         e = r.extra
         counts = {"nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
                   "nodes_expanded": r.stats.nodes_expanded, "rounds": e.get("rounds"),
@@ -60,7 +61,9 @@ def goldens() -> dict[str, Any]:
 def test_plan_reproduces_its_golden(goldens: dict[str, Any], name: str, mode: str, label: str) -> None:
     want = goldens[_key(name, mode, label)]
     got = compute(name, mode, label)
-    assert want["status"] == "solved"  # the goldens are solved plans, so every field is fixed
+    if want["status"] != "solved":  # a limit reached (shelf-bays with A): the counters are its golden
+        assert want["status"] == "node_limit" and got == want
+        return
     diffs = {k: (want[k], got.get(k)) for k in want if k not in ("path", "micro_steps") and want[k] != got.get(k)}
     assert not diffs, diffs
     assert got["path"] == want["path"]

@@ -478,8 +478,10 @@ def test_shipped_scenario_is_a_valid_task(arm: ArmModel, name: str) -> None:
     assert states.free(ends).tolist() == [True, True]
 
 
-def test_shipped_names_are_the_three_of_the_seed() -> None:
-    assert SHIPPED == ("one-wall", "two-obstacles", "three-obstacles")
+def test_shipped_names_are_the_three_of_the_seed_then_the_whole_arm_tasks() -> None:
+    assert SHIPPED == ("one-wall", "two-obstacles", "three-obstacles",
+                       "bin-over-wall", "shelf-bays", "pillar-tables")
+    assert [load_scenario(n).collision for n in SHIPPED] == ["wrist-centre"] * 3 + ["whole-arm"] * 3
 
 
 def test_scenario_by_path_equals_by_name(write_toml: WriteToml, one_wall: Scenario) -> None:

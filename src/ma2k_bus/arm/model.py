@@ -57,6 +57,25 @@ class Joint:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Links:
+    """The arm's bodies as capsules for the whole-arm collision model (docs/ARM.md): the
+    radius of the upper arm (shoulder → elbow), the forearm (elbow → wrist centre) and the
+    hand with its gripper (wrist centre → frame-4 origin → tool point), and ``tool`` the
+    length from frame 6's origin to the tool point along the approach axis. Millimetres."""
+
+    upper_arm_radius: float = 30.0
+    forearm_radius: float = 25.0
+    hand_radius: float = 20.0
+    tool: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("upper_arm_radius", "forearm_radius", "hand_radius", "tool"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0 <= v <= 500:
+                raise ArmModelError(f"[links] {name}_mm must be a number of mm in 0..500, not {v!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ArmModel:
     """A six-joint arm: waist, shoulder, elbow (major axes), pitch, yaw, roll (minor axes)."""
 
@@ -64,6 +83,8 @@ class ArmModel:
     joints: tuple[Joint, ...]
     units_max: int = 999
     park_units: tuple[int, ...] = (500, 500, 167, 500, 500, 500)
+    #: the links' capsules (the whole-arm collision model)
+    links: Links = field(default_factory=Links)
     #: the TOML text a user's model was read from ("" for the shipped model): what a plan
     #: request carries, so that searchers on other hosts plan with the same arm
     source_text: str = field(default="", compare=False, repr=False)
@@ -158,7 +179,30 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> ArmModel:
     if not isinstance(park, list):
         raise ArmModelError(f"{source}: park.units must be a list of 6 integers")
     return ArmModel(name=str(data.get("name", source)), joints=tuple(joints),
-                    units_max=data.get("units_max", 999), park_units=tuple(park))
+                    units_max=data.get("units_max", 999), park_units=tuple(park),
+                    links=_links(data.get("links", {}), source))
+
+
+_LINK_KEYS = {"upper_arm_radius_mm": "upper_arm_radius", "forearm_radius_mm": "forearm_radius",
+              "hand_radius_mm": "hand_radius", "tool_mm": "tool"}
+
+
+def _links(table: Any, source: str) -> Links:
+    """The [links] table (every key optional, the shipped values by default)."""
+    if not isinstance(table, dict):
+        raise ArmModelError(f"{source}: [links] must be a table")
+    unknown = set(table) - set(_LINK_KEYS)
+    if unknown:
+        raise ArmModelError(f"{source}: [links] has unknown keys {sorted(unknown)} "
+                            f"(it has {', '.join(sorted(_LINK_KEYS))})")
+    values = {}
+    for key, name in _LINK_KEYS.items():
+        if key in table:
+            v = table[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ArmModelError(f"{source}: [links] {key} must be a number, not {v!r}")
+            values[name] = float(v)
+    return Links(**values)
 
 
 def load_arm(path: str | Path | None = None) -> ArmModel:

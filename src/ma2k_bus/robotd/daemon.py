@@ -402,7 +402,7 @@ class RobotDaemon:
                 if any(not lo <= v <= hi for v, lo, hi in zip(t, self.limits.lo, self.limits.hi)):
                     return f"sequence step {k}: {list(t)} is outside the joint limits"
             if self.motion_free is not None:
-                pts = np.array([t[:3] for t in targets], dtype=np.float64)
+                pts = np.array([t[:6] for t in targets], dtype=np.float64)
                 if not self.motion_free(pts, pts).all():
                     return f"sequence step {k} goes into a known obstacle"
         self._start(_Job(rows=[], interval=NOMINAL_INTERVAL_S, commander=cmd.commander, session=cmd.session,

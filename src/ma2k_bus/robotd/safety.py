@@ -12,7 +12,9 @@ sequence's step), the reason to refuse it or None:
 - the first reference close to where the arm is (start-state tolerance), and the motion
   from there to it counted as the motion's first;
 - the whole motion no longer than :attr:`Limits.max_command_s`;
-- optionally, every motion between consecutive references free of the known obstacles.
+- optionally, every motion between consecutive references free of the known obstacles
+  (``motion_free`` takes the six-joint rows; the plan's collision model decides which
+  joints matter: :func:`ma2k_bus.planner.motion_check`).
 
 Increments are whole units, so a limit of x units per interval admits ceil(x).
 :func:`watchdog_s` is the execution deadline (expected duration × 1.1 + 0.5 s, as
@@ -106,9 +108,9 @@ def check_continuous_path(steps: ArrayLike, *, current: ArrayLike, interval_s: f
                 k, j = map(int, np.argwhere(over)[0])
                 return (f"micro-step {k + 1}: {JOINT_NAMES[j]} moves {int(inc[k, j])} units in "
                         f"{interval_s * 1000:.0f} ms, above {what} ({int(allowed[j])} units)")
-    if motion_free is not None:  # from where the arm is, through every micro-step
-        arm3 = np.vstack([here[None, :3], s[:, :3]]).astype(np.float64)
-        free = motion_free(arm3[:-1], arm3[1:])
+    if motion_free is not None:  # from where the arm is, through every micro-step, all six joints
+        rows = np.vstack([here[None, :6], s]).astype(np.float64)
+        free = motion_free(rows[:-1], rows[1:])
         if not free.all():
             return f"micro-step {int(np.argmin(free))} collides with a known obstacle"
     return None

@@ -129,12 +129,321 @@ def _cspace_clearance(boxes, q0, q1, q2):
     return best - HAIR
 
 
+# --- the whole arm ------------------------------------------------------------------------
+#
+# Links are capsules: a segment and a radius. A box is grown by the radius and the padding:
+# a link collides with it when the segment comes nearer than radius + padding; the floor,
+# when the segment's lower end does. docs/SCENARIOS.md "The whole-arm model".
+
+@njit(cache=True)
+def _point_box_sq(boxes, b, x, y, z):
+    """Squared distance from a point to box b (closed; bounds may be infinite)."""
+    sq = 0.0
+    for k, c in ((0, x), (1, y), (2, z)):
+        lo, hi = boxes[b, k], boxes[b, 3 + k]
+        if c < lo:
+            sq += (lo - c) * (lo - c)
+        elif c > hi:
+            sq += (c - hi) * (c - hi)
+    return sq
+
+
+@njit(cache=True)
+def _seg_slope(boxes, b, ax, ay, az, dx, dy, dz, t):
+    """Half the derivative in t of the squared distance from a + t·d to box b."""
+    s = 0.0
+    for k, c, dk in ((0, ax + t * dx, dx), (1, ay + t * dy, dy), (2, az + t * dz, dz)):
+        lo, hi = boxes[b, k], boxes[b, 3 + k]
+        if c < lo:
+            s += dk * (c - lo)
+        elif c > hi:
+            s += dk * (c - hi)
+    return s
+
+
+@njit(cache=True)
+def seg_box_sq(boxes, b, ax, ay, az, bx, by, bz):
+    """Squared distance from the segment a → b to box b, exactly: the squared distance of
+    a + t·(b − a) is convex and quadratic between the t where a coordinate crosses a face
+    plane, so its slope is monotone and linear between those breakpoints; the least is
+    where the slope crosses zero."""
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    t_lo, t_hi = 0.0, 1.0
+    s_lo = _seg_slope(boxes, b, ax, ay, az, dx, dy, dz, 0.0)
+    if s_lo >= 0.0:
+        return _point_box_sq(boxes, b, ax, ay, az)
+    s_hi = _seg_slope(boxes, b, ax, ay, az, dx, dy, dz, 1.0)
+    if s_hi <= 0.0:
+        return _point_box_sq(boxes, b, bx, by, bz)
+    for k, c, dk in ((0, ax, dx), (1, ay, dy), (2, az, dz)):
+        if dk == 0.0:
+            continue
+        for bound in (boxes[b, k], boxes[b, 3 + k]):
+            t = (bound - c) / dk
+            if t_lo < t < t_hi:
+                st = _seg_slope(boxes, b, ax, ay, az, dx, dy, dz, t)
+                if st <= 0.0:
+                    t_lo, s_lo = t, st
+                else:
+                    t_hi, s_hi = t, st
+    t = t_lo - s_lo * (t_hi - t_lo) / (s_hi - s_lo)
+    return _point_box_sq(boxes, b, ax + t * dx, ay + t * dy, az + t * dz)
+
+
+@njit(cache=True)
+def _free_radius(dist, b, grow):
+    """The local Lipschitz bound's free radius (docs/SEARCH.md): rho (b + grow rho) <= dist."""
+    return 2.0 * dist / (b + math.sqrt(b * b + 4.0 * grow * dist))
+
+
+@njit(cache=True)
+def _capsule_gap(params, boxes, ax, ay, az, bx, by, bz, radius, best):
+    """min(best, the gap in mm between the capsule a → b of ``radius`` and the padded boxes
+    and floor); -1 as soon as it is not positive (boxes) or negative (floor)."""
+    reach = radius + params[WA_PAD]
+    g = min(az, bz) - params[WP_FLOOR] - reach
+    if g < 0.0:
+        return -1.0
+    if g < best:
+        best = g
+    for b in range(boxes.shape[0]):
+        # the segment's bounding box's distance to the box bounds the segment's from below:
+        # when even that is past what could lower ``best`` the exact distance is not needed
+        lim = best + reach
+        lb = 0.0
+        for k, lo_s, hi_s in ((0, min(ax, bx), max(ax, bx)), (1, min(ay, by), max(ay, by)),
+                              (2, min(az, bz), max(az, bz))):
+            lo, hi = boxes[b, k], boxes[b, 3 + k]
+            if hi_s < lo:
+                lb += (lo - hi_s) * (lo - hi_s)
+            elif lo_s > hi:
+                lb += (lo_s - hi) * (lo_s - hi)
+        if lb >= lim * lim:
+            continue
+        sq = seg_box_sq(boxes, b, ax, ay, az, bx, by, bz)
+        if sq <= reach * reach:
+            return -1.0
+        if sq < lim * lim:
+            best = math.sqrt(sq) - reach
+    return best
+
+
+@njit(cache=True)
+def _whole_arm_clearance(params, boxes, q0, q1, q2):
+    """The search's whole-arm clearance (units): upper arm and forearm as capsules, the hand
+    as the ball about the wrist centre that holds it in any wrist pose."""
+    t1 = params[WP_LO] + q0 * params[WP_SCALE] + params[WP_OFFSET]
+    t2 = params[WP_LO + 1] + q1 * params[WP_SCALE + 1] + params[WP_OFFSET + 1]
+    t23 = t2 + (params[WP_LO + 2] + q2 * params[WP_SCALE + 2]) + params[WP_OFFSET + 2]
+    a2, a3, d1 = params[WP_A + 1], params[WP_A + 2], params[WP_D]
+    c1, s1 = math.cos(t1), math.sin(t1)
+    re = a2 * math.cos(t2)
+    ez = d1 + a2 * math.sin(t2)
+    r = re + a3 * math.cos(t23)
+    wz = ez + a3 * math.sin(t23)
+    ex, ey, wx, wy = re * c1, re * s1, r * c1, r * s1
+    du = _capsule_gap(params, boxes, 0.0, 0.0, d1, ex, ey, ez, params[WA_R_UPPER], np.inf)
+    if du < 0.0:
+        return -1.0
+    df = _capsule_gap(params, boxes, ex, ey, ez, wx, wy, wz, params[WA_R_FORE], np.inf)
+    if df < 0.0:
+        return -1.0
+    dh = _capsule_gap(params, boxes, wx, wy, wz, wx, wy, wz, params[WA_HAND_BALL], np.inf)
+    if dh < 0.0:
+        return -1.0
+    rpu1, rpu2, lever3, grow = params[WP_RPU1], params[WP_RPU2], params[WP_LEVER3], params[WP_GROW]
+    ds = math.hypot(r, wz - d1)     # the wrist centre's distance from the shoulder
+    ru = _free_radius(du, abs(re) * rpu1 + abs(a2) * rpu2, grow)
+    rf = _free_radius(df, max(abs(re), abs(r)) * rpu1 + max(abs(a2), ds) * rpu2 + lever3, grow)
+    rh = _free_radius(dh, abs(r) * rpu1 + ds * rpu2 + lever3, grow)
+    return min(ru, min(rf, rh))
+
+
+@njit(cache=True)
+def arm_chain(params, q, out):
+    """The whole-arm model's points of a six-joint configuration q (units) into ``out``
+    (7, 3), mm: frames 1, 2, 3 (shoulder, elbow, wrist centre), 4, 5, 6 and the tool point.
+    The upper arm is points 0-1, the forearm 1-2, the hand 2-3-4-5-6."""
+    m = np.eye(4)
+    for i in range(6):
+        if i < 3:
+            theta = params[WP_LO + i] + q[i] * params[WP_SCALE + i] + params[WP_OFFSET + i]
+            d, a, al = params[WP_D + i], params[WP_A + i], params[WP_ALPHA + i]
+        else:
+            j = i - 3
+            theta = params[WA_LO6 + j] + q[i] * params[WA_SCALE6 + j] + params[WA_OFFSET6 + j]
+            d, a, al = params[WA_D6 + j], params[WA_A6 + j], params[WA_ALPHA6 + j]
+        ct, st = math.cos(theta), math.sin(theta)
+        ca, sa = math.cos(al), math.sin(al)
+        # m = m · A_i, A_i = [[ct, -st ca, st sa, a ct], [st, ct ca, -ct sa, a st], [0, sa, ca, d]]
+        for row in range(3):
+            m0, m1, m2, m3 = m[row, 0], m[row, 1], m[row, 2], m[row, 3]
+            m[row, 0] = m0 * ct + m1 * st
+            m[row, 1] = -m0 * st * ca + m1 * ct * ca + m2 * sa
+            m[row, 2] = m0 * st * sa - m1 * ct * sa + m2 * ca
+            m[row, 3] = m0 * a * ct + m1 * a * st + m2 * d + m3
+        out[i, 0], out[i, 1], out[i, 2] = m[0, 3], m[1, 3], m[2, 3]
+    tool = params[WA_TOOL]
+    out[6, 0] = out[5, 0] + tool * m[0, 2]
+    out[6, 1] = out[5, 1] + tool * m[1, 2]
+    out[6, 2] = out[5, 2] + tool * m[2, 2]
+
+
+@njit(cache=True)
+def _link_gaps(params, boxes, pts):
+    """The gap (mm) of the upper arm, the forearm and the hand (exact) at the points of
+    :func:`arm_chain`; each -1 when that link collides."""
+    du = _capsule_gap(params, boxes, pts[0, 0], pts[0, 1], pts[0, 2], pts[1, 0], pts[1, 1], pts[1, 2],
+                      params[WA_R_UPPER], np.inf)
+    df = _capsule_gap(params, boxes, pts[1, 0], pts[1, 1], pts[1, 2], pts[2, 0], pts[2, 1], pts[2, 2],
+                      params[WA_R_FORE], np.inf)
+    dh = np.inf
+    for k in range(2, 6):
+        dh = _capsule_gap(params, boxes, pts[k, 0], pts[k, 1], pts[k, 2], pts[k + 1, 0], pts[k + 1, 1],
+                          pts[k + 1, 2], params[WA_R_HAND], dh)
+        if dh < 0.0:
+            break
+    return du, df, dh
+
+
+@njit(cache=True)
+def clearance6(params, boxes, q, pts):
+    """The exact whole-arm clearance (units, Chebyshev over all six joints) of a six-joint
+    configuration: each link's gap over the most its points move per unit."""
+    arm_chain(params, q, pts)
+    du, df, dh = _link_gaps(params, boxes, pts)
+    if du < 0.0 or df < 0.0 or dh < 0.0:
+        return -1.0
+    return min(du / params[WA_L_UPPER], min(df / params[WA_L_FORE], dh / params[WA_L_HAND]))
+
+
+@njit(cache=True)
+def certify6(params, boxes, a, b, stack, pts):
+    """Whether the straight six-joint motion a → b is free under the exact whole-arm model:
+    :func:`certify`'s balls and bisection in six dimensions, down to ``params[0]`` units.
+    ``stack`` is (k, 15) room: a piece's ends, their clearances and its length."""
+    ca = clearance6(params, boxes, a, pts)
+    cb = clearance6(params, boxes, b, pts)
+    if ca < 0 or cb < 0:
+        return False
+    size = 0.0
+    for i in range(6):
+        size = max(size, abs(b[i] - a[i]))
+    if ca + cb > size:
+        return True
+    min_piece = params[0]
+    q = np.empty(6)
+    lo = np.empty(6)
+    hi = np.empty(6)
+    for i in range(6):
+        stack[0, i], stack[0, 6 + i] = a[i], b[i]
+    stack[0, 12], stack[0, 13], stack[0, 14] = ca, cb, size
+    top = 1
+    while top > 0:
+        top -= 1
+        for i in range(6):
+            lo[i], hi[i] = stack[top, i], stack[top, 6 + i]
+            q[i] = 0.5 * (lo[i] + hi[i])
+        c_lo, c_hi, size = stack[top, 12], stack[top, 13], stack[top, 14]
+        c = clearance6(params, boxes, q, pts)
+        half = 0.5 * size
+        if c < 0 or half < min_piece:
+            return False
+        if top + 2 > stack.shape[0]:
+            grown = np.empty((2 * stack.shape[0], 15))
+            grown[:top] = stack[:top]
+            stack = grown
+        if c + c_hi <= half:
+            for i in range(6):
+                stack[top, i], stack[top, 6 + i] = q[i], hi[i]
+            stack[top, 12], stack[top, 13], stack[top, 14] = c, c_hi, half
+            top += 1
+        if c_lo + c <= half:
+            for i in range(6):
+                stack[top, i], stack[top, 6 + i] = lo[i], q[i]
+            stack[top, 12], stack[top, 13], stack[top, 14] = c_lo, c, half
+            top += 1
+    return True
+
+
+@njit(cache=True)
+def certify6_many(params, boxes, a, b):
+    """:func:`certify6` of six-joint motions a[i] → b[i] ((N, 6) each)."""
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    stack = np.empty((64, 15))
+    pts = np.empty((7, 3))
+    for i in range(a.shape[0]):
+        out[i] = certify6(params, boxes, a[i], b[i], stack, pts)
+    return out
+
+
+@njit(cache=True)
+def clearances6(params, boxes, q):
+    """:func:`clearance6` of configurations (N, 6)."""
+    out = np.empty(q.shape[0])
+    pts = np.empty((7, 3))
+    for i in range(q.shape[0]):
+        out[i] = clearance6(params, boxes, q[i], pts)
+    return out
+
+
+@njit(cache=True)
+def _capsule_hit(params, boxes, pts, k, radius):
+    """What the capsule pts[k] → pts[k + 1] of ``radius`` reaches into: a box's index, -1
+    for the floor, -2 for nothing."""
+    ax, ay, az, bx, by, bz = pts[k, 0], pts[k, 1], pts[k, 2], pts[k + 1, 0], pts[k + 1, 1], pts[k + 1, 2]
+    reach = radius + params[WA_PAD]
+    for b in range(boxes.shape[0]):
+        if seg_box_sq(boxes, b, ax, ay, az, bx, by, bz) <= reach * reach:
+            return b
+    if min(az, bz) - params[WP_FLOOR] - reach < 0.0:
+        return -1
+    return -2
+
+
+@njit(cache=True)
+def offender6(params, boxes, q, ball):
+    """The first link of a six-joint configuration that collides and what it is in:
+    (LINK_UPPER | LINK_FORE | LINK_HAND, box index or -1 for the floor), or (LINK_NONE, -2).
+    With ``ball`` the hand is the search's ball about the wrist centre, else its capsules."""
+    pts = np.empty((7, 3))
+    arm_chain(params, q, pts)
+    hit = _capsule_hit(params, boxes, pts, 0, params[WA_R_UPPER])
+    if hit != -2:
+        return LINK_UPPER, hit
+    hit = _capsule_hit(params, boxes, pts, 1, params[WA_R_FORE])
+    if hit != -2:
+        return LINK_FORE, hit
+    if ball:
+        pts[3, 0], pts[3, 1], pts[3, 2] = pts[2, 0], pts[2, 1], pts[2, 2]
+        hit = _capsule_hit(params, boxes, pts, 2, params[WA_HAND_BALL])
+        if hit != -2:
+            return LINK_HAND, hit
+        return LINK_NONE, -2
+    for k in range(2, 6):
+        hit = _capsule_hit(params, boxes, pts, k, params[WA_R_HAND])
+        if hit != -2:
+            return LINK_HAND, hit
+    return LINK_NONE, -2
+
+
+@njit(cache=True)
+def arm_chains(params, q):
+    """:func:`arm_chain` of configurations (N, 6): points (N, 7, 3) mm."""
+    out = np.empty((q.shape[0], 7, 3))
+    for i in range(q.shape[0]):
+        arm_chain(params, q[i], out[i])
+    return out
+
+
 @njit(cache=True)
 def clearance(kind, params, boxes, q0, q1, q2):
     """A Chebyshev radius (units) around configuration q inside which every configuration
     is free; < 0 where q itself collides."""
     if kind == WRIST_CENTRE:
         return _wrist_clearance(params, boxes, q0, q1, q2)
+    if kind == WHOLE_ARM:
+        return _whole_arm_clearance(params, boxes, q0, q1, q2)
     return _cspace_clearance(boxes, q0, q1, q2)
 
 
@@ -1033,6 +1342,7 @@ def run_round(t, kind, params, boxes, opp, scratch):
 @njit(cache=True)
 def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
                kind, params, boxes, scratch, work, cl, stack):
+    step = np.int64(P[PSTEP])
     for _ in range(np.int64(P[PK5])):
         node = _pop_best(I, S, F, C, P, OI, CELLS)
         if node < 0:
@@ -1041,15 +1351,76 @@ def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, O
         if o < 0 and _reaches_target(I, F, P, kind, params, boxes, node, stack):
             o = -2
         if o != -1:
-            OCNT[OMEET_OWN] = node
-            OCNT[OMEET_OPP] = o
-            return SOLVED
+            if OCNT[OMODE] == 0:  # meeting "first": the search ends here
+                OCNT[OMEET_OWN] = node
+                OCNT[OMEET_OPP] = o
+                return SOLVED
+            # meeting "best": note it, and search on
+            if OCNT[OFIRST] < 0:
+                OCNT[OFIRST] = C[CROUNDS]
+            _offer_meeting(I, OC, OG, OCNT, node, o, step)
+            if OCNT[OBEST_COST] == 0:  # the two roots coincide: nothing can be cheaper
+                return SOLVED
         _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
                 kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= np.int64(P[PMAXN]):
             return NODE_LIMIT
     C[CROUNDS] += 1
     return RUNNING
+
+
+@njit(cache=True)
+def _meeting_cost(I, OC, OG, node, o, step):
+    """The joined path's cost through own ``node`` and opposite node ``o`` (−2: the target
+    region), in units: step · (own depth + 1 for the meeting arc) + the opposite g (the arc
+    is not counted when the two coincide)."""
+    cost = step * np.int64(I[node, DEPTH])
+    if o == -2:
+        return cost + step
+    if OC[o, 0] != I[node, IX] or OC[o, 1] != I[node, IY] or OC[o, 2] != I[node, IZ]:
+        cost += step
+    return cost + np.int64(OG[o])
+
+
+@njit(cache=True)
+def _offer_meeting(I, OC, OG, OCNT, node, o, step):
+    """Keep (node, o) as the cheapest meeting when it is cheaper than the one kept (ties
+    keep the older)."""
+    cost = _meeting_cost(I, OC, OG, node, o, step)
+    if OCNT[OBEST_OWN] < 0 or cost < OCNT[OBEST_COST]:
+        OCNT[OBEST_OWN], OCNT[OBEST_OPP], OCNT[OBEST_COST] = node, o, cost
+
+
+@njit(cache=True)
+def best_meeting(t, kind, params, boxes, opp):
+    """Meeting "best" at the end: every own node is joined to its nearest opposite node when
+    they are within the meeting tolerance and the motion between them is free; the cheapest
+    of these and of the meetings found during the search (ties: the one kept first, then
+    the lower node id) goes to OCNT[OMEET_OWN], OCNT[OMEET_OPP] (cost OCNT[OBEST_COST]).
+    Returns whether there is one."""
+    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    params, boxes = _borrow(params), _borrow(boxes)
+    k = np.empty((64, 9))
+    stack = _borrow(k)
+    step = np.int64(P[PSTEP])
+    meet = np.int64(P[PMEET])
+    if OCNT[OBEST_OWN] >= 0:  # the kept one with the tree's depths of now
+        OCNT[OBEST_COST] = _meeting_cost(I, OC, OG, OCNT[OBEST_OWN], OCNT[OBEST_OPP], step)
+    for n in range(C[CN]):
+        x, y, z = np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ])
+        # the node's nearest as last known bounds the search (the answer does not depend on it)
+        o, d, g = _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, np.int64(OI[n, 0]))
+        if d > meet:
+            continue
+        cost = _meeting_cost(I, OC, OG, n, o, step)
+        if OCNT[OBEST_OWN] >= 0 and cost >= OCNT[OBEST_COST]:
+            continue
+        if d == 0 or arc_free(kind, params, boxes, x, y, z, np.int64(OC[o, 0]), np.int64(OC[o, 1]),
+                              np.int64(OC[o, 2]), F[n, FCLEAR], np.nan, step, stack):
+            OCNT[OBEST_OWN], OCNT[OBEST_OPP], OCNT[OBEST_COST] = n, o, cost
+    OCNT[OMEET_OWN], OCNT[OMEET_OPP] = OCNT[OBEST_OWN], OCNT[OBEST_OPP]
+    return OCNT[OBEST_OWN] >= 0
 
 
 @njit(cache=True)
@@ -1061,54 +1432,95 @@ def _no_room(I, C, P, HK, BP, OC, OCNT, room):
 
 
 @njit(cache=True)
-def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JCNT, step):
-    """Receive the other side's last batch (its nodes OPREV..OSENT, from its arrays J)."""
-    first, last = JCNT[OPREV], JCNT[OSENT]
+def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JG, first, last):
+    """Receive the other side's nodes first..last − 1 (from its arrays J, their g as sent JG)."""
     k = last - first
     bc = np.empty((k, 3), dtype=np.int32)
     bg = np.empty(k)
     for j in range(k):
         bc[j, 0], bc[j, 1], bc[j, 2] = J[first + j, 0], J[first + j, 1], J[first + j, 2]
-        bg[j] = step * J[first + j, DEPTH]
+        bg[j] = JG[first + j]
     _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg)
 
 
 @njit(cache=True)
-def lockstep(tx, ox, sx, ty, oy, sy, kind, params, boxes, stats, max_rounds):
-    """Both searchers on the lockstep schedule for at most ``max_rounds`` rounds: in each
-    round each side first takes the other's nodes of the previous round. Returns the two
-    sides' outcomes (RUNNING, RUNNING while neither ended) or NEED_ROOM before a round that
-    might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
+def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hist, max_rounds):
+    """Both searchers on the lockstep schedule with lag D = ctl[LS_LAG] for at most
+    ``max_rounds`` rounds (resumed where it stopped when called again).
+
+    In round r a side first takes in the other's batch of round r − D (the other's nodes
+    of that round, their g as of the end of that round: ``gx``/``gy``, kept here); a side
+    that takes in the other's last batch stops before its round r (STOPPED). With meeting
+    "best" (ctl[LS_MROUNDS] = p ≥ 0, a percentage) a meeting does not end a side: it stops
+    before round r once r > m + max(D − 1, ⌈p · m / 100⌉), m the earliest first meeting it
+    knows of (its own, or the other's taken in with that round's batch) (FINISHED). Otherwise it ends in a round as
+    :func:`run_round` says. ``hist``: (2, LS_HISTORY) node counts after each round.
+    Returns RUNNING while a side runs, SOLVED when both have ended, NEED_ROOM before a
+    round that might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
     I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1 = _borrow_tree(tx)
     B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1 = _borrow_opp(ox)
     I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2 = _borrow_tree(ty)
     B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2 = _borrow_opp(oy)
     params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
+    gx, gy, ctl, hist = _borrow(gx), _borrow(gy), _borrow(ctl), _borrow(hist)
     step = np.int64(P1[PSTEP])
     room = 6 * np.int64(P1[PK5])
+    lag, extra = ctl[LS_LAG], ctl[LS_MROUNDS]
+    H = hist.shape[1]
     w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
     work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
     for _ in range(max_rounds):
+        if ctl[LS_SIDE] >= 0 and ctl[LS_SIDE + 3] >= 0:
+            return SOLVED, SOLVED
         if (_no_room(I1, C1, P1, HK1, BP1, OC1, OCNT1, room)
                 or _no_room(I2, C2, P2, HK2, BP2, OC2, OCNT2, room)):
             return NEED_ROOM, NEED_ROOM
-        if stats[0] > 0:  # take in what the other side sent in the previous round
-            _batch_into(I1, F1, C1, P1, B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, I2, OCNT2, step)
-            _batch_into(I2, F2, C2, P2, B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, I1, OCNT1, step)
-        rx = _run_round(I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1, B1, OI1, OC1, OG1, CELLS1,
-                        OWN_MAX1, OCNT1, OSCR1, kind, params, boxes, sx, work, cl, stack)
-        ry = _run_round(I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2, B2, OI2, OC2, OG2, CELLS2,
-                        OWN_MAX2, OCNT2, OSCR2, kind, params, boxes, sy, work, cl, stack)
-        # each side's batch of this round: its nodes since the last one, taken next round
-        for CC, CNT in ((C1, OCNT1), (C2, OCNT2)):
-            n = CC[CN]
+        r = ctl[LS_ROUND]
+        for side in range(2):
+            me, peer = LS_SIDE + 3 * side, LS_SIDE + 3 * (1 - side)
+            if ctl[me] >= 0:
+                continue
+            if side == 0:
+                I, S, F, C, P, R, G, HK, HV, BP = I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1
+                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1
+                J, JG, JCNT, GS, scratch = I2, gy, OCNT2, gx, sx
+            else:
+                I, S, F, C, P, R, G, HK, HV, BP = I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2
+                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2
+                J, JG, JCNT, GS, scratch = I1, gx, OCNT1, gy, sy
+            outcome = RUNNING
+            j = r - lag
+            if j >= 0:  # take in the other side's batch of round r − D
+                first = hist[1 - side, (j - 1) % H] if j > 0 else 0
+                _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JG, first,
+                            hist[1 - side, j % H])
+                if ctl[peer] >= 0 and ctl[peer + 2] == j:
+                    outcome = STOPPED
+            if outcome == RUNNING and extra >= 0:
+                m = OCNT[OFIRST]
+                theirs = JCNT[OFIRST]
+                if theirs >= 0 and theirs <= j and (m < 0 or theirs < m):
+                    m = theirs
+                if m >= 0 and r > m + max(lag - 1, (m * extra + 99) // 100):
+                    outcome = FINISHED
+            if outcome != RUNNING:  # its last batch (round r) has no nodes
+                ctl[me], ctl[me + 2] = outcome, r
+                hist[side, r % H] = C[CN]
+                continue
+            before = C[CN]
+            outcome = _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+                                 kind, params, boxes, scratch, work, cl, stack)
+            n = C[CN]
+            for i in range(before, n):  # the g its batch carries
+                GS[i] = step * I[i, DEPTH]
+            ctl[me + 1] = r + 1
             stats[1] += 1
-            stats[2] += n - CNT[OSENT]
-            CNT[OPREV] = CNT[OSENT]
-            CNT[OSENT] = n
-        stats[0] += 1
-        if rx != RUNNING or ry != RUNNING:
-            return rx, ry
+            stats[2] += n - (hist[side, (r - 1) % H] if r > 0 else 0)  # batch 0 has the root
+            hist[side, r % H] = n
+            if outcome != RUNNING:
+                ctl[me], ctl[me + 2] = outcome, r
+        ctl[LS_ROUND] = r + 1
+        stats[0] = max(ctl[LS_SIDE + 1], ctl[LS_SIDE + 4])
     return RUNNING, RUNNING
 
 

@@ -33,6 +33,7 @@ from ma2k_bus.arm.kinematics import has_planar_arm, wrist_lipschitz
 from ma2k_bus.arm.model import ArmModel
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.world.geometry import World
+from ma2k_bus.world.scenario import DEFAULT_PADDING_MM
 
 #: Default motion-check resolution: samples at most this many reference units apart
 #: (Chebyshev). One unit is 0.27° of a major joint; with the shipped geometry the wrist
@@ -143,6 +144,117 @@ class WristCentreModel:
 
     def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
         return _kernel().clearances(*self.kernel_model, _points(q_units))
+
+
+#: Names of the links, by the kernel's link codes.
+LINK_NAMES = ("upper arm", "forearm", "hand")
+
+
+class WholeArmModel:
+    """The whole arm against boxes grown by ``padding_mm`` and the floor: the upper arm
+    (shoulder → elbow), the forearm (elbow → wrist centre) and the hand with its gripper
+    (wrist centre → frame-4 origin → … → tool point) as capsules, their radii from the arm
+    file's [links] (docs/ARM.md). The floor is the plane ``z = world.floor_clearance``:
+    every link, with its radius and the padding, stays above it.
+
+    The search holds waist, shoulder and elbow only; in it (:meth:`free`,
+    :meth:`clearance`, the kernel's kind ``WHOLE_ARM``) the hand is the ball about the wrist
+    centre that holds it in any wrist pose (radius: the hand's length to the tool point plus
+    its radius). The six-joint methods (:meth:`clearance6`, :meth:`motions6_free`,
+    :meth:`offender6`) use the exact hand: the plan's final check."""
+
+    def __init__(self, arm: ArmModel, world: World, *, padding_mm: float = DEFAULT_PADDING_MM) -> None:
+        from ma2k_bus.search import kernel_layout as kl
+        if not has_planar_arm(arm):
+            raise ConfigError("the whole-arm model needs the MA2000 structure of waist, shoulder and elbow "
+                              "(a1 = 0, alpha1 = +90°, d2 = d3 = 0, alpha2 = alpha3 = 0)")
+        if isinstance(padding_mm, bool) or not math.isfinite(padding_mm) or not 0 <= padding_mm <= 500:
+            raise ConfigError(f"padding must be a number of mm in 0..500, not {padding_mm!r}")
+        self.arm = arm
+        self.world = world
+        self.padding_mm = float(padding_mm)
+        base = WristCentreModel(arm, world)
+        p = np.zeros(kl.WA_SIZE)
+        p[:kl.WP_SIZE] = base.kernel_model[1]
+        links, j = arm.links, arm.joints
+        p[kl.WA_R_UPPER], p[kl.WA_R_FORE], p[kl.WA_R_HAND] = (links.upper_arm_radius, links.forearm_radius,
+                                                               links.hand_radius)
+        p[kl.WA_PAD] = self.padding_mm
+        self.hand_length = sum(abs(j[i].a) + abs(j[i].d) for i in range(3, 6)) + links.tool
+        self.hand_ball = self.hand_length + links.hand_radius
+        p[kl.WA_HAND_BALL] = self.hand_ball
+        p[kl.WA_TOOL] = links.tool
+        p[kl.WA_LO6:kl.WA_LO6 + 3] = arm.lo[3:]
+        p[kl.WA_SCALE6:kl.WA_SCALE6 + 3] = arm.rad_per_unit[3:]
+        for i in range(3):
+            joint = j[3 + i]
+            p[kl.WA_OFFSET6 + i], p[kl.WA_D6 + i] = joint.offset, joint.d
+            p[kl.WA_A6 + i], p[kl.WA_ALPHA6 + i] = joint.a, joint.alpha
+        p[kl.WA_L_UPPER] = link_lipschitz(arm, 2)
+        p[kl.WA_L_FORE] = link_lipschitz(arm, 3)
+        p[kl.WA_L_HAND] = link_lipschitz(arm, 6)
+        self.kernel_model = (kl.WHOLE_ARM, p, base.kernel_model[2])
+        self._base = base
+
+    def wrist_centres(self, q_units: ArrayLike) -> NDArray[np.float64]:
+        """Wrist-centre positions (..., 3) mm of configurations (..., ≥ 3) in reference units."""
+        return self._base.wrist_centres(q_units)
+
+    def free(self, q_units: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return self.clearance(q_units) >= 0
+
+    def clearance(self, q_units: NDArray[np.float64]) -> NDArray[np.float64]:
+        return _kernel().clearances(*self.kernel_model, _points(q_units))
+
+    def clearance_point(self, q: Sequence[float]) -> float:
+        """:meth:`clearance` of one configuration ``[w, s, e]`` (units)."""
+        return float(_kernel().clearance(*self.kernel_model, float(q[0]), float(q[1]), float(q[2])))
+
+    def chains(self, q6: ArrayLike) -> NDArray[np.float64]:
+        """The model's points (N, 7, 3) mm of six-joint configurations (N, 6): shoulder,
+        elbow, wrist centre, frames 4, 5, 6 and the tool point."""
+        return _kernel().arm_chains(self.kernel_model[1], _six(q6))
+
+    def clearance6(self, q6: ArrayLike) -> NDArray[np.float64]:
+        """The exact model's clearance (units, Chebyshev over six joints) of (N, 6)."""
+        return _kernel().clearances6(self.kernel_model[1], self.kernel_model[2], _six(q6))
+
+    def motions6_free(self, a6: ArrayLike, b6: ArrayLike, *, min_piece: float = DEFAULT_MIN_PIECE) -> NDArray[np.bool_]:
+        """Whether each six-joint straight motion a[i] → b[i] is free under the exact model
+        (certified: balls and bisection, as the search's motions)."""
+        params = self.kernel_model[1].copy()
+        params[0] = min_piece
+        return _kernel().certify6_many(params, self.kernel_model[2], _six(a6), _six(b6))
+
+    def offender6(self, q6: ArrayLike, *, ball: bool = False) -> str | None:
+        """What collides at one six-joint configuration, in words ("the forearm is in
+        'wall'"), or None. ``ball``: the hand as the search's ball, not its capsules."""
+        link, hit = _kernel().offender6(self.kernel_model[1], self.kernel_model[2],
+                                        _six(q6)[0], bool(ball))
+        if link < 0:
+            return None
+        what = "below the floor" if hit == -1 else f"in '{self.world.boxes[hit].name}'"
+        name = "hand's ball (the hand in any wrist pose)" if (ball and link == 2) else LINK_NAMES[link]
+        return f"the {name} is {what} (padding {self.padding_mm:g} mm)"
+
+
+def link_lipschitz(arm: ArmModel, end: int) -> float:
+    """A bound (mm per reference unit, Chebyshev over the six joints) on how far any point
+    of the link ending at frame ``end`` (2: upper arm, 3: forearm, 6: the hand to the tool
+    point) moves: ``sum_i lever_i · rad_per_unit_i``, ``lever_i`` the sum of the lengths
+    (|a| of rows i..end, |d| of rows i+1..end, the tool for the hand) from joint i's axis."""
+    j, rpu = arm.joints, arm.rad_per_unit
+    tool = arm.links.tool if end == 6 else 0.0
+    total = 0.0
+    for i in range(end):
+        lever = sum(abs(j[k].a) for k in range(i, end)) + sum(abs(j[k].d) for k in range(i + 1, end)) + tool
+        total += lever * float(rpu[i])
+    return total
+
+
+def _six(q: object) -> NDArray[np.float64]:
+    arr = np.asarray(q, dtype=np.float64)
+    return np.ascontiguousarray(arr.reshape(-1, 6))
 
 
 class CSpaceBoxes:

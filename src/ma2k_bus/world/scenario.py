@@ -9,6 +9,8 @@ A scenario is a TOML file (format reference: docs/SCENARIOS.md)::
     k1 = 1.0                 # optional defaults for the heuristic
     k2 = 100.0
     floor_clearance_mm = 50  # optional, default 50
+    collision = "whole-arm"  # or "wrist-centre"; optional, default "whole-arm"
+    padding_mm = 20          # whole-arm only: the margin around boxes and above the floor
 
     [start]                  # wrist centre (mm) and gripper angles (degrees)
     x = 400.0
@@ -26,8 +28,9 @@ A scenario is a TOML file (format reference: docs/SCENARIOS.md)::
     min = [200.0, -inf, -inf]
     max = [300.0, inf, 400.0]
 
-The shipped scenarios (``one-wall``, ``two-obstacles``, ``three-obstacles``) are found by
-name; anything else is read as a path.
+The shipped scenarios (``one-wall``, ``two-obstacles``, ``three-obstacles``, the original
+work's, under its wrist-centre model; ``bin-over-wall``, ``shelf-bays``, ``pillar-tables``
+under the whole-arm model) are found by name; anything else is read as a path.
 """
 
 from __future__ import annotations
@@ -43,10 +46,20 @@ from ma2k_bus.arm.kinematics import Pose
 from ma2k_bus.errors import ConfigError, KinematicsError, ScenarioError
 from ma2k_bus.world.geometry import DEFAULT_FLOOR_CLEARANCE_MM, Box, World
 
-SHIPPED = ("one-wall", "two-obstacles", "three-obstacles")
+#: The original thesis's workspaces (wrist-centre model).
+ORIGINAL = ("one-wall", "two-obstacles", "three-obstacles")
+#: Tasks for the whole arm.
+WHOLE_ARM_TASKS = ("bin-over-wall", "shelf-bays", "pillar-tables")
+SHIPPED = ORIGINAL + WHOLE_ARM_TASKS
+#: The collision models a scenario may name.
+COLLISION_MODELS = ("wrist-centre", "whole-arm")
+#: A scenario that names no model gets the whole arm, the safe default.
+DEFAULT_COLLISION = "whole-arm"
+#: The whole-arm model's default padding (mm): docs/SCENARIOS.md "Padding".
+DEFAULT_PADDING_MM = 20.0
 _POSE_KEYS = ("x", "y", "z", "azimuth", "meridian", "roll")
 _TOP_KEYS = {"name", "description", "format", "step", "k1", "k2", "floor_clearance_mm",
-             "start", "goal", "obstacle"}
+             "start", "goal", "obstacle", "collision", "padding_mm"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,8 +74,16 @@ class Scenario:
     step: int = 7
     k1: float = 1.0
     k2: float = 100.0
+    collision: str = DEFAULT_COLLISION
+    padding_mm: float = DEFAULT_PADDING_MM
 
     def __post_init__(self) -> None:
+        if self.collision not in COLLISION_MODELS:
+            raise ScenarioError(f"scenario {self.name}: collision must be one of "
+                                f"{', '.join(repr(c) for c in COLLISION_MODELS)}, not {self.collision!r}")
+        if not math.isfinite(self.padding_mm) or not 0 <= self.padding_mm <= 500:
+            raise ScenarioError(f"scenario {self.name}: padding_mm must be a number of mm in 0..500, "
+                                f"not {self.padding_mm!r}")
         if isinstance(self.step, bool) or not isinstance(self.step, int) or not 1 <= self.step <= 99:
             raise ScenarioError(f"scenario {self.name}: step must be an integer 1..99, not {self.step!r}")
         for k in ("k1", "k2"):
@@ -146,6 +167,8 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
             step=step,
             k1=_number(data, "k1", source, 1.0),
             k2=_number(data, "k2", source, 100.0),
+            collision=_text(data, "collision", source, DEFAULT_COLLISION),
+            padding_mm=_number(data, "padding_mm", source, DEFAULT_PADDING_MM),
         )
     except ScenarioError:
         raise
