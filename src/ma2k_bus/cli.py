@@ -37,7 +37,8 @@ execution that did not succeed, 2 bad usage or configuration (one line on stderr
 #: defaults of the plan options that only some plans use (None in the parser, so that an
 #: option given where it does nothing can be refused)
 _PLAN_DEFAULTS: dict[str, Any] = {"mode": "lockstep", "k3": 1.0, "k4": 100.0, "k5": 4, "find_timeout": 10.0,
-                                  "robot_id": "ma2000"}
+                                  "robot_id": "ma2000", "meet": "best", "meet_rounds": 33, "lag": 4}
+_BI_ONLY = ("k3", "k4", "k5", "meet", "meet_rounds", "lag")
 
 
 def _add_plan(sub: argparse._SubParsersAction) -> None:
@@ -48,6 +49,12 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                                    "on a robot daemon.")
     p.add_argument("--scenario", required=True, help=f"a shipped name ({', '.join(SHIPPED)}) or a file")
     p.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
+    p.add_argument("--collision", choices=("wrist-centre", "whole-arm"),
+                   help="collision model: the wrist centre alone (the original work's) or the whole arm "
+                        "with its hand and a padding (default: the scenario's; a file without the key: whole-arm)")
+    p.add_argument("--padding", type=float, metavar="MM",
+                   help="whole-arm model: margin kept around every box and above the floor, mm "
+                        "(default: the scenario's padding_mm, else 20)")
     p.add_argument("--heuristic", choices=sorted(HEURISTICS),
                    help="K1 and K2 of the original thesis's heuristics: A (1, 1), B (1, 1.668), C (1, 100)")
     p.add_argument("--k1", type=float, help="weight of the deviation term (default: scenario's)")
@@ -81,6 +88,17 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--k3", type=float, help="weight of the distance to the other tree (default 1)")
     b.add_argument("--k4", type=float, help="weight of the nearest opposite node's depth (default 100)")
     b.add_argument("--k5", type=int, help="expansions between exchanges (default 4)")
+    b.add_argument("--meet", choices=("best", "first"),
+                   help="how the search ends: best (the default: search on after the first meeting for "
+                        "--meet-rounds and join the cheapest meeting of the two trees) or first (at the first "
+                        "meeting, the original thesis's termination)")
+    b.add_argument("--meet-rounds", type=int, dest="meet_rounds",
+                   help="with --meet best: the rounds searched on after the first meeting, in percent of the "
+                        "rounds before it (0..1000, default 33)")
+    b.add_argument("--lag", type=int,
+                   help="lockstep: round r takes in the other side's batch of round r - LAG, so a side waits "
+                        "only when the other is more than LAG rounds behind (1..64, default 4; 1 is the "
+                        "original thesis's schedule)")
     b.add_argument("--find-timeout", type=float,
                    help="seconds to wait for two searchers or for the robot daemon (default 10)")
     b.add_argument("--execute", action="store_true",
@@ -89,6 +107,26 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--no-speedup", action="store_true",
                    help="skip the sequential run that the speedup in the stats is measured against")
     _add_bus(p)
+
+
+def _choices(text: str, option: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    """A comma-separated list of some of ``allowed``; :class:`ConfigError` naming ``option``."""
+    items = tuple(v.strip() for v in text.split(",") if v.strip())
+    bad = [v for v in items if v not in allowed]
+    if bad or not items:
+        raise ConfigError(f"{option} takes a comma-separated list of {', '.join(allowed)}, not {text!r}")
+    return items
+
+
+def _int_list(text: str, option: str, lo: int, hi: int) -> list[int]:
+    """A comma-separated list of integers lo..hi; :class:`ConfigError` naming ``option``."""
+    try:
+        items = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        items = []
+    if not items or not all(lo <= v <= hi for v in items):
+        raise ConfigError(f"{option} takes a comma-separated list of integers {lo}..{hi}, not {text!r}")
+    return items
 
 
 def plan_usage(args: argparse.Namespace) -> None:
@@ -112,8 +150,8 @@ def plan_usage(args: argparse.Namespace) -> None:
         problem = "--mode free needs --distributed: the in-process --bidirectional run is lockstep only"
     elif not args.distributed and "mode" in given:
         problem = "--mode is the exchange of the distributed searchers: add --distributed"
-    elif not bidirectional and (given & {"k3", "k4", "k5"} or args.no_speedup):
-        opt = next(f"--{k}" for k in ("k3", "k4", "k5") if k in given) if given & {"k3", "k4", "k5"} \
+    elif not bidirectional and (given & set(_BI_ONLY) or args.no_speedup):
+        opt = next(f"--{k.replace('_', '-')}" for k in _BI_ONLY if k in given) if given & set(_BI_ONLY) \
             else "--no-speedup"
         problem = f"{opt} is an option of the bidirectional search: add --bidirectional or --distributed"
     elif not args.execute and "robot_id" in given:
@@ -153,16 +191,33 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     d.add_argument("--in-process-only", action="store_true", help="skip the runs over Zenoh")
     d.add_argument("--repeats", type=int, default=1, help="runs per row; the fastest is kept (default 1)")
+    d.add_argument("--heuristic", default="A,B,C", help="parallel heuristics, comma-separated (default A,B,C)")
+    d.add_argument("--meet", default="best,first", help="meetings, comma-separated (default best,first)")
+    d.add_argument("--lag", default="1", help="lockstep lags, comma-separated (default 1)")
+    d.add_argument("--k5", default="4", help="expansions per round, comma-separated (default 4)")
+    d.add_argument("--mode", default="lockstep,free", help="exchange modes over the bus (default lockstep,free)")
+    d.add_argument("--pool", action="store_true",
+                   help="instead: 4 searchers serving 8 one-wall plans from 1, 2 and 4 concurrent parents (plans/s)")
+    m = which.add_parser("meeting", help="meeting first and best (rounds after the first meeting): path and nodes")
+    m.add_argument("--json", action="store_true", help="one JSON object per line")
+    m.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     b = which.add_parser("bus", help="one lockstep round over the bus, without the search")
     b.add_argument("--json", action="store_true", help="one JSON object per line")
     b.add_argument("--rounds", type=int, default=1000, help="lockstep rounds to time (default 1000)")
     b.add_argument("--nodes", type=int, default=6, help="nodes per batch (default 6)")
+    b.add_argument("--direct", action="store_true",
+                   help="no router: one probe listens as a peer, the other connects to it (a direct link)")
     _add_bus(b)
     c = which.add_parser("controller", help="the controller simulator: ticks/s and tracking error")
     c.add_argument("--json", action="store_true", help="one JSON object per line")
     r = which.add_parser("report", help="run every benchmark and write docs/BENCHMARKS.md")
     r.add_argument("--out", default="docs/BENCHMARKS.md", help="the page to write (default docs/BENCHMARKS.md)")
     r.add_argument("--nodes", type=int, default=1_000_000, help="node limit of the memory run (default 1000000)")
+    wa = which.add_parser("wholearm", help="the whole-arm model: cost per node beside the wrist centre's, "
+                                           "OMPL with the same check, what tracking takes of the padding")
+    wa.add_argument("--json", action="store_true", help="one JSON object")
+    wa.add_argument("--seeds", dest="wholearm_seeds", type=int, default=10,
+                    help="OMPL runs per scenario (default 10)")
     k = which.add_parser("kernel", help="the compiled kernel: compile and load times, cost per node, batch codec")
     k.add_argument("--json", action="store_true", help="one JSON object")
     k.add_argument("--no-compile", action="store_true", help="skip the run with an empty cache")
@@ -241,7 +296,7 @@ def parser() -> argparse.ArgumentParser:
     rd.add_argument("--robot-id", default="ma2000",
                     help="the name plans are executed on (plan --robot-id; default ma2000)")
     rd.add_argument("--arm", help="arm model TOML file (default: the shipped MA2000 model)")
-    rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles")
+    rd.add_argument("--scenario", help="re-check every motion against this scenario's obstacles, with its collision model")
     rd.add_argument("--max-command-s", type=float, default=600.0,
                     help="the longest motion one command may run, seconds (default 600)")
     _add_parent_watch(rd)
@@ -292,7 +347,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from ma2k_bus.plot import check_plot_target
         check_plot_target(args.plot)
     arm = load_arm(args.arm)
-    scenario = load_scenario(args.scenario)
+    from ma2k_bus.planner import with_model
+    scenario = with_model(load_scenario(args.scenario), PlanOptions(collision=args.collision, padding_mm=args.padding))
+    if args.padding is not None and scenario.collision != "whole-arm":
+        raise ConfigError(f"--padding is the whole-arm model's margin; {scenario.name} is planned with the "
+                          "wrist-centre model: add --collision whole-arm or leave --padding out")
     for what, path in (("the sequence", args.out), ("the JSON", args.json_out), ("the plot", args.plot)):
         if path:  # before the plan (and the arm's motion) rather than after it
             check_writable(path, what)
@@ -305,7 +364,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.distributed:  # the searchers would judge these only after the wait for them
         from ma2k_bus.planner import search_config
         from ma2k_bus.search.bidirectional import BiConfig
-        BiConfig(search=search_config(scenario, arm, options), k3=args.k3, k4=args.k4, k5=args.k5)
+        BiConfig(search=search_config(scenario, arm, options), k3=args.k3, k4=args.k4, k5=args.k5,
+                 meeting=args.meet, meeting_rounds=args.meet_rounds, lag=args.lag)
     from ma2k_bus.search.compiled import kernel
     kernel()  # compiled (once per install) or loaded before any searcher process is spawned
     spawned = None
@@ -345,7 +405,8 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
                      spawned: bool) -> int:
     if args.distributed:
         from ma2k_bus.parent.run import DistributedOptions, plan_distributed
-        dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode,
+        dist = DistributedOptions(k3=args.k3, k4=args.k4, k5=args.k5, mode=args.mode, meeting=args.meet,
+                                  meeting_rounds=args.meet_rounds, lag=args.lag,
                                   bus=_bus_options(args, connect_timeout_s=args.find_timeout), spawn=args.spawn,
                                   secure=args.secure,
                                   find_timeout_s=args.find_timeout, prefix=args.prefix,
@@ -355,7 +416,8 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         result = plan_distributed(scenario, arm=arm, options=options, distributed=dist)
     elif args.bidirectional:
         from ma2k_bus.planner import plan_bidirectional
-        result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5)
+        result = plan_bidirectional(scenario, arm=arm, options=options, k3=args.k3, k4=args.k4, k5=args.k5,
+                                    meeting=args.meet, meeting_rounds=args.meet_rounds, lag=args.lag)
     else:
         result = plan(scenario, arm=arm, options=options)
     if result.solved and not args.json:  # what was planned, before the arm moves
@@ -365,6 +427,10 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
               f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
               f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
               f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms", flush=True)
+        print("  checked with the " + (f"whole-arm model (links and tool, padding {scenario.padding_mm:g} mm)"
+                                       if scenario.collision == "whole-arm" else
+                                       "wrist-centre model (the wrist centre only, as in the original work)"),
+              flush=True)
         if "nodes_x" in result.extra:
             e = result.extra
             print(f"  bidirectional: nodes_x = {e['nodes_x']}, nodes_y = {e['nodes_y']}, "
@@ -487,7 +553,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.vs_ompl(seeds=10 if args.seeds is None else args.seeds), args.vs_json,
                      bench.format_vs_ompl)
     if args.which is None:
-        print("ma2k bench: say which benchmark (sequential, memory, kernel, distributed, bus, controller, report) "
+        print("ma2k bench: say which benchmark (sequential, memory, kernel, wholearm, meeting, distributed, bus, "
+              "controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
     if args.which == "sequential":
@@ -504,15 +571,34 @@ def cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         return _emit(bench.bus(rounds=args.rounds, nodes=args.nodes, connect=tuple(args.connect or ()),
-                               config_file=args.config, prefix=args.prefix, secure=args.secure),
+                               config_file=args.config, prefix=args.prefix, secure=args.secure,
+                               direct=args.direct),
                      args.json, bench.format_bus)
+    if args.which == "wholearm":
+        if args.wholearm_seeds < 1:
+            raise ConfigError(f"--seeds must be at least 1, not {args.wholearm_seeds}")
+        costs = bench.wholearm(seeds=args.wholearm_seeds)
+        print(json.dumps(costs) if args.json else bench.format_wholearm(costs))
+        return 0
     if args.which == "kernel":
         costs = bench.kernel(compile_run=not args.no_compile)
         print(json.dumps(costs) if args.json else bench.format_kernel(costs))
         return 0
+    if args.which == "meeting":
+        return _emit(bench.meeting(scenarios=tuple(args.scenario or SHIPPED)), args.json, bench.format_meeting)
+    if args.which == "distributed" and args.pool:
+        return _emit(bench.pool(), args.json, bench.format_pool)
     if args.which == "distributed":
+        try:
+            lists = dict(heuristics=_choices(args.heuristic, "--heuristic", ("A", "B", "C")),
+                         meetings=_choices(args.meet, "--meet", ("best", "first")),
+                         modes=_choices(args.mode, "--mode", ("lockstep", "free")),
+                         lags=tuple(_int_list(args.lag, "--lag", 1, 64)), k5s=tuple(_int_list(args.k5, "--k5", 1, 100)))
+        except ConfigError as exc:
+            print(f"ma2k bench: {exc}", file=sys.stderr)
+            return 2
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
-                                       processes=not args.in_process_only, repeats=args.repeats),
+                                       processes=not args.in_process_only, repeats=args.repeats, **lists),
                      args.json, bench.format_distributed)
     if args.which == "report":
         rows = bench.sequential()
@@ -522,8 +608,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         command = "ma2k bench report" + (f" --nodes {args.nodes}" if args.nodes != 1_000_000 else "")
         text = bench.report(memory_row=json.loads(proc.stdout), rows=rows, command=command,
                             distributed_rows=bench.distributed(repeats=2),
-                            controller_rows=bench.controller(), bus_rows=bench.bus(),
-                            kernel_costs=bench.kernel())
+                            lag_rows=bench.distributed(scenarios=("three-obstacles",), heuristics=("B",),
+                                                       modes=("lockstep",), meetings=("best",), lags=(1, 2, 4, 8),
+                                                       k5s=(2, 4, 8), in_process=False, repeats=2),
+                            meeting_rows=bench.meeting(),
+                            pool_rows=bench.pool(),
+                            controller_rows=bench.controller(),
+                            bus_rows=bench.bus() + bench.bus(direct=True) + bench.bus(nodes=100)
+                            + bench.bus(nodes=100, direct=True),
+                            kernel_costs=bench.kernel(), wholearm_costs=bench.wholearm())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)
@@ -642,8 +735,8 @@ def cmd_robotd(args: argparse.Namespace) -> int:
         raise ConfigError(str(exc)) from None
     motion_free = None
     if args.scenario:
-        from ma2k_bus.world import CertifiedMotionValidator, WristCentreModel
-        motion_free = CertifiedMotionValidator(WristCentreModel(arm, load_scenario(args.scenario).world)).free
+        from ma2k_bus.planner import motion_check
+        motion_free = motion_check(load_scenario(args.scenario), arm)
     clock = RealClock()
     sim = SimulatedController(arm=arm, clock=clock)
     sim.start()
@@ -769,7 +862,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "certs":
             return cmd_certs(args)
         for name in SHIPPED:
-            print(f"{name:18} {load_scenario(name).description}")
+            sc = load_scenario(name)
+            print(f"{name:18} {sc.collision:13} {sc.description}")
         return 0
     except Ma2kError as exc:
         print(f"ma2k {args.command}: {exc}", file=sys.stderr)

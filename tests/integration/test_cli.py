@@ -227,9 +227,10 @@ def test_scenarios_lists_the_shipped_names():
     assert SCRIPT.is_file()
     p = subprocess.run([str(SCRIPT), "scenarios"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    names = [line.split()[0] for line in p.stdout.splitlines() if line.strip()]
-    assert names == list(SHIPPED)
-    assert set(SHIPPED) == {"one-wall", "two-obstacles", "three-obstacles"}
+    rows = [line.split()[:2] for line in p.stdout.splitlines() if line.strip()]
+    assert [r[0] for r in rows] == list(SHIPPED)
+    assert rows == [[n, "wrist-centre"] for n in ("one-wall", "two-obstacles", "three-obstacles")] + \
+        [[n, "whole-arm"] for n in ("bin-over-wall", "shelf-bays", "pillar-tables")]
 
 
 def _bench_rows(stdout: str) -> list[dict]:

@@ -100,6 +100,41 @@ def test_lockstep_over_the_bus_reproduces_the_in_process_run(bus: Bus) -> None:
     assert bus.status("sa").plans_served >= 2 and bus.status("sa").state == "idle"
 
 
+@pytest.mark.parametrize("name", ["bin-over-wall", "pillar-tables"])
+def test_a_whole_arm_plan_over_the_bus_is_the_in_process_one_and_passes_the_dense_check(bus: Bus, name) -> None:
+    from whole_arm_check import dense_problems, scenario_file
+    sc = load_scenario(name)
+    reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4)
+    got = plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4, mode="lockstep"))
+    assert got.solved, got.reason
+    np.testing.assert_array_equal(got.micro_steps, reference.micro_steps)  # the searchers used the request's model
+    assert got.extra["collision"] == "whole-arm"
+    assert dense_problems(got.micro_steps, scenario_file(name), substeps=8, spacing=2.0) == []
+
+
+def test_an_original_workspace_under_the_whole_arm_is_refused_before_any_searcher_works(bus: Bus) -> None:
+    served = bus.status("sa").plans_served
+    got = plan_distributed(load_scenario("one-wall"), options=PlanOptions(collision="whole-arm"),
+                           distributed=bus.options())
+    assert got.status.value == "invalid_start" and "the upper arm is in 'wall'" in got.reason
+    assert bus.status("sa").plans_served == served
+
+
+@pytest.mark.parametrize("meeting,lag", [("first", 1), ("first", 3), ("best", 2)])
+def test_lockstep_over_the_bus_reproduces_the_in_process_run_for_each_meeting_and_lag(
+        bus: Bus, meeting: str, lag: int) -> None:
+    sc = load_scenario("two-obstacles")  # the trees meet in many places: "best" and "first" differ
+    reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4, meeting=meeting, lag=lag)
+    got = plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4, mode="lockstep",
+                                                       meeting=meeting, lag=lag))
+    assert got.solved, got.reason
+    np.testing.assert_array_equal(got.micro_steps, reference.micro_steps)
+    for key in ("nodes_x", "nodes_y", "rounds", "per_side", "meeting_side"):
+        assert got.extra[key] == reference.extra[key], key
+    assert (got.stats.path_length, got.extra["meet"], got.extra["lag"]) == (reference.stats.path_length,
+                                                                            meeting, lag)
+
+
 def test_free_running_solves_with_a_valid_plan(bus: Bus) -> None:
     sc = load_scenario("three-obstacles")
     got = plan_distributed(sc, distributed=bus.options(k3=100.0, k4=1.0, mode="free"))

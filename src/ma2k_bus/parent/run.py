@@ -45,7 +45,7 @@ from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, Protocol
 from ma2k_bus.proto import PlanResult as ResultMessage
 from ma2k_bus.proto.auth import KeyPair, parent_label, verify
 from ma2k_bus.search import Status
-from ma2k_bus.search.bidirectional import join_halves
+from ma2k_bus.search.bidirectional import DEFAULT_LAG, MEETING_ROUNDS, join_halves
 from ma2k_bus.world.scenario import Scenario
 
 
@@ -84,6 +84,8 @@ HALF_GAP_S = 12.0
 class DistributedOptions:
     """k3, k4, k5: the bidirectional heuristic (the original's B: K3 = 1, K4 = 100, K5 = 4).
     mode: "lockstep" (repeatable) or "free" (poll, never wait).
+    meeting, meeting_rounds, lag: how the search ends and the lockstep lag
+        (:class:`~ma2k_bus.search.bidirectional.BiConfig`).
     find_timeout_s: how long to wait for two idle searchers on the bus.
     spawn: start an embedded router and two searcher subprocesses.
     secure: with ``spawn``, run that bus in the secure profile with the credentials in this
@@ -100,6 +102,9 @@ class DistributedOptions:
     k4: float = 100.0
     k5: int = 4
     mode: str = "lockstep"
+    meeting: str = "best"
+    meeting_rounds: int = MEETING_ROUNDS
+    lag: int = DEFAULT_LAG
     bus: BusOptions = BusOptions(connect=("tcp/127.0.0.1:7447",))
     find_timeout_s: float = 10.0
     spawn: bool = False
@@ -125,8 +130,10 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
         session=session, start=tuple(int(v) for v in task.start_units[:3]),
         goal=tuple(int(v) for v in task.goal_units[:3]), step=cfg.step, k1=cfg.k1, k2=cfg.k2,
         k3=opts.k3, k4=opts.k4, k5=opts.k5, repeat_tolerance=cfg.tolerance, mode=opts.mode,
+        meeting=opts.meeting, meeting_rounds=opts.meeting_rounds, lag=opts.lag,
         max_nodes=cfg.max_nodes, timeout_s=timeout_s, floor_clearance=world.floor_clearance,
-        boxes=boxes, arm=task.arm.source_text, parent_key=parent_key)
+        boxes=boxes, arm=task.arm.source_text, parent_key=parent_key,
+        collision=task.scenario.collision, padding_mm=task.scenario.padding_mm)
     x, y = pair
     return {"X": PlanRequest(role="X", peer=y.id, peer_key=y.key, **common),
             "Y": PlanRequest(role="Y", peer=x.id, peer_key=x.key, **common)}
@@ -326,7 +333,8 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
             if not attempts:
                 raise  # nothing was tried: the bus cannot serve this plan at all
             opts.notify(f"no other pair of searchers ({exc}); planning in this process")
-            result = bidirectional(task, k3=opts.k3, k4=opts.k4, k5=opts.k5,
+            result = bidirectional(task, k3=opts.k3, k4=opts.k4, k5=opts.k5, meeting=opts.meeting,
+                                   meeting_rounds=opts.meeting_rounds, lag=opts.lag,
                                    timeout_s=max(0.001, end - time.monotonic()))
             attempts.append(_Attempt("", ["in-process"], result.status.value))
             result.extra.update(attempts=[a.to_json() for a in attempts], fallback="in-process",
@@ -482,8 +490,11 @@ def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, st
     extra = {**bidirectional_extra(x=x, y=y, half_x=len(hx.path), half_y=len(hy.path)),
              "rounds": max(hx.rounds, hy.rounds),
              "messages": hx.batches_sent + hy.batches_sent, "bytes": hx.bytes_sent + hy.bytes_sent,
-             "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode,
-             "meeting_side": hx.meeting_side, "searchers": list(ids)}
+             "k3": opts.k3, "k4": opts.k4, "k5": opts.k5, "mode": opts.mode, "meet": opts.meeting,
+             "meeting_rounds": opts.meeting_rounds, "lag": opts.lag,
+             "meeting_side": hx.meeting_side, "searchers": list(ids),
+             "time_split": {h.role: {"wall_s": h.wall_time_s, "search_s": h.search_s, "send_s": h.send_s,
+                                     "wait_s": h.wait_s} for h in (hx, hy)}}
     stats = bidirectional_stats(x, y, path_length=0, step=task.config.step,
                                 wall_time_s=time.perf_counter() - t0)
     solved = (hx.status == "solved", hy.status == "solved")

@@ -28,13 +28,16 @@ by K2 = 100.
 
 A driver decides when batches move. :func:`run_lockstep` is the in-process reference of
 the original's synchronous mode: in round r each side first takes the other's batch of round
-r − 1, so neither waits for a batch that has not been sent, and the result does not
-depend on timing. The distributed searchers run the same schedule over the bus.
+r − lag (lag 1 is the original's schedule), so neither waits for a batch that has not been
+sent, and the result does not depend on timing. The distributed searchers run the same
+schedule over the bus.
 
-**Ending.** A side that meets stops and announces its meeting (tag 2). In lockstep the
-other side learns it when it takes that round's batch; when both met in the same round,
-X's meeting wins. The half paths are root → meeting node in each tree; the full path is
-X's half followed by Y's half reversed.
+**Ending.** With meeting "first" (the original's) a side that meets stops and announces its
+meeting (tag 2); with "best" it notes the meeting and searches on until the round
+:func:`stop_round` names, then joins its tree to the opposite nodes it has and announces
+the cheapest meeting. The other side learns that a side ended when it takes that side's
+last batch, and stops. :func:`winner` picks the meeting both agree on. The half paths are
+root → meeting node in each tree; the full path is X's half followed by Y's half reversed.
 """
 
 
@@ -50,9 +53,27 @@ from numpy.typing import ArrayLike, NDArray
 from ma2k_bus.errors import ConfigError
 from ma2k_bus.search.astar import SearchConfig, SearchModel, StopCondition, Tree, _grown
 from ma2k_bus.search.compiled import kernel
+from ma2k_bus.search.kernel_layout import MAX_LAG
 from ma2k_bus.search.outcome import SearchStats, Status
 
 X, Y = "X", "Y"  # the two roles: from the start, from the goal
+#: how a search ends: at the first meeting (the original thesis's), or the cheapest one found
+#: in MEETING_ROUNDS rounds more
+MEETINGS = ("best", "first")
+#: meeting "best": the rounds after the first meeting, in percent of the rounds before it
+#: (docs/DISTRIBUTED.md, "Where the trees meet")
+MEETING_ROUNDS = 33
+#: the lockstep lag (docs/DISTRIBUTED.md, "The lag")
+DEFAULT_LAG = 4
+
+
+def stop_round(first_met: int, percent: int, lag: int) -> int:
+    """Meeting "best": the last round a side runs when the earliest first meeting it knows
+    of was in round ``first_met``: ``first_met + max(lag − 1, ⌈percent · first_met / 100⌉)``.
+    Never less than lag − 1 rounds after it, so that a side learns of the other's earlier
+    first meeting (lag rounds later) before its own stop round has passed: both stop after
+    the same round."""
+    return first_met + max(lag - 1, (first_met * percent + 99) // 100)
 
 _COARSE = 32  # units: the least side of the coarse cells of the opposite index
 #: the stop condition of :func:`run_lockstep` is polled every this many rounds
@@ -69,6 +90,15 @@ class BiConfig:
     k5: expansions between two exchanges (1..100; the original: 2..5, best 4).
     meet_tolerance: Chebyshev distance (units) at which a node meets an opposite one;
         None means the repeat tolerance (step − 1).
+    meeting: "best" (default) searches on for ``meeting_rounds`` rounds after the first
+        meeting either side finds and joins the cheapest meeting of the two trees;
+        "first" ends at the first meeting (the original thesis's termination).
+    meeting_rounds: with "best", the rounds searched on after the first meeting, in percent
+        of the rounds before it (0..1000; at least lag − 1 rounds: :func:`stop_round`;
+        docs/DISTRIBUTED.md has the measurement that chose the default).
+    lag: in lockstep, round r takes in the other side's batch of round r − lag (1..64;
+        1 is the original thesis's schedule; the default, 4, was chosen by wall time:
+        docs/DISTRIBUTED.md, "The lag").
     """
 
     search: SearchConfig = field(default_factory=SearchConfig)
@@ -76,6 +106,9 @@ class BiConfig:
     k4: float = 100.0
     k5: int = 4
     meet_tolerance: int | None = None
+    meeting: str = "best"
+    meeting_rounds: int = MEETING_ROUNDS
+    lag: int = DEFAULT_LAG
 
     def __post_init__(self) -> None:
         for name in ("k3", "k4"):
@@ -87,6 +120,13 @@ class BiConfig:
         tol = self.meet
         if isinstance(tol, bool) or not isinstance(tol, int) or not 0 <= tol < 2 * self.search.step:
             raise ConfigError(f"meet_tolerance must be an integer 0..2*step-1, not {tol!r}")
+        if self.meeting not in MEETINGS:
+            raise ConfigError(f"meeting must be one of {', '.join(MEETINGS)}, not {self.meeting!r}")
+        if isinstance(self.lag, bool) or not isinstance(self.lag, int) or not 1 <= self.lag <= MAX_LAG:
+            raise ConfigError(f"lag must be an integer 1..{MAX_LAG}, not {self.lag!r}")
+        m = self.meeting_rounds
+        if isinstance(m, bool) or not isinstance(m, int) or not 0 <= m <= 1000:
+            raise ConfigError(f"meeting_rounds must be an integer 0..1000 (percent), not {m!r}")
 
     @property
     def meet(self) -> int:
@@ -131,7 +171,14 @@ def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), np.zeros(k.OCNT_SIZE, dtype=np.int64), np.zeros(4)]
+            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4)]
+
+
+def _counts() -> NDArray[np.int64]:
+    k = kernel()
+    counts = np.zeros(k.OCNT_SIZE, dtype=np.int64)
+    counts[k.OFIRST] = counts[k.OBEST_OWN] = counts[k.OBEST_OPP] = -1
+    return counts
 
 
 def _grow_opposite(opp: list[NDArray[Any]], more: int) -> None:
@@ -198,6 +245,7 @@ class Searcher(Tree):
         p[k.PBI], p[k.PK3], p[k.PK4G] = 1.0, cfg.k3, cfg.k4 / cfg.search.step  # K4 weighs depths
         p[k.PMEET], p[k.PK5] = cfg.meet, cfg.k5
         self._opp = _opposite_arrays(len(self._arrays[0]), _coarse_grid(p, cfg.search.units_max))
+        self._opp[6][k.OMODE] = 1 if cfg.meeting == "best" else 0
         # the opposite root is known from the start: this tree's target, with g = 0
         k.opposite_add(p, tuple(self._opp), np.array([self._target_t], dtype=np.int32), np.zeros(1))
 
@@ -211,6 +259,22 @@ class Searcher(Tree):
     def round(self) -> int:
         """Rounds completed (the round a meeting happens in)."""
         return self._count(self._k.CROUNDS)
+
+    @property
+    def first_met(self) -> int:
+        """The round of this side's first meeting with meeting "best" (−1: none yet)."""
+        return int(self._opp[6][self._k.OFIRST])
+
+    def best_meeting(self) -> Meeting | None:
+        """Meeting "best" at the end: the cheapest meeting of this tree with the opposite
+        nodes received (the compiled :func:`~ma2k_bus.search.kernel.best_meeting`), None
+        when there is none; its round is this side's first meeting's."""
+        k = self._k
+        if not k.best_meeting(self.t, *self._model, self.opp):
+            return None
+        meeting = self._meeting()
+        return Meeting(side=meeting.side, own=meeting.own, opposite=meeting.opposite,
+                       round=max(0, self.first_met), cost=float(self._opp[6][k.OBEST_COST]))
 
     # --- heuristic with the opposite tree ---------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
@@ -259,17 +323,21 @@ class Searcher(Tree):
     def _outcome(self, code: int) -> Status | None:
         k = self._k
         if code == k.SOLVED:
-            counts = self._opp[6]
-            own, o = int(counts[k.OMEET_OWN]), int(counts[k.OMEET_OPP])
-            if o == -2:  # the target region itself: the opposite root
-                opposite, og = self._target_t, 0.0
-            else:
-                row = self._opp[2][o]
-                opposite, og = (int(row[0]), int(row[1]), int(row[2])), float(self._opp[3][o])
-            self.meeting = Meeting(side=self.role, own=self.coords(own), opposite=opposite,
-                                   round=self.round, cost=self.config.step * int(self.depth[own]) + og)
+            self.meeting = self._meeting()
             return Status.SOLVED
         return {k.NO_PATH: Status.NO_PATH, k.NODE_LIMIT: Status.NODE_LIMIT}.get(code)
+
+    def _meeting(self) -> Meeting:
+        """The meeting in OCNT[OMEET_OWN], OCNT[OMEET_OPP] (cost: the two g)."""
+        k, counts = self._k, self._opp[6]
+        own, o = int(counts[k.OMEET_OWN]), int(counts[k.OMEET_OPP])
+        if o == -2:  # the target region itself: the opposite root
+            opposite, og = self._target_t, 0.0
+        else:
+            row = self._opp[2][o]
+            opposite, og = (int(row[0]), int(row[1]), int(row[2])), float(self._opp[3][o])
+        return Meeting(side=self.role, own=self.coords(own), opposite=opposite,
+                       round=self.round, cost=self.config.step * int(self.depth[own]) + og)
 
     def half_path(self, q: tuple[int, int, int]) -> NDArray[np.int64]:
         """Root → own node at ``q``, (k, 3)."""
@@ -309,10 +377,20 @@ def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray
     return np.vstack([half_x, tail]) if len(tail) else half_x.copy()
 
 
+def winner(meeting: str, x: Meeting | None, y: Meeting | None) -> Meeting | None:
+    """The meeting the two sides agree on: the one found; when both found one, with meeting
+    "first" the earlier round's, with "best" the cheaper; X's on a tie."""
+    if x is None or y is None:
+        return x or y
+    if meeting == "first":
+        return y if y.round < x.round else x
+    return y if y.cost < x.cost else x
+
+
 def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: SearchModel,
                  should_stop: StopCondition | None = None, poll_every: int = POLL_ROUNDS) -> BiResult:
-    """Both searchers in one process on the original's synchronous schedule (see module
-    doc), the loop compiled.
+    """Both searchers in one process on the lockstep schedule with ``config.lag`` (see
+    module doc and :func:`~ma2k_bus.search.kernel.lockstep`), the loop compiled.
 
     The reference for the distributed lockstep mode: same requests, same bytes.
     ``should_stop`` is polled every ``poll_every`` rounds (e.g.
@@ -324,42 +402,57 @@ def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: 
     sx = Searcher(X, start, goal, config, model)
     sy = Searcher(Y, goal, start, config, model)
     counts = np.zeros(3, dtype=np.int64)  # rounds, batches, batch nodes
+    ctl = np.zeros(k.LS_SIZE, dtype=np.int64)
+    ctl[k.LS_LAG] = config.lag
+    ctl[k.LS_MROUNDS] = config.meeting_rounds if config.meeting == "best" else -1
+    ctl[k.LS_SIDE], ctl[k.LS_SIDE + 3] = -1, -1
+    hist = np.zeros((2, k.LS_HISTORY), dtype=np.int64)
+    sent_g = [np.zeros(len(s._arrays[0])) for s in (sx, sy)]  # each node's g as its batch carried it
     room = 6 * config.k5
-    outcome: dict[str, Status | None] = {X: None, Y: None}
+    stopped: Status | None = None
     while True:
-        for side in (sx, sy):
+        for i, side in enumerate((sx, sy)):
             side._room(room, room)
+            if len(sent_g[i]) < len(side._arrays[0]):
+                sent_g[i] = _grown(sent_g[i], len(side._arrays[0]))
         budget = poll_every - int(counts[0]) % poll_every if should_stop is not None else 1 << 62
-        rx, ry = k.lockstep(sx.t, sx.opp, sx._scratch, sy.t, sy.opp, sy._scratch, *sx._model, counts, budget)
+        rx, _ = k.lockstep(sx.t, sx.opp, sx._scratch, sent_g[0], sy.t, sy.opp, sy._scratch, sent_g[1],
+                           *sx._model, counts, ctl, hist, budget)
         if rx == k.NEED_ROOM:
             continue
-        if rx != k.RUNNING or ry != k.RUNNING:
-            outcome = {X: sx._outcome(int(rx)), Y: sy._outcome(int(ry))}
+        if rx == k.SOLVED:  # both sides have ended
             break
-        if should_stop is not None and (stop := should_stop()) is not None:
-            outcome = {X: stop, Y: stop}
+        if should_stop is not None and (stopped := should_stop()) is not None:
             break
-    sx.rounds_run = sy.rounds_run = int(counts[0])
+    sx.rounds_run, sy.rounds_run = int(ctl[k.LS_SIDE + 1]), int(ctl[k.LS_SIDE + 4])
     rounds, batches, batch_nodes = (int(v) for v in counts)
-    winner = next((s for s in (sx, sy) if outcome[s.role] is Status.SOLVED), None)
+    found: dict[str, Meeting | None] = {}
+    ends: dict[str, Status | None] = {}
+    for side, code in ((sx, int(ctl[k.LS_SIDE])), (sy, int(ctl[k.LS_SIDE + 3]))):
+        if stopped is not None:
+            found[side.role], ends[side.role] = (side.best_meeting() if config.meeting == "best" else None), stopped
+        elif config.meeting == "best":
+            found[side.role], ends[side.role] = side.best_meeting(), side._outcome(code)
+        else:
+            ends[side.role] = side._outcome(code)
+            found[side.role] = side.meeting if ends[side.role] is Status.SOLVED else None
+    meeting = winner(config.meeting, found[X], found[Y])
     empty = np.zeros((0, 3), dtype=np.int64)
     common = dict(nodes_x=sx.generated, nodes_y=sy.generated, expanded_x=sx.expanded,
                   expanded_y=sy.expanded, rounds=rounds, batches=batches, batch_nodes=batch_nodes,
                   stats_x=sx.stats(None, 0.0), stats_y=sy.stats(None, 0.0))
-    if winner is None:
-        status = outcome[X] or outcome[Y] or Status.NO_PATH
+    if meeting is None:
+        status = stopped or ends[X] or ends[Y] or Status.NO_PATH
         return BiResult(status=status, reason=f"{status.value} in round {rounds}", path=empty,
                         half_x=empty, half_y=empty, meeting=None, **common)
-    meeting = winner.meeting
-    assert meeting is not None
-    own_half = winner.half_path(meeting.own)
-    loser = sy if winner is sx else sx
+    win, loser = (sx, sy) if meeting.side == X else (sy, sx)
+    own_half = win.half_path(meeting.own)
     if meeting.opposite == loser.root_t:
         other_half = loser.path_to_root(0)[::-1].copy()
     else:
         other_half = loser.half_path(meeting.opposite)
     # the winner's own node and the loser's named node are joined by the meeting arc
-    half_x, half_y = (own_half, other_half) if winner is sx else (other_half, own_half)
+    half_x, half_y = (own_half, other_half) if win is sx else (other_half, own_half)
     path = join_halves(half_x, half_y)
     return BiResult(status=Status.SOLVED, reason="", path=path, half_x=half_x, half_y=half_y,
                     meeting=meeting, **common)

@@ -37,14 +37,14 @@ import zenoh
 
 from ma2k_bus.arm.model import arm_from_dict, load_arm
 from ma2k_bus.bus import Drops, Inbox, Presence, publisher
-from ma2k_bus.errors import Ma2kError
+from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.proto import (Announce, Error, HalfPath, Message, NodeBatch, PlanRequest, ProtocolError,
                             Termination, decode, encode, keys)
 from ma2k_bus.proto.auth import PEERS, KeyPair, parent_label, tag, verify
 from ma2k_bus.search import SearchConfig, Status
-from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y
+from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y, stop_round, winner
 from ma2k_bus.search.bidirectional import NodeBatch as CoreBatch
-from ma2k_bus.world.collision import CertifiedMotionValidator, WristCentreModel
+from ma2k_bus.world.collision import CertifiedMotionValidator, WholeArmModel, WristCentreModel
 from ma2k_bus.world.geometry import Box, World
 
 log = logging.getLogger("ma2k.searcher")
@@ -69,7 +69,7 @@ class _Outcome:
     meeting: Meeting | None
 
 
-def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotionValidator]:
+def _collision_model(req: PlanRequest) -> tuple[WristCentreModel | WholeArmModel, CertifiedMotionValidator]:
     if req.arm:
         import tomllib
         try:
@@ -81,18 +81,26 @@ def _collision_model(req: PlanRequest) -> tuple[WristCentreModel, CertifiedMotio
         arm = load_arm()
     world = World(boxes=tuple(Box(name=b.name, lo=b.lo, hi=b.hi) for b in req.boxes),
                   floor_clearance=req.floor_clearance)
-    states = WristCentreModel(arm, world)
+    states: WristCentreModel | WholeArmModel
+    if req.collision == "whole-arm":
+        try:
+            states = WholeArmModel(arm, world, padding_mm=req.padding_mm)
+        except ConfigError as exc:
+            raise ProtocolError(f"collision: {exc}", field="collision") from None
+    else:
+        states = WristCentreModel(arm, world)
     return states, CertifiedMotionValidator(states)
 
 
 def searcher_for(req: PlanRequest,
-                 model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> Searcher:
+                 model: tuple[WristCentreModel | WholeArmModel, CertifiedMotionValidator] | None = None) -> Searcher:
     """The search core a request asks for (its role, its parameters, its world);
     ``model`` is the request's collision model when it is already built."""
     states, motions = model if model is not None else _collision_model(req)
     cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
                                        repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes),
-                   k3=req.k3, k4=req.k4, k5=req.k5)
+                   k3=req.k3, k4=req.k4, k5=req.k5, meeting=req.meeting, meeting_rounds=req.meeting_rounds,
+                   lag=req.lag)
     root, target = (req.start, req.goal) if req.role == X else (req.goal, req.start)
     return Searcher(req.role, root, target, cfg, states)
 
@@ -102,7 +110,7 @@ class PlanRun:
 
     def __init__(self, bus: zenoh.Session, req: PlanRequest, prefix: str, on_drop: Any, *,
                  to_peer: bytes, to_parent: bytes,
-                 model: tuple[WristCentreModel, CertifiedMotionValidator] | None = None) -> None:
+                 model: tuple[WristCentreModel | WholeArmModel, CertifiedMotionValidator] | None = None) -> None:
         """``to_peer`` and ``to_parent`` are the session keys this searcher shares with its
         peer and with the parent (:mod:`ma2k_bus.proto.auth`)."""
         self.bus, self.req, self.prefix = bus, req, prefix
@@ -133,6 +141,7 @@ class PlanRun:
         self._parent_seen = False
         self.batches_sent = 0
         self.bytes_sent = 0
+        self.search_s = self.send_s = self.wait_s = 0.0  # where the time went
         self.seq = 0
         self.expect = 0
         self._lo: np.ndarray | None = None
@@ -166,6 +175,13 @@ class PlanRun:
 
     def _next_batch(self, *, wait: bool) -> NodeBatch | None:
         """The peer's next batch in sequence; with ``wait`` block for it."""
+        t0 = time.perf_counter()
+        try:
+            return self._next_batch_in(wait=wait)
+        finally:
+            self.wait_s += time.perf_counter() - t0
+
+    def _next_batch_in(self, *, wait: bool) -> NodeBatch | None:
         while True:
             msg = self.batches.get(_SLICE_S) if wait else self.batches.poll()
             if msg is None:
@@ -189,6 +205,7 @@ class PlanRun:
         self.bytes_sent += len(data)
 
     def _send_batch(self, core: Searcher, status: str = "") -> None:
+        t0 = time.perf_counter()
         batch = core.take_batch()
         if len(batch):  # the bounds of the tree so far, kept up to date batch by batch
             lo, hi = batch.coords.min(axis=0), batch.coords.max(axis=0)
@@ -198,10 +215,11 @@ class PlanRun:
         hi = tuple(int(v) for v in self._hi) if self._hi is not None else (0, 0, 0)
         self._publish(self.pub_batch, NodeBatch(
             session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
-            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status),  # type: ignore[arg-type]
-            self._to_peer)
+            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status,  # type: ignore[arg-type]
+            met=core.first_met if self.req.meeting == "best" else -1), self._to_peer)
         self.seq += 1
         self.batches_sent += 1
+        self.send_s += time.perf_counter() - t0
 
     # --- the plan -----------------------------------------------------------------------
     def run(self) -> None:
@@ -225,42 +243,71 @@ class PlanRun:
         self._report(core, outcome)
 
     def _search(self, core: Searcher) -> _Outcome:
-        lockstep = self.req.mode == "lockstep"
+        """The rounds, as :func:`~ma2k_bus.search.kernel.lockstep` runs them in one process:
+        round r takes in the peer's batch of round r − lag (free-running: whatever has
+        arrived); a side stops before round r when that batch is the peer's last, or (meeting
+        "best") when r is past the stop round of the earliest first meeting it knows of; it
+        ends in a round when it meets (meeting "first"), runs out of nodes or of time."""
+        req = self.req
+        lockstep = req.mode == "lockstep"
+        best = req.meeting == "best"
         mine: Status | None = None
         peer_last: NodeBatch | None = None
+        peer_met = -1
+        r = 0
         while True:
-            if self.seq >= 1:  # take in what the peer sent
+            due = r - req.lag if lockstep else r - 1
+            if due >= 0:  # take in what the peer sent
                 got: list[NodeBatch] = []
                 while True:
                     batch = self._next_batch(wait=lockstep)
                     if batch is None:
                         break
                     got.append(batch)
+                    if batch.met >= 0 and peer_met < 0:
+                        peer_met = batch.met
                     if batch.final:
                         peer_last = batch
                         break
                     if lockstep:
                         break
+                t0 = time.perf_counter()
                 if got:  # several at once (free-running) as one: the same nearest nodes, one reorder
                     core.receive(CoreBatch(np.concatenate([b.coords for b in got]),
                                            np.concatenate([b.g for b in got])))
+                self.search_s += time.perf_counter() - t0
                 if peer_last is not None:
                     break
+            if best:
+                known = [m for m in (core.first_met, peer_met) if m >= 0]
+                if known and r > stop_round(min(known), req.meeting_rounds, req.lag):
+                    break
             self._check_alive()
+            t0 = time.perf_counter()
             mine = core.run_round()
+            self.search_s += time.perf_counter() - t0
             if mine is None and time.monotonic() > self.deadline:
                 mine = Status.TIME_LIMIT  # ends like a node limit: the last batch says so
-            if mine is Status.SOLVED:
-                m = core.meeting
-                assert m is not None
-                self._publish(self.pub_term, Termination(session=self.req.session, role=self.role,
-                                                         own=m.own, theirs=m.opposite, round=m.round,
-                                                         cost=m.cost), self._to_peer)
-            self._send_batch(core, mine.value if mine is not None else "")
             if mine is not None:
                 break
-        if mine is None:  # the peer ended first: say we stopped, with what we have
-            self._send_batch(core, "stopped")
+            self._send_batch(core)
+            r += 1
+        meeting: Meeting | None = None
+        if best:
+            meeting = core.best_meeting()
+        elif mine is Status.SOLVED:
+            meeting = core.meeting
+        if meeting is not None:
+            self._publish(self.pub_term, Termination(session=req.session, role=self.role, own=meeting.own,
+                                                     theirs=meeting.opposite, round=meeting.round,
+                                                     cost=meeting.cost), self._to_peer)
+        if meeting is not None:
+            status = "solved"
+        elif mine is not None and mine is not Status.SOLVED:
+            status = mine.value
+        else:
+            status = "stopped"
+        self._send_batch(core, status)  # its last batch: the nodes of its last round, if it ran one
         while peer_last is None:  # wait for the peer's last batch
             batch = self._next_batch(wait=True)
             assert batch is not None
@@ -275,21 +322,18 @@ class PlanRun:
                     theirs = msg
                 elif time.monotonic() > end:
                     raise PeerLost("the peer said it met our tree but sent no termination")
-        return self._agree(core, mine, theirs, peer_last.status)
+        return self._agree(meeting, mine, theirs, peer_last.status)
 
-    def _agree(self, core: Searcher, mine: Status | None, theirs: Message | None,
+    def _agree(self, own: Meeting | None, mine: Status | None, theirs: Message | None,
                peer_status: str) -> _Outcome:
-        own = core.meeting if mine is Status.SOLVED else None
         other = None
         if isinstance(theirs, Termination):
             other = Meeting(side=self.peer_role, own=theirs.own, opposite=theirs.theirs,
                             round=theirs.round, cost=theirs.cost)
-        if own and other:
-            winner = own if self.role == X else other
-        else:
-            winner = own or other
-        if winner is not None:
-            return _Outcome("solved", "", winner)
+        x, y = (own, other) if self.role == X else (other, own)
+        chosen = winner(self.req.meeting, x, y)
+        if chosen is not None:
+            return _Outcome("solved", "", chosen)
         status = mine.value if mine is not None else peer_status
         return _Outcome(status, f"{status} (X and Y searched without meeting)", None)
 
@@ -313,7 +357,8 @@ class PlanRun:
                        bytes_sent=self.bytes_sent, wall_time_s=time.perf_counter() - self.t0,
                        nodes_stored=counts.nodes_stored if counts else 0, repeats=counts.repeats if counts else 0,
                        redirects=counts.redirects if counts else 0,
-                       revised_descendants=counts.revised_descendants if counts else 0)
+                       revised_descendants=counts.revised_descendants if counts else 0,
+                       search_s=self.search_s, send_s=self.send_s, wait_s=self.wait_s)
         try:
             self._publish(self.pub_half, msg, self._to_parent)
         except Exception as exc:  # the bus may be going away with the parent
@@ -384,7 +429,7 @@ class SearcherService:
         if not req.parent_key or not req.peer_key:
             self._drop(str(query.key_expr), "a plan request without session keys")
             return self._refuse(query, req.session, "bad-request", "the request carries no session keys "
-                                "(parent_key, peer_key): this searcher speaks protocol version 2", "parent_key")
+                                "(parent_key, peer_key): this searcher needs protocol version 2 or later", "parent_key")
         try:
             to_parent = self.keys.session_key(req.parent_key, req.session, parent_label(req.role))
             to_peer = self.keys.session_key(req.peer_key, req.session, PEERS)
