@@ -5,8 +5,10 @@ Every figure they print is measured by the run that prints it.
 
 from __future__ import annotations
 
+import math
 import resource
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,7 +19,7 @@ from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
 from ma2k_bus.world.collision import WristCentreModel
 from ma2k_bus.world.geometry import World, hollow_box
-from ma2k_bus.world.scenario import SHIPPED, load_scenario
+from ma2k_bus.world.scenario import SHIPPED, WHOLE_ARM_TASKS, load_scenario
 
 #: The original thesis's sequential counts (nodes generated, best heuristic C).
 THESIS_SEQUENTIAL_C = {"one-wall": 540, "two-obstacles": 2160, "three-obstacles": 4717}
@@ -161,9 +163,13 @@ def machine() -> str:
 
 def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: str,
            distributed_rows: list[dict[str, Any]] | None = None,
+           lag_rows: list[dict[str, Any]] | None = None,
+           meeting_rows: list[dict[str, Any]] | None = None,
+           pool_rows: list[dict[str, Any]] | None = None,
            controller_rows: list[dict[str, Any]] | None = None,
            bus_rows: list[dict[str, Any]] | None = None,
-           kernel_costs: dict[str, Any] | None = None) -> str:
+           kernel_costs: dict[str, Any] | None = None,
+           wholearm_costs: dict[str, Any] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -201,21 +207,74 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
     if distributed_rows:
         out += ["", "## Bidirectional search: in one process and as two processes over Zenoh", "",
                 "The original thesis's parallel heuristics A (K3 = 1, K4 = 12.92), B (1, 100), C (100, 1), with "
-                "K1 = 1, K2 = 100, K5 = 4. Speedup = sequential T with heuristic C on the same "
+                "K1 = 1, K2 = 100, K5 = 4, lag 1; meet: best (the default: the cheapest meeting of the rounds "
+                "after the first) or first (the original thesis's termination, docs/DISTRIBUTED.md). L and "
+                "micro-steps: the joined path's arcs and the plan's micro-steps (the sequential plan's: "
+                "docs/BENCHMARKS.md's first table, heuristic C). Speedup = sequential T with heuristic C on the same "
                 "scenario / max(nodes_x, nodes_y); the original thesis's column is its larger side's nodes. "
                 "F_c, F_l: the computational and longitudinal parallelisation factors "
                 "(docs/DISTRIBUTED.md). Time: request to micro-steps, searchers already running "
                 "(warm); the sequential plan's time beside it. Lockstep runs give the same nodes "
-                "in one process and over the bus; free-running ones vary from run to run.", "",
-                "| scenario | h | mode | placement | status | nodes_x | nodes_y | speedup | thesis | L | F_c | F_l | batches | time (ms) | sequential (ms) |",
-                "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                "in one process and over the bus; free-running ones vary from run to run. Wall speedup = "
+                "the sequential plan's time / the plan's time.", "",
+                "| scenario | h | meet | mode | placement | status | nodes_x | nodes_y | speedup | thesis | L | micro-steps | F_c | F_l | batches | time (ms) | sequential (ms) | wall speedup |",
+                "|---|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in distributed_rows:
-            out.append(f"| {r['scenario']} | {r['heuristic']} | {r['mode']} | {r['placement']} | "
+            if r.get("lag", 1) != 1 or r.get("k5", 4) != 4:
+                continue  # the lag and K5 study below
+            out.append(f"| {r['scenario']} | {r['heuristic']} | {r.get('meet', 'first')} | {r['mode']} | "
+                       f"{r['placement']} | "
                        f"{r['status']} | {fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | "
                        f"{fmt(r['speedup'], '.2f')} | {fmt(r['thesis_nodes'], 'd')} | {r['path_length']} | "
+                       f"{r.get('micro_steps', '–')} | "
                        f"{fmt(r['parallelisation_computational'], '.2f')} | "
                        f"{fmt(r['parallelisation_longitudinal'], '.2f')} | {fmt(r['messages'], 'd')} | "
-                       f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} |")
+                       f"{r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
+                       f"{fmt(r.get('wall_speedup'), '.2f')} |")
+    if meeting_rows:
+        out += ["", "## Where the trees meet", "",
+                "In one process, lockstep, lag 1, K5 = 4: the joined path's arcs (L) and micro-steps "
+                "with meeting first (the original thesis's termination) and best with the rounds searched "
+                "on after the first meeting (in percent of the rounds before it), beside the sequential "
+                "plan's (heuristic C: the same K1 = 1, K2 = 100); the speedup is in nodes "
+                "(`ma2k bench meeting`).", "",
+                "| scenario | h | meet | rounds after (%) | status | L | sequential L | L ratio | micro-steps | sequential micro-steps | nodes_x | nodes_y | speedup |",
+                "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in meeting_rows:
+            out.append(f"| {r['scenario']} | {r['heuristic']} | {r['meet']} | {fmt(r['meeting_rounds'], 'd')} | "
+                       f"{r['status']} | {r['path_length']} | {r['sequential_path_length']} | "
+                       f"{fmt(r['cost_ratio'], '.2f')} | {r['micro_steps']} | {r['sequential_micro_steps']} | "
+                       f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {fmt(r['speedup'], '.2f')} |")
+    if pool_rows:
+        out += ["", "## A pool of searchers", "",
+                "Four searcher processes (warm, an embedded router) serve eight lockstep one-wall plans "
+                "(defaults) from 1, 2 and 4 concurrent parents, each with its own bus session "
+                "(`ma2k bench distributed --pool`): plans per second, and how many plans equal the "
+                "in-process run of the same request.", "",
+                "| searchers | parents | plans | solved | equal to the in-process run | time (s) | plans/s |",
+                "|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in pool_rows:
+            out.append(f"| {r['searchers']} | {r['parents']} | {r['plans']} | {r['solved']} | "
+                       f"{r['equal_to_reference']} | {r['time_s']:.2f} | {fmt(r['plans_per_s'], '.2f')} |")
+    if lag_rows:
+        out += ["", "## The lag and K5 in lockstep", "",
+                "In round r a side takes in the other side's batch of round r − D (`--lag D`), so it "
+                "waits only when the other is more than D rounds behind; K5 is the number of "
+                "expansions per round. Heuristic B (K3 = 1, K4 = 100), meeting best, two searcher "
+                "processes on loopback through the router, warm; the sequential plan (heuristic C) "
+                "beside it. Wall speedup = sequential time / time. Where X's time went, from its half "
+                "path: its search (expansions and taking in batches), sending its batches (encode, "
+                "tag, publish) and waiting for Y's.", "",
+                "| scenario | K5 | lag | status | nodes_x | nodes_y | speedup | L | micro-steps | rounds | time (ms) | sequential (ms) | wall speedup | X search (ms) | X send (ms) | X wait (ms) |",
+                "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in lag_rows:
+            split = (r.get("time_split") or {}).get("X") or {}
+            ms = lambda key: fmt(split[key] * 1000, ".1f") if key in split else "–"  # noqa: E731
+            out.append(f"| {r['scenario']} | {r['k5']} | {r['lag']} | {r['status']} | {fmt(r['nodes_x'], 'd')} | "
+                       f"{fmt(r['nodes_y'], 'd')} | {fmt(r['speedup'], '.2f')} | {r['path_length']} | "
+                       f"{r['micro_steps']} | {fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | "
+                       f"{r['sequential_ms']:.1f} | {fmt(r.get('wall_speedup'), '.2f')} | {ms('search_s')} | "
+                       f"{ms('send_s')} | {ms('wait_s')} |")
     if bus_rows:
         out += ["", "## One lockstep round over the bus", "",
                 "Two probe processes play X and Y of a lockstep session with no search: each waits "
@@ -223,12 +282,19 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "keys, publishers, messages and inbox (`ma2k bench bus`, src/ma2k_bus/studies/busprobe.py). "
                 "A round's time is what waiting for the peer adds to a searcher's round in lockstep "
                 "when both sides are equally fast; on this machine the router and both probes share "
-                "its cores.", "",
-                "| side | placement | rounds | nodes per batch | bytes | p50 (µs) | p90 (µs) | mean (µs) | max (µs) |",
-                "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+                "its cores. CPU per round (µs): on the probe's own thread, building and encoding a "
+                "batch, tagging it, publishing it, and the verify and decode its peer's inbox does "
+                "with a batch of that size; and the whole process's (Zenoh's threads included). "
+                "*direct, no router*: `--direct`, one probe a Zenoh peer listening on an endpoint, "
+                "the other a client connected to it.", "",
+                "| side | placement | rounds | nodes per batch | bytes | p50 (µs) | p90 (µs) | mean (µs) | max (µs) | encode | tag | put | verify + decode | process CPU |",
+                "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in bus_rows:
             out.append(f"| {r['role']} | {r['placement']} | {r['rounds']} | {r['nodes']} | {r['bytes']} | "
-                       f"{r['p50_us']:.0f} | {r['p90_us']:.0f} | {r['mean_us']:.0f} | {r['max_us']:.0f} |")
+                       f"{r['p50_us']:.0f} | {r['p90_us']:.0f} | {r['mean_us']:.0f} | {r['max_us']:.0f} | "
+                       f"{fmt(r.get('encode_cpu_us'), '.0f')} | {fmt(r.get('tag_cpu_us'), '.0f')} | "
+                       f"{fmt(r.get('put_cpu_us'), '.0f')} | {fmt(r.get('decode_cpu_us'), '.0f')} | "
+                       f"{fmt(r.get('process_cpu_us'), '.0f')} |")
     if controller_rows:
         out += ["", "## Controller simulator (virtual clock)", "",
                 "Each scenario's sequential plan executed as a continuous-path step (one micro-step "
@@ -252,6 +318,23 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "sequential search's own work (K3 = K4 = 0, no peer: what the bidirectional "
                 "bookkeeping adds); encode + decode of one node batch.", "",
                 "```", format_kernel(k), "```"]
+    if wholearm_costs:
+        out += ["", "## The whole-arm model", "",
+                "`ma2k bench wholearm`: on each whole-arm scenario, the search alone (K1 = 1, K2 = 100) "
+                "under the whole-arm model and under the wrist-centre model on the same workspace: "
+                "nodes generated T, the cost of a generated node (each model's own search tree), one "
+                "clearance on the same 100,000 random configurations, and the same work a node costs "
+                "in collision checks (a clearance and a certified one-step motion, on the same 20,000 "
+                "motions between configurations free under both); ratios: whole arm over wrist "
+                "centre. Then each plan run on "
+                "the simulated controller: the largest tracking error, how far any point of the arm "
+                "gets from where the plan puts it (at the nearest planned configuration), the least "
+                "gap between a link's surface and an obstacle or the floor in the plan and in the "
+                "executed motion, against the padding. Then our planners beside OMPL's RRTConnect "
+                "with path simplification, OMPL given the same state check (the search's whole-arm "
+                "model) and its route checked with our exact motion check (`valid`); routes in "
+                "micro-steps at the amplitude; times are medians of whole plans.", "",
+                "```", format_wholearm(wholearm_costs), "```"]
     m = memory_row
     out += ["", "## Memory", "",
             f"A search driven to a node limit of {m['nodes_generated']} generated nodes "
@@ -272,11 +355,14 @@ THESIS_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
 
 def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...] = ("A", "B", "C"),
                 modes: tuple[str, ...] = ("lockstep", "free"), processes: bool = True,
-                repeats: int = 1) -> list[dict[str, Any]]:
-    """The original thesis's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100,
-    K5 = 4) in-process (lockstep) and as two searcher processes over Zenoh on loopback
-    (lockstep and free-running; the searchers are started once and stay warm). Speedup is
-    against the sequential search with heuristic C on the same scenario."""
+                repeats: int = 1, meetings: tuple[str, ...] = ("best", "first"), lags: tuple[int, ...] = (1,),
+                k5s: tuple[int, ...] = (4,), in_process: bool = True) -> list[dict[str, Any]]:
+    """The original thesis's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100)
+    × meeting × lag × K5, in-process (lockstep) and as two searcher processes over Zenoh on
+    loopback, through the router (lockstep and free-running; the searchers are started once
+    and stay warm). Speedup is against the sequential search with heuristic C on the same
+    scenario, in nodes (``speedup``) and in wall-clock time (``wall_speedup`` =
+    sequential_time_s / time_s, the sequential plan's fastest of three)."""
     from ma2k_bus.parent.run import DistributedOptions, Spawned, plan_distributed
     from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
     from ma2k_bus.bus import BusOptions
@@ -292,51 +378,168 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
             sc = load_scenario(name)
             seq = min((plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0)) for _ in range(3)),
                       key=lambda r: r.stats.wall_time_s)
-            seq_ms = seq.stats.wall_time_s * 1000
+            seq_s = seq.stats.wall_time_s
 
-            def row(label: str, mode: str, placement: str, r: Any, wall: float) -> dict[str, Any]:
+            def row(label: str, mode: str, placement: str, r: Any, wall: float, meeting: str, lag: int,
+                    k5: int) -> dict[str, Any]:
                 e = r.extra
                 return {"scenario": name, "heuristic": label, "mode": mode, "placement": placement,
+                        "meet": meeting, "lag": lag, "k5": k5,
+                        "link": "router" if placement != "in-process" else None,
                         "status": r.status.value, "nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
                         "speedup": speedup(seq.stats.nodes_generated, e.get("nodes_x", 0), e.get("nodes_y", 0)),
                         "path_length": r.stats.path_length, "micro_steps": len(r.micro_steps),
+                        "sequential_path_length": seq.stats.path_length,
+                        "sequential_micro_steps": len(seq.micro_steps),
                         "parallelisation_computational": e.get("parallelisation_computational"),
                         "parallelisation_longitudinal": e.get("parallelisation_longitudinal"),
-                        "messages": e.get("messages"), "bytes": e.get("bytes"),
-                        "wall_time_s": wall, "sequential_nodes": seq.stats.nodes_generated,
-                        "sequential_ms": seq_ms, "thesis_nodes": THESIS_PARALLEL.get(name, {}).get(label)}
-            for label in heuristics:
-                k3, k4 = BI_HEURISTICS[label]
-                opts = PlanOptions(k1=1.0, k2=100.0)
+                        "messages": e.get("messages"), "bytes": e.get("bytes"), "rounds": e.get("rounds"),
+                        "time_split": e.get("time_split"),
+                        "wall_time_s": wall, "time_s": wall, "sequential_time_s": seq_s,
+                        "wall_speedup": seq_s / wall if wall > 0 else None,
+                        "sequential_nodes": seq.stats.nodes_generated,
+                        "sequential_ms": seq_s * 1000, "thesis_nodes": THESIS_PARALLEL.get(name, {}).get(label)}
+
+            def fastest(run: Callable[[], Any]) -> tuple[Any, float]:
                 best = None
                 for _ in range(repeats):
                     t0 = time.perf_counter()
-                    r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4)
+                    r = run()
                     wall = time.perf_counter() - t0
                     best = (r, wall) if best is None or wall < best[1] else best
                 assert best is not None
-                rows.append(row(label, "lockstep", "in-process", *best))
-                if spawned is None:
-                    continue
-                for mode in modes:
-                    dist = DistributedOptions(k3=k3, k4=k4, k5=4, mode=mode, prefix="bench",
-                                              bus=BusOptions(connect=(spawned.endpoint,)))
-                    best = None
-                    for _ in range(repeats):
-                        t0 = time.perf_counter()
-                        r = plan_distributed(sc, options=opts, distributed=dist)
-                        wall = time.perf_counter() - t0
-                        best = (r, wall) if best is None or wall < best[1] else best
-                    assert best is not None
-                    rows.append(row(label, mode, "2 processes, loopback", *best))
+                return best
+            for label in heuristics:
+                k3, k4 = BI_HEURISTICS[label]
+                opts = PlanOptions(k1=1.0, k2=100.0)
+                for meeting in meetings:
+                    for k5 in k5s:
+                        for lag in lags:
+                            settings = dict(meeting=meeting, lag=lag, k5=k5)
+                            if in_process:
+                                r, wall = fastest(lambda: plan_bidirectional(
+                                    sc, arm=arm, options=opts, k3=k3, k4=k4, k5=k5, meeting=meeting, lag=lag))
+                                rows.append(row(label, "lockstep", "in-process", r, wall, **settings))
+                            if spawned is None:
+                                continue
+                            for mode in modes:
+                                if mode == "free" and lag != lags[0]:
+                                    continue  # free-running has no lag
+                                dist = DistributedOptions(k3=k3, k4=k4, k5=k5, mode=mode, prefix="bench",
+                                                          meeting=meeting, lag=lag,
+                                                          bus=BusOptions(connect=(spawned.endpoint,)))
+                                r, wall = fastest(lambda: plan_distributed(sc, options=opts, distributed=dist))
+                                rows.append(row(label, mode, "2 processes, loopback", r, wall, **settings))
     finally:
         if spawned is not None:
             spawned.close()
     return rows
 
 
+def pool(*, scenario: str = "one-wall", parents: tuple[int, ...] = (1, 2, 4), searchers: int = 4,
+         plans: int = 8, meeting: str = "best") -> list[dict[str, Any]]:
+    """A pool of ``searchers`` searcher processes (warm, an embedded router) serving
+    ``plans`` lockstep plans of ``scenario`` from each number of concurrent parents (threads,
+    each with its own bus session): plans per second, and whether every plan equals the
+    in-process reference."""
+    import threading
+    from ma2k_bus.bus import BusOptions
+    from ma2k_bus.parent.run import DistributedOptions, Spawned, plan_distributed
+    from ma2k_bus.planner import plan_bidirectional
+    sc = load_scenario(scenario)
+    reference = plan_bidirectional(sc, meeting=meeting)
+    rows: list[dict[str, Any]] = []
+    spawned = Spawned("pool", searchers=searchers)
+    try:
+        dist = DistributedOptions(prefix="pool", meeting=meeting, bus=BusOptions(connect=(spawned.endpoint,)),
+                                  find_timeout_s=60.0)
+        for _ in range(searchers // 2):  # every searcher up and warm
+            plan_distributed(sc, distributed=dist)
+        for n in parents:
+            results: list[Any] = []
+            lock = threading.Lock()
+            todo = list(range(plans))
+
+            def parent() -> None:
+                while True:
+                    with lock:
+                        if not todo:
+                            return
+                        todo.pop()
+                    r = plan_distributed(sc, distributed=dist)
+                    with lock:
+                        results.append(r)
+            threads = [threading.Thread(target=parent) for _ in range(n)]
+            t0 = time.perf_counter()
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            wall = time.perf_counter() - t0
+            same = sum(1 for r in results if r.solved and np.array_equal(r.micro_steps, reference.micro_steps))
+            rows.append({"scenario": scenario, "meet": meeting, "searchers": searchers, "parents": n,
+                         "plans": len(results), "solved": sum(r.solved for r in results),
+                         "equal_to_reference": same, "time_s": wall,
+                         "plans_per_s": len(results) / wall if wall > 0 else None})
+    finally:
+        spawned.close()
+    return rows
+
+
+def format_pool(rows: list[dict[str, Any]]) -> str:
+    head = f"{'scenario':16} {'meet':5} {'searchers':>9} {'parents':>7} {'plans':>5} {'solved':>6} {'same':>4} {'s':>7} {'plans/s':>7}"
+    return "\n".join([head, "-" * len(head)] + [
+        f"{r['scenario']:16} {r['meet']:5} {r['searchers']:>9} {r['parents']:>7} {r['plans']:>5} {r['solved']:>6} "
+        f"{r['equal_to_reference']:>4} {r['time_s']:>7.2f} {r['plans_per_s']:>7.2f}" for r in rows])
+
+
+def meeting(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...] = ("B", "A", "C"),
+            percents: tuple[int, ...] = (0, 10, 25, 33, 50, 100)) -> list[dict[str, Any]]:
+    """The study that chose meeting "best"'s rounds: in one process, lockstep, lag 1, each
+    scenario × parallel heuristic, meeting "first" and "best" with each share of rounds
+    after the first meeting (percent of the rounds before it): the joined path's arcs (L)
+    and micro-steps against the sequential plan's (heuristic C, the same K1, K2), and the
+    nodes it costs."""
+    from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
+    arm = load_arm()
+    rows: list[dict[str, Any]] = []
+    opts = PlanOptions(k1=1.0, k2=100.0)
+    for name in scenarios:
+        sc = load_scenario(name)
+        seq = plan(sc, arm=arm, options=opts)
+        for label in heuristics:
+            k3, k4 = BI_HEURISTICS[label]
+            for meet, pct in [("first", None)] + [("best", p) for p in percents]:
+                r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4, meeting=meet,
+                                       meeting_rounds=pct, lag=1)
+                e = r.extra
+                rows.append({"scenario": name, "heuristic": label, "meet": meet, "meeting_rounds": pct,
+                             "status": r.status.value, "path_length": r.stats.path_length,
+                             "micro_steps": len(r.micro_steps), "nodes_x": e.get("nodes_x"),
+                             "nodes_y": e.get("nodes_y"), "rounds": e.get("rounds"),
+                             "sequential_path_length": seq.stats.path_length,
+                             "sequential_micro_steps": len(seq.micro_steps),
+                             "cost_ratio": r.stats.path_length / seq.stats.path_length if r.solved else None,
+                             "micro_steps_ratio": len(r.micro_steps) / len(seq.micro_steps) if r.solved else None,
+                             "speedup": speedup(seq.stats.nodes_generated, e.get("nodes_x", 0), e.get("nodes_y", 0))})
+    return rows
+
+
+def format_meeting(rows: list[dict[str, Any]]) -> str:
+    head = (f"{'scenario':16} {'h':1} {'meet':5} {'%':>4} {'L':>4} {'seq L':>5} {'L/seq':>6} {'micro':>5} "
+            f"{'seq':>4} {'nodes_x':>7} {'nodes_y':>7} {'speedup':>7}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        f = lambda v, form: "-" if v is None else format(v, form)  # noqa: E731
+        lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['meet']:5} {f(r['meeting_rounds'], 'd'):>4} "
+                     f"{r['path_length']:>4} {r['sequential_path_length']:>5} {f(r['cost_ratio'], '.2f'):>6} "
+                     f"{r['micro_steps']:>5} {r['sequential_micro_steps']:>4} {f(r['nodes_x'], 'd'):>7} "
+                     f"{f(r['nodes_y'], 'd'):>7} {f(r['speedup'], '.2f'):>7}")
+    return "\n".join(lines)
+
+
 def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), config_file: str | None = None,
-        prefix: str = "ma2k", secure: str | None = None) -> list[dict[str, Any]]:
+        prefix: str = "ma2k", secure: str | None = None, direct: bool = False) -> list[dict[str, Any]]:
     """One lockstep round over the bus without the search (:mod:`ma2k_bus.studies.busprobe`): two
     probe processes, connected to ``connect`` (and/or as ``config_file`` says) or, with
     neither, to a router embedded here on a free loopback port. With ``secure`` (a folder
@@ -353,9 +556,15 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
         raise ConfigError(f"bench bus needs at least 2 rounds and 0..100000 nodes, not {rounds} and {nodes}")
     router = None
     endpoints = connect
-    if secure:
+    if direct:  # no router: X listens as a peer, Y connects to it
+        from ma2k_bus.bus import free_tcp_endpoint
+        if connect or config_file or secure:
+            raise ConfigError("bench bus --direct links the two probes on loopback itself: no --connect, "
+                              "--config or --secure with it")
+        endpoints = (free_tcp_endpoint(),)
+    elif secure:
         profile.bus_options(secure, "searcher", prefix=prefix, connect=connect)  # judged before anything starts
-    if not endpoints and config_file is None:
+    if not endpoints and config_file is None and not direct:
         endpoint, options = profile.embedded_router(secure, prefix=prefix)
         endpoints = (endpoint,)
         router = open_session(options)
@@ -363,7 +572,8 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
     procs: list[subprocess.Popen[str]] = []
     try:
         procs += [subprocess.Popen([sys.executable, "-m", "ma2k_bus.studies.busprobe", role, session, str(rounds),
-                                   str(nodes), prefix, config_file or "-", secure or "-", *endpoints],
+                                   str(nodes), prefix, config_file or "-", secure or "-",
+                                   "direct" if direct else "router", *endpoints],
                                   stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
                  for role in ("X", "Y")]
@@ -376,7 +586,8 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
                                   f"{60 + rounds * 0.05:g} s") from None
             if proc.returncode != 0:
                 raise ConfigError(f"bus probe failed: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
-            where = "embedded router" if router else ", ".join(endpoints) or f"as {config_file} says"
+            where = ("direct, no router" if direct else "embedded router" if router
+                     else ", ".join(endpoints) or f"as {config_file} says")
             rows.append({**json.loads(out), "placement": where})
         return rows
     finally:
@@ -388,24 +599,27 @@ def bus(*, rounds: int = 1000, nodes: int = 6, connect: tuple[str, ...] = (), co
 
 
 def format_bus(rows: list[dict[str, Any]]) -> str:
-    head = f"{'side':4} {'placement':24} {'rounds':>6} {'nodes':>5} {'bytes':>6} {'p50 us':>8} {'p90 us':>8} {'mean us':>8} {'max us':>8}"
+    head = (f"{'side':4} {'placement':24} {'rounds':>6} {'nodes':>5} {'bytes':>6} {'p50 us':>8} {'p90 us':>8} "
+            f"{'mean us':>8} {'max us':>8} {'enc':>5} {'tag':>5} {'put':>5} {'dec':>5} {'cpu/rnd':>7}")
     return "\n".join([head, "-" * len(head)] + [
         f"{r['role']:4} {r['placement'][:24]:24} {r['rounds']:>6} {r['nodes']:>5} {r['bytes']:>6} "
-        f"{r['p50_us']:>8.0f} {r['p90_us']:>8.0f} {r['mean_us']:>8.0f} {r['max_us']:>8.0f}" for r in rows])
+        f"{r['p50_us']:>8.0f} {r['p90_us']:>8.0f} {r['mean_us']:>8.0f} {r['max_us']:>8.0f} "
+        f"{r['encode_cpu_us']:>5.0f} {r['tag_cpu_us']:>5.0f} {r['put_cpu_us']:>5.0f} {r['decode_cpu_us']:>5.0f} "
+        f"{r['process_cpu_us']:>7.0f}" for r in rows])
 
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'scenario':16} {'h':1} {'mode':8} {'placement':22} {'status':8} {'nodes_x':>7} {'nodes_y':>7} "
-            f"{'speedup':>7} {'thesis':>6} {'L':>4} {'F_c':>5} {'F_l':>5} {'msgs':>5} {'ms':>7} {'seq ms':>7}")
+    head = (f"{'scenario':16} {'h':1} {'meet':5} {'lag':>3} {'k5':>3} {'mode':8} {'placement':22} {'status':8} "
+            f"{'nodes_x':>7} {'nodes_y':>7} {'speedup':>7} {'L':>4} {'micro':>5} {'msgs':>5} {'ms':>7} "
+            f"{'seq ms':>7} {'wall x':>6}")
     lines = [head, "-" * len(head)]
     for r in rows:
         f = lambda v, form: "-" if v is None else format(v, form)  # noqa: E731
-        lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['mode']:8} {r['placement']:22} {r['status'][:8]:8} "
+        lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['meet']:5} {r['lag']:>3} {r['k5']:>3} "
+                     f"{r['mode']:8} {r['placement']:22} {r['status'][:8]:8} "
                      f"{f(r['nodes_x'], 'd'):>7} {f(r['nodes_y'], 'd'):>7} {f(r['speedup'], '.2f'):>7} "
-                     f"{f(r['thesis_nodes'], 'd'):>6} {r['path_length']:>4} "
-                     f"{f(r['parallelisation_computational'], '.2f'):>5} "
-                     f"{f(r['parallelisation_longitudinal'], '.2f'):>5} {f(r['messages'], 'd'):>5} "
-                     f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f}")
+                     f"{r['path_length']:>4} {r['micro_steps']:>5} {f(r['messages'], 'd'):>5} "
+                     f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f} {f(r['wall_speedup'], '.2f'):>6}")
     return "\n".join(lines)
 
 
@@ -470,6 +684,7 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
     from ompl import geometric as og
     from ompl import util as ou
     from ma2k_bus.planner import Task, plan_bidirectional, prepare
+    from ma2k_bus.search.compiled import kernel as kernel_module
     from ma2k_bus.search.shortcut import path_cost
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(1)  # once, before OMPL draws anything: the run's seeds follow from it
@@ -480,7 +695,10 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
         task = prepare(sc, arm=arm)
         assert isinstance(task, Task)
         step = task.config.step
-        check = task.states.clearance_point
+        # the model's compiled clearance, called directly: OMPL asks once per state, and a
+        # Python wrapper around the call would cost OMPL more than the check itself
+        clearance = kernel_module().clearance
+        kind, params, boxes = task.states.kernel_model
         space = ob.RealVectorStateSpace(3)
         bounds = ob.RealVectorBounds(3)
         bounds.setLow(0.0)
@@ -489,7 +707,8 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
         times, costs, valid, solved = [], [], 0, 0
         for _ in range(seeds):
             ss = og.SimpleSetup(space)
-            ss.setStateValidityChecker(lambda s: check([s[0], s[1], s[2]]) >= 0)
+            ss.setStateValidityChecker(
+                lambda s, kind=kind, params=params, boxes=boxes: clearance(kind, params, boxes, s[0], s[1], s[2]) >= 0)
             si = ss.getSpaceInformation()
             si.setStateValidityCheckingResolution(0.5 / space.getMaximumExtent())
             start, goal = space.allocState(), space.allocState()
@@ -660,7 +879,7 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
         assert isinstance(task, Task)
         a, b = task.start_units[:3], task.goal_units[:3]
         k3, k4 = BI_HEURISTICS["C"]
-        cfg = BiConfig(search=task.config, k3=k3, k4=k4, k5=4)
+        cfg = BiConfig(search=task.config, k3=k3, k4=k4, k5=4, meeting="first", lag=1)
         bi_s, bi = float("inf"), None
         for _ in range(repeats):
             t0 = time.perf_counter()
@@ -714,4 +933,158 @@ def format_kernel(k: dict[str, Any]) -> str:
                      f"{r['sequential_checks_per_node']:>15.2f} {r['lockstep_checks_per_node']:>20.2f}")
     lines += [f"node batch of {c['batch_nodes']:>3} nodes ({c['bytes']} bytes): encode {c['encode_us']:.1f} µs + "
               f"decode {c['decode_us']:.1f} µs" for c in k["codec"]]
+    return "\n".join(lines)
+
+
+# --- the whole-arm model ---------------------------------------------------------------------
+
+def _executed(arm: Any, steps: np.ndarray) -> tuple[np.ndarray, float]:
+    """The arm's true positions (references, one row per tick) while the simulated
+    controller runs ``steps`` as a continuous-path step (virtual clock), and the largest
+    |reference − true position| over the joints and ticks."""
+    from ma2k_bus.robotd.controller import SimulatedController, VirtualClock
+    from ma2k_bus.robotd.host import Robot
+    clock = VirtualClock()
+    sim = SimulatedController(arm=arm, clock=clock, start_units=tuple(int(v) for v in steps[0]))
+    robot = Robot(sim, clock, park=arm.park_units, max_speed=arm.max_speed_units_per_s().tolist())
+    robot.init()
+    seen: list[np.ndarray] = []
+    worst = [0.0]
+    tick = sim._tick
+
+    def watched(t: float) -> None:
+        tick(t)
+        true = np.array(sim.true_positions, dtype=np.float64)
+        refs = np.frombuffer(bytes(sim.ram[0:12]), dtype="<u2")
+        worst[0] = max(worst[0], float(np.abs(refs - true).max()))
+        seen.append(true)
+    sim._tick = watched  # type: ignore[method-assign]
+    robot.continuous_path(steps)
+    return np.array(seen), worst[0]
+
+
+def _surface_gap(arm: Any, scenario: Any, q: np.ndarray) -> float:
+    """The least distance (mm) from any link's surface to a box or the floor over the
+    configurations ``q`` (N, 6), points sampled every few mm along the links."""
+    from ma2k_bus.plot import link_points
+    best = math.inf
+    for pts, radius in link_points(arm, q, per_link=48).values():
+        flat = pts.reshape(-1, 3)
+        d = flat[:, 2] - scenario.world.floor_clearance
+        for box in scenario.world.boxes:
+            gap = np.maximum(np.maximum(np.array(box.lo) - flat, flat - np.array(box.hi)), 0.0)
+            d = np.minimum(d, np.sqrt((gap * gap).sum(axis=1)))
+        best = min(best, float(d.min()) - radius)
+    return best
+
+
+def tracking(*, scenarios: tuple[str, ...] = WHOLE_ARM_TASKS) -> list[dict[str, Any]]:
+    """What the servo's tracking error takes of the padding: each whole-arm plan run on the
+    simulated controller; the largest |reference − true position|, how far (mm) any point of
+    the arm gets from where the plan puts it at the nearest planned configuration (the
+    micro-steps cut in ten: an upper bound of its distance off the plan's swept volume), and
+    the least surface gap of the plan and of the executed arm."""
+    from ma2k_bus.world.collision import WholeArmModel
+    arm = load_arm()
+    rows = []
+    for name in scenarios:
+        sc = load_scenario(name)
+        result = plan(sc, arm=arm)
+        if not result.solved:
+            continue
+        steps = result.micro_steps
+        true, worst = _executed(arm, steps)
+        model = WholeArmModel(arm, sc.world, padding_mm=sc.padding_mm)
+        t = np.arange(10) / 10
+        s = steps.astype(np.float64)
+        dense = np.vstack([(s[:-1, None] + (s[1:] - s[:-1])[:, None] * t[None, :, None]).reshape(-1, 6), s[-1:]])
+        planned = model.chains(dense)                     # (M, 7, 3): every vertex of every link
+        executed = model.chains(true)
+        off = 0.0
+        for pts in executed:  # a point of a link moves no farther than the farthest of its vertices
+            off = max(off, float(np.linalg.norm(planned - pts[None], axis=2).max(axis=1).min()))
+        rows.append({"scenario": name, "micro_steps": len(steps), "ticks": len(true),
+                     "max_tracking_error_units": worst,
+                     "max_off_plan_mm": off, "plan_gap_mm": _surface_gap(arm, sc, s),
+                     "executed_gap_mm": _surface_gap(arm, sc, true), "padding_mm": sc.padding_mm})
+    return rows
+
+
+def wholearm(*, repeats: int = 3, seeds: int = 10) -> dict[str, Any]:
+    """The whole-arm model's costs: per whole-arm scenario the search alone (heuristic C)
+    under the whole-arm and under the wrist-centre model (T, µs per generated node, their
+    ratio) and one clearance on the same 100,000 random configurations under each; our
+    plans beside OMPL's RRTConnect with the same state check (:func:`vs_ompl`); and what the
+    tracking error takes of the padding (:func:`tracking`)."""
+    from dataclasses import replace
+    from ma2k_bus.planner import collision_model
+    arm = load_arm()
+    rows = []
+    rng = np.random.default_rng(5)
+    q = rng.uniform(0, arm.units_max, (100_000, 3))
+    for name in WHOLE_ARM_TASKS:
+        sc = load_scenario(name)
+        row: dict[str, Any] = {"scenario": name}
+        # the same work for both models: what a node costs in collision checks, its
+        # clearance and the certified motion from its parent, on 20,000 one-step motions
+        # between configurations free under both
+        both = [collision_model(m, arm) for m in (sc, replace(sc, collision="wrist-centre"))]
+        free = q[both[0][0].free(q) & both[1][0].free(q)][:20_000]
+        step = rng.choice([-sc.step, 0, sc.step], size=free.shape)
+        ends = np.clip(free + step, 0, arm.units_max)
+        for label, (states, motions) in zip(("whole_arm", "wrist_centre"), both):
+            motions.free(free[:10], ends[:10])
+            t_best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                states.clearance(ends)
+                motions.free(free, ends)
+                t_best = min(t_best, time.perf_counter() - t0)
+            row[f"{label}_same_work_us"] = t_best / len(free) * 1e6
+        row["same_work_ratio"] = row["whole_arm_same_work_us"] / row["wrist_centre_same_work_us"]
+        for label, model_sc in (("whole_arm", sc), ("wrist_centre", replace(sc, collision="wrist-centre"))):
+            opts = PlanOptions(k1=1.0, k2=100.0)
+            secs, result = _search_time(model_sc, arm, opts, repeats)
+            states, _ = collision_model(model_sc, arm)
+            states.clearance(q[:10])
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                states.clearance(q)
+                best = min(best, time.perf_counter() - t0)
+            row.update({f"{label}_status": result.status.value, f"{label}_nodes": result.stats.nodes_generated,
+                        f"{label}_us_per_node": secs / max(1, result.stats.nodes_generated) * 1e6,
+                        f"{label}_clearance_us": best / len(q) * 1e6})
+        row["node_ratio"] = row["whole_arm_us_per_node"] / row["wrist_centre_us_per_node"]
+        row["clearance_ratio"] = row["whole_arm_clearance_us"] / row["wrist_centre_clearance_us"]
+        rows.append(row)
+    out: dict[str, Any] = {"nodes": rows, "tracking": tracking()}
+    try:
+        out["vs_ompl"] = vs_ompl(scenarios=WHOLE_ARM_TASKS, seeds=seeds, repeats=repeats)
+    except Exception as exc:  # the ompl extra missing: the rest stands
+        out["vs_ompl"] = []
+        out["vs_ompl_missing"] = str(exc)
+    return out
+
+
+def format_wholearm(w: dict[str, Any]) -> str:
+    lines = [f"{'scenario':16} {'model':13} {'status':10} {'T':>8} {'µs/node':>8} {'clearance µs':>12} "
+             f"{'same work µs':>12}"]
+    for r in w["nodes"]:
+        for label, key in (("whole arm", "whole_arm"), ("wrist centre", "wrist_centre")):
+            lines.append(f"{r['scenario']:16} {label:13} {r[key + '_status']:10} {r[key + '_nodes']:>8} "
+                         f"{r[key + '_us_per_node']:>8.3f} {r[key + '_clearance_us']:>12.3f} "
+                         f"{r[key + '_same_work_us']:>12.3f}")
+        lines.append(f"{'':16} {'ratio':13} {'':10} {'':>8} {r['node_ratio']:>8.2f} {r['clearance_ratio']:>12.2f} "
+                     f"{r['same_work_ratio']:>12.2f}")
+    lines += ["", f"{'scenario':16} {'ticks':>6} {'tracking err':>12} {'off plan mm':>11} {'plan gap mm':>11} "
+                  f"{'executed gap mm':>15} {'padding':>7}"]
+    for r in w["tracking"]:
+        lines.append(f"{r['scenario']:16} {r['ticks']:>6} {r['max_tracking_error_units']:>12.1f} "
+                     f"{r['max_off_plan_mm']:>11.1f} {r['plan_gap_mm']:>11.1f} {r['executed_gap_mm']:>15.1f} "
+                     f"{r['padding_mm']:>7.0f}")
+    if w.get("vs_ompl"):
+        lines += ["", format_vs_ompl(w["vs_ompl"])]
+    elif w.get("vs_ompl_missing"):
+        lines += ["", f"OMPL: {w['vs_ompl_missing']}"]
     return "\n".join(lines)

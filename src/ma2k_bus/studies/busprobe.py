@@ -7,8 +7,12 @@ publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded, tagged (:mod:`ma2k_bus.p
 the probes share a key made from the session id, which measures the cost, not the
 security) and decoded, the verifying inbox, readiness through liveliness — so a round takes what a searcher's round adds to its
 expansions when it waits for the peer: encoding, the trip through the router, decoding,
-the hand-over between threads. ``python -m ma2k_bus.studies.busprobe SIDE ...`` is one probe; it
-prints one JSON line.
+the hand-over between threads. Each side also reports the CPU time per round of each step
+on its own thread (encode, tag, put, and the verify + decode its peer's inbox does with a
+batch of that size, timed here) and its whole process's CPU per round (Zenoh's threads
+included). With the ``direct`` link there is no router: X is a peer listening on an
+endpoint and Y a client connected to it (what a searcher-to-searcher link would be).
+``python -m ma2k_bus.studies.busprobe SIDE ...`` is one probe; it prints one JSON line.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session, publisher
-from ma2k_bus.proto import NodeBatch, encode, keys
+from ma2k_bus.proto import NodeBatch, decode, encode, keys
 from ma2k_bus.proto.auth import tag, verify
 
 _WAIT_S = 10.0  # for the peer's token and each of its batches
@@ -48,17 +52,39 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
             g = np.zeros(nodes, dtype=np.float64)
             stamps = []
             size = 0
+            # CPU time (this thread) of each step of a round, and the whole process's
+            cpu = {"encode": 0.0, "tag": 0.0, "put": 0.0, "decode": 0.0}
+            clock = time.thread_time
+            cpu0 = wall0 = 0.0
             for r in range(rounds + 1):  # the last round's batch only closes the last wait
                 if r:
                     got = inbox.get(_WAIT_S)
                     if not isinstance(got, NodeBatch) or got.seq != r - 1:
                         raise RuntimeError(f"round {r}: expected batch {r - 1} of {peer}, got {got!r}")
+                if r == 1:
+                    cpu0, wall0 = time.process_time(), time.perf_counter()
                 stamps.append(time.perf_counter())
+                t0 = clock()
                 data = encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords, g=g,
                                         frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
                                         status="stopped" if r == rounds else ""))
-                pub.put(data, attachment=tag(shared, data))
+                t1 = clock()
+                attachment = tag(shared, data)
+                t2 = clock()
+                pub.put(data, attachment=attachment)
+                t3 = clock()
+                # what the receiver's inbox does with a batch of this size: verify, decode
+                verify(shared, data, attachment)
+                decode(data)
+                t4 = clock()
+                if r:
+                    cpu["encode"] += t1 - t0
+                    cpu["tag"] += t2 - t1
+                    cpu["put"] += t3 - t2
+                    cpu["decode"] += t4 - t3
                 size = size or len(data)
+            process_cpu = time.process_time() - cpu0
+            wall = time.perf_counter() - wall0
             inbox.get(_WAIT_S)  # the peer's last batch: it saw ours, so both may leave
         finally:
             token.undeclare()
@@ -66,17 +92,25 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
     finally:
         bus.close()
     rounds_us = np.diff(np.array(stamps[1:])) * 1e6  # round 0 waits for nothing
+    n = max(1, rounds)
     return {"role": role, "rounds": int(len(rounds_us)), "nodes": nodes, "bytes": size,
             "p50_us": float(np.percentile(rounds_us, 50)), "p90_us": float(np.percentile(rounds_us, 90)),
-            "mean_us": float(rounds_us.mean()), "max_us": float(rounds_us.max())}
+            "mean_us": float(rounds_us.mean()), "max_us": float(rounds_us.max()),
+            **{f"{k}_cpu_us": v / n * 1e6 for k, v in cpu.items()},
+            "process_cpu_us": process_cpu / n * 1e6, "cpu_share": process_cpu / wall if wall > 0 else None}
 
 
 def main(argv: list[str]) -> int:
-    """``python -m ma2k_bus.studies.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- SECURE|- ENDPOINT...``
-    (SECURE: a folder of credentials; the probe joins as a searcher in the secure profile)"""
-    role, session, rounds, nodes, prefix, config, secure, *endpoints = argv
+    """``python -m ma2k_bus.studies.busprobe ROLE SESSION ROUNDS NODES PREFIX CONFIG|- SECURE|- LINK ENDPOINT...``
+    (SECURE: a folder of credentials; the probe joins as a searcher in the secure profile;
+    LINK: ``router`` — a client of the router at ENDPOINT — or ``direct`` — no router: X
+    listens at ENDPOINT as a peer, Y connects to it as a client)"""
+    role, session, rounds, nodes, prefix, config, secure, link, *endpoints = argv
     config_file = None if config == "-" else config
-    if secure != "-":
+    if link == "direct":
+        options = (BusOptions(mode="peer", listen=tuple(endpoints), connect=(), connect_timeout_s=_WAIT_S)
+                   if role == "X" else BusOptions(connect=tuple(endpoints), connect_timeout_s=_WAIT_S))
+    elif secure != "-":
         from ma2k_bus.bus.secure import bus_options
         options = bus_options(secure, "searcher", prefix=prefix, connect=endpoints, config_file=config_file,
                               connect_timeout_s=_WAIT_S)

@@ -79,6 +79,9 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
         heur = list(csv.DictReader(files["heuristics.csv"].open()))
         limits = list(csv.DictReader(files["limits.csv"].open()))
         ompl_rows = bench.vs_ompl(seeds=3 if quick else 10, repeats=1 if quick else 3)
+        speed_rows = bench.distributed(heuristics=("B",), meetings=("best", "first"), modes=("lockstep",),
+                                       repeats=1 if quick else 3, processes=not quick,
+                                       **({"scenarios": ("one-wall",)} if quick else {}))
         figures = folder / "results"
         figures.mkdir(parents=True, exist_ok=True)
         for name, path in files.items():
@@ -103,13 +106,32 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
                              ("goal → start", "backward_nodes", "s"), ("best speedup", "best_speedup", ".2f"),
                              ("at K3", "best_k3", "s"), ("at K4", "best_k4", "s")])
     lines += ["", LIMITS, ""]
+    lines += ["", "### Node speedup and wall-clock speedup", "",
+              "Heuristic B (K3 = 1, K4 = 100), K5 = 4, lag 1, lockstep, in one process and as two "
+              "searcher processes on loopback through the router (warm), meeting best (the default) "
+              "and first (the original thesis's): the node speedup (sequential T with heuristic C / "
+              "the larger side's nodes) beside the wall-clock speedup (the sequential plan's time / "
+              "the plan's, request to micro-steps), and the joined path's arcs beside the "
+              "sequential plan's.", ""]
+    for r in speed_rows:
+        r["nodes"] = max(r["nodes_x"] or 0, r["nodes_y"] or 0)
+        r["time_ms"] = r["time_s"] * 1000
+        r["sequential_time_ms"] = r["sequential_time_s"] * 1000
+    lines += _table(speed_rows, [("workspace", "scenario", "s"), ("meet", "meet", "s"),
+                                 ("placement", "placement", "s"), ("nodes", "nodes", "d"),
+                                 ("node speedup", "speedup", ".2f"), ("time (ms)", "time_ms", ".1f"),
+                                 ("sequential (ms)", "sequential_time_ms", ".1f"),
+                                 ("wall speedup", "wall_speedup", ".2f"), ("L", "path_length", "d"),
+                                 ("sequential L", "sequential_path_length", "d")])
     lines += ["", "## Against OMPL", "",
               "OMPL's RRTConnect with its path simplification on the same scenarios and the same "
               "state check (motions sampled at 0.5 units, the simplified path re-checked with our "
               "exact check: *valid*); steps: micro-steps at the scenario's amplitude along each "
               "planner's C-space route (OMPL's simplified path; ours after the shortcut, and once "
               "without it), ceil(Chebyshev / amplitude) per segment for all; time: OMPL's solve "
-              "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine.", "", "```",
+              "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine. "
+              "On the whole-arm scenarios (bin-over-wall, shelf-bays, pillar-tables) the state check "
+              "is the search's whole-arm model for both.", "", "```",
               bench.format_vs_ompl(ompl_rows), "```", "",
               "## Figures", ""]
     captions = {"sequential_k1_k2.png": "Sequential search over K1 and K2 (the original thesis's figures 6.4, 6.5)",

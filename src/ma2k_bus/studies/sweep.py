@@ -31,6 +31,10 @@ from ma2k_bus.extras import require
 from ma2k_bus.planner import PlanOptions, plan, plan_bidirectional, speedup
 from ma2k_bus.world.scenario import load_scenario
 
+#: the original thesis's termination (the first meeting) and schedule (lag 1): what its
+#: speedup figures count
+THESIS = {"meeting": "first", "lag": 1}
+
 
 @dataclass(frozen=True, kw_only=True)
 class Grid:
@@ -126,7 +130,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     runs5 = [(k1, k5) for k1 in grid.k1 for k5 in grid.k5]
     for i, (k1, k5) in enumerate(runs5):
         r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=k1, k2=100.0, max_nodes=grid.max_nodes),
-                               k3=1.0, k4=100.0, k5=k5)
+                               k3=1.0, k4=100.0, k5=k5, **THESIS)
         e = r.extra
         rows.append({"k1": k1, "k5": k5, "status": r.status.value,
                      "nodes_max": max(e.get("nodes_x", 0), e.get("nodes_y", 0)) if e else None})
@@ -141,7 +145,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     runs34 = [(k3, k4) for k3 in grid.k3 for k4 in grid.k4]
     for i, (k3, k4) in enumerate(runs34):
         r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes),
-                               k3=k3, k4=k4, k5=4)
+                               k3=k3, k4=k4, k5=4, **THESIS)
         e = r.extra
         rows.append({"k3": k3, "k4": k4, "status": r.status.value,
                      "nodes_max": max(e.get("nodes_x", 0), e.get("nodes_y", 0)) if e else None,
@@ -218,7 +222,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
                       max_nodes: int) -> dict[str, Path]:
     from ma2k_bus.studies.bench import THESIS_PARALLEL, THESIS_SEQUENTIAL_C
     from ma2k_bus.planner import BI_HEURISTICS
-    from ma2k_bus.world.scenario import SHIPPED
+    from ma2k_bus.world.scenario import ORIGINAL as SHIPPED  # the original thesis's tables: its workspaces
     rows: list[dict[str, Any]] = []
     total, done = len(SHIPPED) * (1 + len(BI_HEURISTICS)), 0
     for name in SHIPPED:
@@ -232,7 +236,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
         tick(done, total, "A/B/C tables")
         for label, (k3, k4) in BI_HEURISTICS.items():
             r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes),
-                                   k3=k3, k4=k4, k5=4)
+                                   k3=k3, k4=k4, k5=4, **THESIS)
             biggest = max(r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0))
             rows.append({"workspace": name, "run": f"bidirectional {label}", "nodes": biggest,
                          "speedup": speedup(seq.stats.nodes_generated, r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0)),
@@ -249,7 +253,7 @@ def _limits(folder: Path, arm: Any, tick: Callable[[int, int, str], None], grid:
     and the best lockstep speedup over ``grid.limits`` × ``grid.limits`` (K3, K4)."""
     from ma2k_bus.planner import Task, prepare
     from ma2k_bus.search import search
-    from ma2k_bus.world.scenario import SHIPPED
+    from ma2k_bus.world.scenario import ORIGINAL as SHIPPED  # beside the thesis's tables: its workspaces
     rows: list[dict[str, Any]] = []
     pairs = [(k3, k4) for k3 in grid.limits for k4 in grid.limits]
     total, done = len(SHIPPED) * (2 + len(pairs)), 0
@@ -268,7 +272,7 @@ def _limits(folder: Path, arm: Any, tick: Callable[[int, int, str], None], grid:
             tick(done, total, "speedup limits")
         best: tuple[float, float, float] | None = None
         for k3, k4 in pairs:
-            r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4)
+            r = plan_bidirectional(sc, arm=arm, options=opts, k3=k3, k4=k4, k5=4, **THESIS)
             sp = speedup(one_way["forward"] or 0, r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0)) \
                 if r.solved and one_way["forward"] else None
             if sp is not None and (best is None or sp > best[0]):
