@@ -49,18 +49,35 @@ def test_a_plan_imports_numba() -> None:
     assert _numba_after(code)
 
 
+def _plan(env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run([MA2K, "plan", "--scenario", "one-wall", "--json"], capture_output=True,
+                          text=True, env=env, timeout=300)
+
+
 def test_the_kernel_compiles_once_and_says_so(tmp_path: Path) -> None:
     """With an empty numba cache the first plan compiles and says so in one line on
-    stderr; the next process loads the cache, says nothing, and plans the same bytes."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    runs = [subprocess.run([MA2K, "plan", "--scenario", "one-wall", "--json"], capture_output=True,
-                           text=True, env=env, timeout=300) for _ in range(2)]
+    stderr; the next process loads the cache, says nothing, and plans the same bytes.
+
+    On a fresh clone the suite's own first plan (tests/conftest.py) was that first plan,
+    into the real cache, and its output is judged here; otherwise a plan compiles into an
+    empty cache of its own."""
+    first_run = os.environ.get("MA2K_TEST_FIRST_COMPILE")
+    if first_run and Path(first_run).exists():
+        env = dict(os.environ)
+        first = subprocess.CompletedProcess([MA2K], **json.loads(Path(first_run).read_text()))
+        cache = None
+    else:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+        first = _plan(env)
+        cache = tmp_path / "cache"
+    runs = [first, _plan(env)]
     for r in runs:
         assert r.returncode == 0, r.stderr
-    first = [line for line in runs[0].stderr.splitlines() if line.strip()]
-    assert len(first) == 1 and first[0].startswith("compiling the search kernel, once: "), runs[0].stderr
+    lines = [line for line in runs[0].stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("compiling the search kernel, once: "), runs[0].stderr
     assert "compiling" not in runs[1].stderr
-    assert any((tmp_path / "cache").rglob("*.nbi"))  # numba's index files: the cache is there
+    if cache is not None:
+        assert any(cache.rglob("*.nbi"))  # numba's index files: the cache is there
     plans = [json.loads(r.stdout) for r in runs]
     for p in plans:  # everything but the timings
         for key in ("wall_time_s", "nodes_per_second"):
