@@ -70,6 +70,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="limit on planning time, seconds (default: none; 60 with --distributed)")
     p.add_argument("--no-shortcut", dest="shortcut", action="store_false",
                    help="follow the search's nodes instead of the shortcut route")
+    p.add_argument("--no-polish", dest="polish", action="store_false",
+                   help="keep a bidirectional or distributed plan's joined path as the trees made it "
+                        "(by default short searches between its vertices take out detours)")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
@@ -358,7 +361,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     k1, k2 = HEURISTICS[args.heuristic] if args.heuristic else (args.k1, args.k2)
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
-                          max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut)
+                          max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut,
+                          polish=args.polish)
     if args.distributed or args.execute:  # the bus options (names, credentials) before the plan
         _bus_options(args)
     if args.distributed:  # the searchers would judge these only after the wait for them

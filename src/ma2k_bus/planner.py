@@ -29,6 +29,7 @@ from ma2k_bus.arm.model import ArmModel, load_arm
 from ma2k_bus.errors import ConfigError, KinematicsError, ScenarioError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps
 from ma2k_bus.search import SearchConfig, SearchResult, SearchStats, Status, deadline, search
+from ma2k_bus.search.polish import polish
 from ma2k_bus.search.shortcut import path_cost, shortcut
 from ma2k_bus.world.collision import CertifiedMotionValidator, WholeArmModel, WristCentreModel
 from ma2k_bus.world.geometry import World
@@ -52,6 +53,11 @@ class PlanOptions:
         pose's IK solutions; None means the arm model's park pose.
     shortcut: straighten the search's path before making micro-steps
         (:mod:`ma2k_bus.search.shortcut`); False follows the search's nodes as the original thesis does.
+    polish: after the shortcut, run short searches between the route's vertices of a
+        bidirectional or distributed plan's joined path and keep what is cheaper
+        (:mod:`ma2k_bus.search.polish`); False keeps the joined path as the trees made it.
+        Only with the shortcut; a sequential plan is never polished (it is the reference
+        the joined path is measured against).
     """
 
     k1: float | None = None
@@ -63,6 +69,7 @@ class PlanOptions:
     timeout_s: float | None = None
     current: tuple[int, ...] | None = None
     shortcut: bool = True
+    polish: bool = True
     collision: str | None = None
     padding_mm: float | None = None
 
@@ -133,6 +140,7 @@ class Task:
     motions: CertifiedMotionValidator
     t0: float
     shortcut: bool = True
+    polish: bool = True
 
     def failed(self, status: Status, reason: str, stats: SearchStats | None = None) -> PlanResult:
         return _failed(self.scenario, self.config, self.t0, status, reason, self.start_units,
@@ -289,7 +297,7 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
                            f"{label} wrist centre is inside the forbidden region '{where}'", start_u, goal_u)
     return Task(scenario=scenario, arm=arm, config=config, start_units=start_u, goal_units=goal_u,
                 states=states, motions=motions, t0=t0,
-                shortcut=options.shortcut)
+                shortcut=options.shortcut, polish=options.polish)
 
 
 def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None,
@@ -334,10 +342,12 @@ def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None
 
 
 def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
-           extra: dict[str, Any] | None = None, *, origin: str = "") -> PlanResult:
+           extra: dict[str, Any] | None = None, *, origin: str = "", joined: bool = False) -> PlanResult:
     """Turn a solved search path into the plan's micro-steps (through the shortcut route
-    when the task asks for it), and check them exactly; a :class:`PlanResult` with status
-    ``rejected`` when they fail (``origin`` says where the path came from, for the reason)."""
+    when the task asks for it, polished when ``joined``, a bidirectional search's joined
+    path, and the task asks for that too), and check them exactly; a :class:`PlanResult`
+    with status ``rejected`` when they fail (``origin`` says where the path came from, for
+    the reason)."""
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
     route = path
     extra = dict(extra or {})
@@ -350,9 +360,15 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         route = shortcut(full, step=config.step, motion_free=task.motions.free)
         # the micro-steps of the plan through the search's own nodes (what --no-shortcut
         # gives): one per amplitude along each arc, and the start
-        extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1,
-                     route_vertices=len(route))
+        extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1)
+        if joined and task.polish:
+            before = len(micro_steps(route, start_u, goal_u, config.step))  # what --no-polish gives
+            route, done = polish(route, config=config, model=task.states, motion_free=task.motions.free)
+            extra.update(micro_steps_before_polish=before, polish_searches=done.searches,
+                         polish_nodes=done.nodes, polish_splices=done.splices)
+        extra["route_vertices"] = len(route)
     extra["shortcut"] = task.shortcut
+    extra["polish"] = bool(joined and task.shortcut and task.polish)
     extra.update(model_summary(task.scenario))
     # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
     # plan may fail where "hold" (the arm waits at the route's vertices while the wrist
@@ -483,4 +499,4 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
              "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag}
     if r.status is not Status.SOLVED:
         return task.failed(r.status, r.reason, stats)
-    return finish(task, r.path, stats, extra)
+    return finish(task, r.path, stats, extra, joined=True)

@@ -101,6 +101,19 @@ def test_no_shortcut_follows_the_search_nodes(plain_json):
     assert d["micro_steps"][0] == plain_json["micro_steps"][0] and d["micro_steps"][-1] == d["goal"]
 
 
+def test_no_polish_keeps_the_joined_path_as_the_trees_made_it():
+    # pillar-tables, K3 = 1, K4 = 100: the trees meet round the far side of a pillar
+    runs = [ma2k("plan", "--scenario", "pillar-tables", "--bidirectional", "--json", *extra)
+            for extra in ((), ("--no-polish",))]
+    for p in runs:
+        assert p.returncode == 0, p.stderr
+    polished, raw = (one_json(p.stdout) for p in runs)
+    assert polished["stats"]["polish"] is True and raw["stats"]["polish"] is False
+    assert "polish_nodes" not in raw["stats"] and polished["stats"]["polish_nodes"] > 0
+    assert polished["stats"]["micro_steps_before_polish"] == len(raw["micro_steps"]) > len(polished["micro_steps"])
+    assert polished["stats"]["nodes_x"] == raw["stats"]["nodes_x"]  # the same search
+
+
 def test_plan_is_repeatable_across_processes(plain_json, with_files):
     d, _, _ = with_files
     assert d["micro_steps"] == plain_json["micro_steps"]

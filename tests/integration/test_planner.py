@@ -375,3 +375,44 @@ def test_the_default_bidirectional_path_is_within_ten_percent_of_the_sequential_
     assert bi.stats.cost <= 1.10 * seq.stats.cost, (bi.stats.cost, seq.stats.cost)
     assert len(bi.micro_steps) <= 1.10 * len(seq.micro_steps)
     assert bi.stats.cost <= first.stats.cost  # never dearer than the first meeting it started from
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_polished_joined_path_is_within_ten_percent_of_the_sequential_plan(name: str) -> None:
+    # each parallel heuristic, the default meeting; micro-steps, what the arm runs
+    from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
+    sc = load_scenario(name)
+    seq = plan(sc, options=PlanOptions(k1=1.0, k2=100.0))
+    assert seq.solved
+    for label, (k3, k4) in BI_HEURISTICS.items():
+        bi = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0), k3=k3, k4=k4)
+        assert bi.solved and bi.extra["polish"], (label, bi.reason)
+        assert len(bi.micro_steps) <= 1.10 * len(seq.micro_steps), (label, len(bi.micro_steps), len(seq.micro_steps))
+        assert bi.extra["micro_steps_before_polish"] >= len(bi.micro_steps), label
+        if label == "B":  # the default: the same plan unpolished (a search of its own, the slow part)
+            raw = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0, polish=False), k3=k3, k4=k4)
+            assert raw.solved and not raw.extra["polish"]
+            assert bi.extra["micro_steps_before_polish"] == len(raw.micro_steps)
+            # the polish changes the route, never the search
+            assert np.array_equal(bi.path, raw.path) and bi.extra["nodes_x"] == raw.extra["nodes_x"]
+
+
+def test_the_polish_keeps_the_ends_checks_every_arc_and_stays_in_its_budget() -> None:
+    from ma2k_bus.planner import plan_bidirectional, prepare, route_problem
+    from ma2k_bus.search.polish import polish
+    from ma2k_bus.search.shortcut import path_cost
+    sc = load_scenario("pillar-tables")
+    task = prepare(sc)
+    raw = plan_bidirectional(sc, options=PlanOptions(polish=False))  # K3 = 1, K4 = 100: the detour
+    runs = [polish(raw.route, config=task.config, model=task.states, motion_free=task.motions.free,
+                   window_nodes=500, total_nodes=4000) for _ in range(2)]
+    (route, done), (again, _) = runs
+    assert np.array_equal(route, again)  # deterministic
+    assert np.array_equal(route[0], raw.route[0]) and np.array_equal(route[-1], raw.route[-1])
+    assert route_problem(task, route, max_arc=10**6) is None  # every arc free, checked exactly
+    assert done.cost_after == path_cost(route, task.config.step) < done.cost_before == path_cost(raw.route, task.config.step)
+    assert done.splices >= 1 and done.nodes <= 4000 + 64  # a search stops within one expansion of its limit
+    # no budget: nothing searched, the route unchanged
+    same, none = polish(raw.route, config=task.config, model=task.states, motion_free=task.motions.free,
+                        total_nodes=0)
+    assert np.array_equal(same, raw.route) and none.searches == 0 and none.cost_after == none.cost_before

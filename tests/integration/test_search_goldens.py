@@ -37,8 +37,9 @@ def compute(name: str, mode: str, label: str) -> dict[str, Any]:
                   "revised_descendants": s.revised_descendants}
     else:
         k3, k4 = BI_HEURISTICS[label]
-        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0), k3=k3, k4=k4, k5=4,
-                               meeting="first", lag=1)  # the original thesis's termination and schedule
+        # the original thesis's termination and schedule, its joined path as the trees made it
+        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0, polish=False), k3=k3, k4=k4, k5=4,
+                               meeting="first", lag=1)
         e = r.extra
         counts = {"nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
                   "nodes_expanded": r.stats.nodes_expanded, "rounds": e.get("rounds"),

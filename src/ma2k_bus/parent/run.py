@@ -520,6 +520,6 @@ def _join(task: Task, opts: DistributedOptions, session: str, ids: tuple[str, st
         return task.failed(Status.REJECTED, why, stats), _Attempt(session, list(ids), why, list(ids))
     length = len(path) - 1
     stats = replace(stats, path_length=length, cost=float(task.config.step * length))
-    result = finish(task, path, stats, extra, origin=f"searchers {ids[0]} (X) and {ids[1]} (Y)")
+    result = finish(task, path, stats, extra, origin=f"searchers {ids[0]} (X) and {ids[1]} (Y)", joined=True)
     blame = list(ids) if result.status is Status.REJECTED else []
     return result, _Attempt(session, list(ids), result.status.value if not blame else result.reason, blame)

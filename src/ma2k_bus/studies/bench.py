@@ -236,14 +236,18 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "In one process, lockstep, lag 1, K5 = 4: the joined path's arcs (L) and micro-steps "
                 "with meeting first (the original thesis's termination) and best with the rounds searched "
                 "on after the first meeting (in percent of the rounds before it), beside the sequential "
-                "plan's (heuristic C: the same K1 = 1, K2 = 100); the speedup is in nodes "
+                "plan's (heuristic C: the same K1 = 1, K2 = 100); micro-steps of the plan (the joined "
+                "route polished, docs/DISTRIBUTED.md) and unpolished (`--no-polish`), and the nodes the "
+                "polish searched; the speedup is in nodes, the polish's not counted "
                 "(`ma2k bench meeting`).", "",
-                "| scenario | h | meet | rounds after (%) | status | L | sequential L | L ratio | micro-steps | sequential micro-steps | nodes_x | nodes_y | speedup |",
-                "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                "| scenario | h | meet | rounds after (%) | status | L | sequential L | L ratio | micro-steps | unpolished | polish nodes | sequential micro-steps | micro-steps ratio | nodes_x | nodes_y | speedup |",
+                "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in meeting_rows:
             out.append(f"| {r['scenario']} | {r['heuristic']} | {r['meet']} | {fmt(r['meeting_rounds'], 'd')} | "
                        f"{r['status']} | {r['path_length']} | {r['sequential_path_length']} | "
-                       f"{fmt(r['cost_ratio'], '.2f')} | {r['micro_steps']} | {r['sequential_micro_steps']} | "
+                       f"{fmt(r['cost_ratio'], '.2f')} | {r['micro_steps']} | "
+                       f"{fmt(r.get('micro_steps_unpolished'), 'd')} | {fmt(r.get('polish_nodes'), 'd')} | "
+                       f"{r['sequential_micro_steps']} | {fmt(r.get('micro_steps_ratio'), '.2f')} | "
                        f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {fmt(r['speedup'], '.2f')} |")
     if pool_rows:
         out += ["", "## A pool of searchers", "",
@@ -498,8 +502,8 @@ def meeting(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...]
     """The study that chose meeting "best"'s rounds: in one process, lockstep, lag 1, each
     scenario × parallel heuristic, meeting "first" and "best" with each share of rounds
     after the first meeting (percent of the rounds before it): the joined path's arcs (L)
-    and micro-steps against the sequential plan's (heuristic C, the same K1, K2), and the
-    nodes it costs."""
+    and micro-steps (polished, and as the trees made it) against the sequential plan's
+    (heuristic C, the same K1, K2), and the nodes it costs."""
     from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
     arm = load_arm()
     rows: list[dict[str, Any]] = []
@@ -515,7 +519,9 @@ def meeting(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...]
                 e = r.extra
                 rows.append({"scenario": name, "heuristic": label, "meet": meet, "meeting_rounds": pct,
                              "status": r.status.value, "path_length": r.stats.path_length,
-                             "micro_steps": len(r.micro_steps), "nodes_x": e.get("nodes_x"),
+                             "micro_steps": len(r.micro_steps),
+                             "micro_steps_unpolished": e.get("micro_steps_before_polish"),
+                             "polish_nodes": e.get("polish_nodes"), "nodes_x": e.get("nodes_x"),
                              "nodes_y": e.get("nodes_y"), "rounds": e.get("rounds"),
                              "sequential_path_length": seq.stats.path_length,
                              "sequential_micro_steps": len(seq.micro_steps),

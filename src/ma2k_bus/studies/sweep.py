@@ -33,7 +33,7 @@ from ma2k_bus.world.scenario import load_scenario
 
 #: the original thesis's termination (the first meeting) and schedule (lag 1): what its
 #: speedup figures count
-THESIS = {"meeting": "first", "lag": 1}
+THESIS = {"meeting": "first", "lag": 1}  # and PlanOptions(polish=False): its joined path as it was
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,7 +129,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     rows = []
     runs5 = [(k1, k5) for k1 in grid.k1 for k5 in grid.k5]
     for i, (k1, k5) in enumerate(runs5):
-        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=k1, k2=100.0, max_nodes=grid.max_nodes),
+        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=k1, k2=100.0, max_nodes=grid.max_nodes, polish=False),
                                k3=1.0, k4=100.0, k5=k5, **THESIS)
         e = r.extra
         rows.append({"k1": k1, "k5": k5, "status": r.status.value,
@@ -144,7 +144,7 @@ def sweep(out: str | Path, *, scenario: str = "one-wall", grid: Grid = Grid(),
     rows = []
     runs34 = [(k3, k4) for k3 in grid.k3 for k4 in grid.k4]
     for i, (k3, k4) in enumerate(runs34):
-        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes),
+        r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes, polish=False),
                                k3=k3, k4=k4, k5=4, **THESIS)
         e = r.extra
         rows.append({"k3": k3, "k4": k4, "status": r.status.value,
@@ -235,7 +235,7 @@ def _heuristic_tables(folder: Path, arm: Any, tick: Callable[[int, int, str], No
         done += 1
         tick(done, total, "A/B/C tables")
         for label, (k3, k4) in BI_HEURISTICS.items():
-            r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes),
+            r = plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, max_nodes=max_nodes, polish=False),
                                    k3=k3, k4=k4, k5=4, **THESIS)
             biggest = max(r.extra.get("nodes_x", 0), r.extra.get("nodes_y", 0))
             rows.append({"workspace": name, "run": f"bidirectional {label}", "nodes": biggest,
@@ -259,7 +259,7 @@ def _limits(folder: Path, arm: Any, tick: Callable[[int, int, str], None], grid:
     total, done = len(SHIPPED) * (2 + len(pairs)), 0
     for name in SHIPPED:
         sc = load_scenario(name)
-        opts = PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes)
+        opts = PlanOptions(k1=1.0, k2=100.0, max_nodes=grid.max_nodes, polish=False)
         # the one-way searches run to the end (the planner's own limit), even on a quick grid
         task = prepare(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))
         assert isinstance(task, Task)
