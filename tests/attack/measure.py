@@ -4,7 +4,10 @@ tests assert what must hold; this says how well it holds).
     .venv/bin/python tests/attack/measure.py [--json]
 
 - hold under a flood: 0, 200 and 1,000 status queries sent, then a hold, during a motion;
-  from the hold's sending to its answer, and how far the arm moved after the answer;
+  from the hold's sending to its answer, and how far the arm moved after the answer; the
+  hold sent as the project's client sends it (the hold key, real-time priority) and, for
+  comparison, on the command key behind the queries (the daemon still sorts it first there,
+  but the queries ahead of it on the link are delivered first);
 - resident memory of every process before and after floods of 10,500 fuzzed messages
   (after a plan, so that lazy imports and caches are warm), and again a few seconds later;
 - what the fuzz cost: the queries refused and accepted, the drops counted, the log written;
@@ -35,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402
 import wire  # noqa: E402
+import zenoh  # noqa: E402
 from attack_rig import PARK, PREFIX, Proc, Rig, along_waist, settle, wait_for  # noqa: E402
 from fuzz import flood  # noqa: E402
 
@@ -45,8 +49,10 @@ def proc(rig: Rig, name: str) -> Proc:
     return rig.router if name == "router" else rig.procs[name]
 
 
-def hold_under_flood(rig: Rig, tries: int = 5, queries: int = 1000) -> dict[str, Any]:
+def hold_under_flood(rig: Rig, tries: int = 5, queries: int = 1000, on: str = "hold") -> dict[str, Any]:
     rid, key = "r-plain", f"{PREFIX}/robot/r-plain/command"
+    hold_key = f"{PREFIX}/robot/r-plain/{on}"
+    urgent = {"priority": zenoh.Priority.REAL_TIME, "express": True} if on == "hold" else {}
     status = wire.pack("robot-cmd", wire.robot_command(robot=rid, command="status"))
     hold = wire.pack("robot-cmd", wire.robot_command(robot=rid, command="hold"))
     answered, moved = [], []
@@ -58,7 +64,7 @@ def hold_under_flood(rig: Rig, tries: int = 5, queries: int = 1000) -> dict[str,
         wait_for(lambda: rig.robot_status(rid)["progress"] >= 3, 5.0, "moving")
         pending = [rig.bus.get(key, payload=status, timeout=30.0) for _ in range(queries)]
         t0 = time.perf_counter()
-        reply = wire._replies(rig.bus.get(key, payload=hold, timeout=30.0))
+        reply = wire._replies(rig.bus.get(hold_key, payload=hold, timeout=30.0, **urgent))
         answered.append((time.perf_counter() - t0) * 1000)
         for h in pending:
             wire._replies(h)
@@ -66,7 +72,7 @@ def hold_under_flood(rig: Rig, tries: int = 5, queries: int = 1000) -> dict[str,
         later = rig.robot_status(rid)["positions"]
         moved.append(max(abs(a - b) for a, b in zip(later, reply.body["positions"])))
     rig.robot(rid, "stop")
-    return {"queries_before_hold": queries, "tries": tries,
+    return {"hold_key": on, "queries_before_hold": queries, "tries": tries,
             "hold_answered_ms_median": round(statistics.median(answered), 1),
             "hold_answered_ms_max": round(max(answered), 1), "arm_moved_after_hold_units_max": max(moved)}
 
@@ -190,15 +196,18 @@ def executed_clearance(rig: Rig, runs: int = 3) -> dict[str, Any]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--only", choices=("hold",), help="measure the hold under a flood alone")
     args = ap.parse_args()
     rig = Rig(Path(tempfile.mkdtemp(prefix="attack-measure-")))
     try:
         rig.wait_up(rig.searcher("sa"), rig.searcher("sb"), rig.robotd("r-plain"),
                     rig.robotd("r-wall", "--scenario", "one-wall"))
-        figures = {"hold_under_flood": [hold_under_flood(rig, queries=n) for n in (0, 200, 1000)],
-                   "memory_under_flood": memory_under_flood(rig),
-                   "robot_lost": robot_lost(rig), "searcher_lost": searcher_lost(rig),
-                   "router_restart": router_restart(rig), "executed_clearance": executed_clearance(rig)}
+        figures: dict[str, Any] = {"hold_under_flood": [hold_under_flood(rig, queries=n, on=on)
+                                                        for on in ("hold", "command") for n in (0, 200, 1000)]}
+        if args.only is None:
+            figures |= {"memory_under_flood": memory_under_flood(rig),
+                        "robot_lost": robot_lost(rig), "searcher_lost": searcher_lost(rig),
+                        "router_restart": router_restart(rig), "executed_clearance": executed_clearance(rig)}
     finally:
         rig.close()
     print(json.dumps(figures, indent=None if args.json else 1))
