@@ -201,6 +201,13 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--mode", default="lockstep,free", help="exchange modes over the bus (default lockstep,free)")
     d.add_argument("--pool", action="store_true",
                    help="instead: 4 searchers serving 8 one-wall plans from 1, 2 and 4 concurrent parents (plans/s)")
+    d.add_argument("--connect", metavar="ENDPOINT",
+                   help="plan on the searchers behind this router (with --prefix) instead of starting two here: "
+                        "run it where a parent would run")
+    d.add_argument("--prefix", default=None, help="with --connect: the searchers' key prefix (default ma2k)")
+    d.add_argument("--hosts", action="store_true",
+                   help="instead: router, searchers and parent each on a host of its own, made as network "
+                        "namespaces (needs root; defaults: three-obstacles, C, best, lag 4, K5 4 and 100)")
     m = which.add_parser("meeting", help="meeting first and best (rounds after the first meeting): path and nodes")
     m.add_argument("--json", action="store_true", help="one JSON object per line")
     m.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
@@ -535,6 +542,18 @@ def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool, sce
     return 0
 
 
+def _hosts_study() -> dict[str, Any]:
+    """bench report's rows across hosts (network namespaces) beside the same plans on
+    loopback, or why there are none."""
+    from ma2k_bus.studies import bench
+    from ma2k_bus.studies.netns import problem
+    why = problem()
+    if why is not None:
+        return {"hosts_problem": why}
+    settings = dict(scenarios=("three-obstacles",), heuristics=("C",), meetings=("best",), lags=(4,), k5s=(4, 100))
+    return {"hosts_rows": bench.distributed(repeats=2, **settings) + bench.distributed_hosts(repeats=2, **settings)}
+
+
 def _emit(rows: list[dict[str, Any]], as_json: bool, table: Any) -> int:
     """Print benchmark rows: one JSON object per line, or ``table(rows)``."""
     if as_json:
@@ -601,8 +620,36 @@ def cmd_bench(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             print(f"ma2k bench: {exc}", file=sys.stderr)
             return 2
+        if args.hosts:
+            if args.connect or args.in_process_only:
+                print("ma2k bench: --hosts makes its own hosts and router: no --connect or --in-process-only with it",
+                      file=sys.stderr)
+                return 2
+            # what was given on the command line; the rest takes the hosts study's own defaults
+            defaults = {"heuristics": ("heuristic", "A,B,C"), "meetings": ("meet", "best,first"),
+                        "modes": ("mode", "lockstep,free"), "lags": ("lag", "1"), "k5s": ("k5", "4")}
+            given = {k: v for k, v in lists.items() if getattr(args, defaults[k][0]) != defaults[k][1]}
+            try:
+                rows = bench.distributed_hosts(scenarios=tuple(args.scenario or ("three-obstacles",)),
+                                               repeats=max(args.repeats, 1), **given)
+            except ConfigError as exc:
+                print(f"ma2k bench: {exc}", file=sys.stderr)
+                return 2
+            return _emit(rows, args.json, bench.format_distributed)
+        if args.prefix is not None and args.connect is None:
+            print("ma2k bench: --prefix names the searchers behind --connect: give --connect too", file=sys.stderr)
+            return 2
+        if args.connect is not None:
+            from ma2k_bus.bus import BusOptions
+            try:
+                BusOptions(connect=(args.connect,))  # a malformed endpoint: now, not after the in-process rows
+            except ConfigError as exc:
+                print(f"ma2k bench: {exc}", file=sys.stderr)
+                return 2
         return _emit(bench.distributed(scenarios=tuple(args.scenario or SHIPPED),
-                                       processes=not args.in_process_only, repeats=args.repeats, **lists),
+                                       processes=not args.in_process_only, repeats=args.repeats,
+                                       connect=args.connect, prefix=(args.prefix or "ma2k") if args.connect else "bench",
+                                       **lists),
                      args.json, bench.format_distributed)
     if args.which == "report":
         rows = bench.sequential()
@@ -620,7 +667,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                             controller_rows=bench.controller(),
                             bus_rows=bench.bus() + bench.bus(direct=True) + bench.bus(nodes=100)
                             + bench.bus(nodes=100, direct=True),
-                            kernel_costs=bench.kernel(), wholearm_costs=bench.wholearm())
+                            kernel_costs=bench.kernel(), wholearm_costs=bench.wholearm(),
+                            **_hosts_study())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

@@ -1,88 +1,23 @@
-"""Test hosts as network namespaces: one per host, each with a veth pair whose other end
-is on a bridge in a namespace of its own, addresses from 198.18.0.0/15 (the range
-reserved for test networks). Needs root, as CI has; :data:`needs_root` skips elsewhere.
-The ``hosts`` fixture (tests/integration/conftest.py) builds them for a test and removes
-them, and whatever it started there, afterwards."""
+"""Test hosts as network namespaces (:mod:`ma2k_bus.studies.netns`, which the multi-host
+benchmark uses too). Needs root, as CI has; :data:`needs_root` skips elsewhere. The
+``hosts`` fixture (tests/integration/conftest.py) builds them for a test and removes them,
+and whatever it started there, afterwards."""
 
 from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import sys
 from collections.abc import Iterator
 
 import pytest
 
-HOSTS = {"r": "198.18.0.1", "p": "198.18.0.2", "x": "198.18.0.3", "y": "198.18.0.4", "d": "198.18.0.5",
-         "a": "198.18.0.6"}
+from ma2k_bus.studies.netns import HOSTS, Namespaces, sh
+
+__all__ = ["HOSTS", "Namespaces", "hosts_fixture", "needs_root", "sh"]
 
 needs_root = pytest.mark.skipif(
     os.geteuid() != 0 and not os.environ.get("CI"),
     reason="network namespaces need root (CI runs as root, where this test always runs)")
-
-
-def sh(*cmd: str) -> None:
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-
-
-class Namespaces:
-    """The hosts of :data:`HOSTS`, a namespace each, and the processes started in them
-    (:attr:`procs`, stopped on :meth:`close`)."""
-
-    def __init__(self) -> None:
-        tag = f"{os.getpid() % 100000}"
-        self.ns = {h: f"ma2k{tag}{h}" for h in (*HOSTS, "sw")}
-        self.created: list[str] = []
-        self.procs: list[subprocess.Popen] = []
-        try:
-            for name in self.ns.values():
-                sh("ip", "netns", "add", name)
-                self.created.append(name)
-                sh("ip", "-n", name, "link", "set", "lo", "up")
-            sw = self.ns["sw"]
-            sh("ip", "-n", sw, "link", "add", "br0", "type", "bridge")
-            sh("ip", "-n", sw, "link", "set", "br0", "up")
-            for host, addr in HOSTS.items():
-                a, b = f"v{tag}{host}a", f"v{tag}{host}b"
-                sh("ip", "link", "add", a, "type", "veth", "peer", "name", b)
-                sh("ip", "link", "set", a, "netns", self.ns[host])
-                sh("ip", "link", "set", b, "netns", sw)
-                sh("ip", "-n", sw, "link", "set", b, "master", "br0")
-                sh("ip", "-n", sw, "link", "set", b, "up")
-                sh("ip", "-n", self.ns[host], "addr", "add", f"{addr}/24", "dev", a)
-                sh("ip", "-n", self.ns[host], "link", "set", a, "up")
-        except BaseException:
-            self.close()
-            raise
-
-    def popen(self, host: str, *args: str, **kw) -> subprocess.Popen:
-        """``ma2k ARGS...`` in ``host``'s namespace, stopped with the hosts."""
-        return self.run_python(host, "-m", "ma2k_bus.cli", *args, **kw)
-
-    def run_python(self, host: str, *args: str, **kw) -> subprocess.Popen:
-        """``python ARGS...`` in ``host``'s namespace, stopped with the hosts."""
-        kw.setdefault("stdin", subprocess.DEVNULL)
-        proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, *args], **kw)
-        self.procs.append(proc)
-        return proc
-
-    def stop_processes(self) -> None:
-        for p in self.procs:
-            if p.poll() is None:
-                p.terminate()
-        for p in self.procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-
-    def close(self) -> None:
-        self.stop_processes()
-        for name in reversed(self.created):
-            subprocess.run(["ip", "netns", "del", name], capture_output=True)
-        self.created.clear()
 
 
 def hosts_fixture() -> Iterator[Namespaces]:

@@ -309,6 +309,30 @@ def test_bench_bus_times_lockstep_rounds_through_a_running_router(bus: Bus) -> N
     assert bus.status("sa").state == "idle" and bus.status("sa").dropped == dropped
 
 
+def test_bench_distributed_plans_on_the_searchers_behind_a_running_router(bus: Bus) -> None:
+    p = subprocess.run(CLI + ["bench", "distributed", "--json", "--connect", bus.endpoint, "--prefix", bus.prefix,
+                              "--scenario", "one-wall", "--heuristic", "B", "--meet", "best", "--lag", "4"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rows = [json.loads(line) for line in p.stdout.splitlines()]
+    placements = sorted(r["placement"] for r in rows)
+    assert placements == ["2 searchers via " + bus.endpoint] * 2 + ["in-process"], placements
+    inproc = next(r for r in rows if r["placement"] == "in-process")
+    for r in rows:
+        assert r["status"] == "solved" and r["lag"] == 4 and r["meet"] == "best", r
+        if r["mode"] == "lockstep":  # the same search over the bus as in one process
+            assert (r["nodes_x"], r["nodes_y"], r["micro_steps"]) == (inproc["nodes_x"], inproc["nodes_y"],
+                                                                     inproc["micro_steps"])
+    bad = subprocess.run(CLI + ["bench", "distributed", "--prefix", "x"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "give --connect too" in bad.stderr
+    bad = subprocess.run(CLI + ["bench", "distributed", "--connect", "udp/127.0.0.1:abc"], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.startswith("ma2k bench: ")
+    bad = subprocess.run(CLI + ["bench", "distributed", "--hosts", "--connect", bus.endpoint], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "--hosts makes its own hosts" in bad.stderr
+
+
 def test_bench_bus_takes_a_zenoh_config_file(bus: Bus, tmp_path) -> None:
     deploy = (Path(__file__).parents[2] / "deploy" / "zenoh-client.json5").read_text()
     config = tmp_path / "client.json5"

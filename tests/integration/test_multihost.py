@@ -159,3 +159,19 @@ def test_in_the_secure_profile_the_plan_runs_and_executes_and_intruders_change_n
     assert (got["stats"]["nodes_x"], got["stats"]["nodes_y"]) == (reference.extra["nodes_x"],
                                                                  reference.extra["nodes_y"])
     assert got["stats"]["executed"] is True and got["stats"]["final_position_error_units"] <= 10
+
+
+@needs_root
+def test_the_hosts_benchmark_plans_across_four_namespaces_as_on_loopback() -> None:
+    from ma2k_bus.studies.bench import distributed_hosts
+    rows = distributed_hosts(scenarios=("one-wall",), heuristics=("B",), modes=("lockstep",), k5s=(4,), repeats=1)
+    assert len(rows) == 1
+    row = rows[0]
+    reference = plan_bidirectional(load_scenario("one-wall"), k3=1.0, k4=100.0, k5=4, lag=4)
+    assert row["placement"] == "4 hosts (network namespaces)" and row["status"] == "solved"
+    assert (row["nodes_x"], row["nodes_y"], row["micro_steps"]) == (
+        reference.extra["nodes_x"], reference.extra["nodes_y"], len(reference.micro_steps))
+    assert set(row["time_split"]) == {"X", "Y"} and row["wall_time_s"] > 0
+    # the namespaces are gone with it
+    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert f"ma2k{os.getpid() % 100000}" not in left

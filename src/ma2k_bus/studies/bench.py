@@ -169,7 +169,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            controller_rows: list[dict[str, Any]] | None = None,
            bus_rows: list[dict[str, Any]] | None = None,
            kernel_costs: dict[str, Any] | None = None,
-           wholearm_costs: dict[str, Any] | None = None) -> str:
+           wholearm_costs: dict[str, Any] | None = None,
+           hosts_rows: list[dict[str, Any]] | None = None, hosts_problem: str | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -279,6 +280,27 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                        f"{r['micro_steps']} | {fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | "
                        f"{r['sequential_ms']:.1f} | {fmt(r.get('wall_speedup'), '.2f')} | {ms('search_s')} | "
                        f"{ms('send_s')} | {ms('wait_s')} |")
+    if hosts_rows or hosts_problem:
+        out += ["", "## Across hosts", "",
+                "The same plans in one process, as two searcher processes on loopback, and with the "
+                "router, the two searchers and the parent each on a host of its own (four network "
+                "namespaces joined by a bridge, 198.18.0.0/24: `ma2k bench distributed --hosts`); "
+                "heuristic C (K3 = 100, K4 = 1), meeting best, lag 4, K5 = 4 and 100, warm. The "
+                "hosts share this machine's cores (the namespaces add no latency of their own). "
+                "Where X's time went, from its half path: its search, sending its batches and "
+                "waiting for Y's.", ""]
+        if hosts_problem:
+            out += [f"Not measured on this machine: {hosts_problem}."]
+        if hosts_rows:
+            out += ["| scenario | placement | mode | K5 | status | nodes_x | nodes_y | micro-steps | rounds | time (ms) | sequential (ms) | wall speedup | X search (ms) | X send (ms) | X wait (ms) |",
+                    "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            for r in hosts_rows:
+                split = (r.get("time_split") or {}).get("X") or {}
+                ms = lambda key: fmt(split[key] * 1000, ".1f") if key in split else "–"  # noqa: E731
+                out.append(f"| {r['scenario']} | {r['placement']} | {r['mode']} | {r['k5']} | {r['status']} | "
+                           f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {r['micro_steps']} | "
+                           f"{fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
+                           f"{fmt(r.get('wall_speedup'), '.2f')} | {ms('search_s')} | {ms('send_s')} | {ms('wait_s')} |")
     if bus_rows:
         out += ["", "## One lockstep round over the bus", "",
                 "Two probe processes play X and Y of a lockstep session with no search: each waits "
@@ -360,24 +382,31 @@ THESIS_PARALLEL = {"one-wall": {"A": 290, "B": 313, "C": 909},
 def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, ...] = ("A", "B", "C"),
                 modes: tuple[str, ...] = ("lockstep", "free"), processes: bool = True,
                 repeats: int = 1, meetings: tuple[str, ...] = ("best", "first"), lags: tuple[int, ...] = (1,),
-                k5s: tuple[int, ...] = (4,), in_process: bool = True) -> list[dict[str, Any]]:
+                k5s: tuple[int, ...] = (4,), in_process: bool = True, connect: str | None = None,
+                prefix: str = "bench") -> list[dict[str, Any]]:
     """The original thesis's parallel experiment: each scenario × parallel heuristic (K1 = 1, K2 = 100)
     × meeting × lag × K5, in-process (lockstep) and as two searcher processes over Zenoh on
     loopback, through the router (lockstep and free-running; the searchers are started once
-    and stay warm). Speedup is against the sequential search with heuristic C on the same
-    scenario, in nodes (``speedup``) and in wall-clock time (``wall_speedup`` =
-    sequential_time_s / time_s, the sequential plan's fastest of three)."""
+    and stay warm). With ``connect``, the searchers are not started here: the plans go to
+    whatever searchers serve ``prefix`` behind that router. Speedup is against the
+    sequential search with heuristic C on the same scenario, in nodes (``speedup``) and in
+    wall-clock time (``wall_speedup`` = sequential_time_s / time_s, the sequential plan's
+    fastest of three)."""
     from ma2k_bus.parent.run import DistributedOptions, Spawned, plan_distributed
     from ma2k_bus.planner import BI_HEURISTICS, plan_bidirectional
     from ma2k_bus.bus import BusOptions
     arm = load_arm()
     rows: list[dict[str, Any]] = []
-    spawned = Spawned("bench") if processes else None
+    spawned = Spawned(prefix) if processes and connect is None else None
+    endpoint = connect if connect is not None else spawned.endpoint if spawned is not None else None
+    where = "2 processes, loopback" if connect is None else f"2 searchers via {connect}"
     try:
-        if spawned is not None:  # wait for the searchers and warm them with one unmeasured plan, so
-            # that their start-up neither slows the sequential runs below nor counts in the first row
+        if processes and endpoint is not None:  # wait for the searchers and warm them with one
+            # unmeasured plan, so that their start-up neither slows the sequential runs below nor
+            # counts in the first row
             plan_distributed(load_scenario(scenarios[0]), options=PlanOptions(k1=1.0, k2=100.0),
-                             distributed=DistributedOptions(prefix="bench", bus=BusOptions(connect=(spawned.endpoint,))))
+                             distributed=DistributedOptions(prefix=prefix, bus=BusOptions(connect=(endpoint,)),
+                                                            find_timeout_s=60.0))
         for name in scenarios:
             sc = load_scenario(name)
             seq = min((plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0)) for _ in range(3)),
@@ -424,20 +453,58 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
                                 r, wall = fastest(lambda: plan_bidirectional(
                                     sc, arm=arm, options=opts, k3=k3, k4=k4, k5=k5, meeting=meeting, lag=lag))
                                 rows.append(row(label, "lockstep", "in-process", r, wall, **settings))
-                            if spawned is None:
+                            if not processes or endpoint is None:
                                 continue
                             for mode in modes:
                                 if mode == "free" and lag != lags[0]:
                                     continue  # free-running has no lag
-                                dist = DistributedOptions(k3=k3, k4=k4, k5=k5, mode=mode, prefix="bench",
+                                dist = DistributedOptions(k3=k3, k4=k4, k5=k5, mode=mode, prefix=prefix,
                                                           meeting=meeting, lag=lag,
-                                                          bus=BusOptions(connect=(spawned.endpoint,)))
+                                                          bus=BusOptions(connect=(endpoint,)))
                                 r, wall = fastest(lambda: plan_distributed(sc, options=opts, distributed=dist))
-                                rows.append(row(label, mode, "2 processes, loopback", r, wall, **settings))
+                                rows.append(row(label, mode, where, r, wall, **settings))
     finally:
         if spawned is not None:
             spawned.close()
     return rows
+
+
+def distributed_hosts(*, scenarios: tuple[str, ...] = ("three-obstacles",), heuristics: tuple[str, ...] = ("C",),
+                      meetings: tuple[str, ...] = ("best",), modes: tuple[str, ...] = ("lockstep", "free"),
+                      lags: tuple[int, ...] = (4,), k5s: tuple[int, ...] = (4, 100), repeats: int = 3
+                      ) -> list[dict[str, Any]]:
+    """:func:`distributed` across hosts: a router, two searchers and the parent each in a
+    network namespace of its own (:mod:`ma2k_bus.studies.netns`, needs root), the parent's
+    runs being ``ma2k bench distributed --connect`` in its namespace. The rows over the bus,
+    placement "4 hosts (network namespaces)"; the sequential plan beside them is the
+    parent host's."""
+    import json
+    import subprocess
+    from ma2k_bus.studies.netns import HOSTS, Namespaces
+    hosts = Namespaces()
+    try:
+        endpoint = f"tcp/{HOSTS['r']}:7447"
+        hosts.popen("r", "router", "--listen", endpoint, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for host in ("x", "y"):
+            hosts.popen(host, "searcher", "--id", f"bench-{host}", "--connect", endpoint, "--prefix", "bench",
+                        "--log-level", "WARNING", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        lists = {"--scenario": None, "--heuristic": heuristics, "--meet": meetings, "--mode": modes,
+                 "--lag": lags, "--k5": k5s}
+        args = ["bench", "distributed", "--json", "--connect", endpoint, "--prefix", "bench",
+                "--repeats", str(repeats)]
+        for name in scenarios:
+            args += ["--scenario", name]
+        for flag, values in lists.items():
+            if values is not None:
+                args += [flag, ",".join(str(v) for v in values)]
+        parent = hosts.popen("p", *args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        out, err = parent.communicate(timeout=600)
+        if parent.returncode != 0:
+            raise ConfigError(f"the parent host's bench failed: {err.strip()[-500:]}")
+        rows = [json.loads(line) for line in out.splitlines() if line.strip()]
+        return [{**r, "placement": "4 hosts (network namespaces)"} for r in rows if r["placement"] != "in-process"]
+    finally:
+        hosts.close()
 
 
 def pool(*, scenario: str = "one-wall", parents: tuple[int, ...] = (1, 2, 4), searchers: int = 4,
@@ -615,14 +682,14 @@ def format_bus(rows: list[dict[str, Any]]) -> str:
 
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'scenario':16} {'h':1} {'meet':5} {'lag':>3} {'k5':>3} {'mode':8} {'placement':22} {'status':8} "
+    head = (f"{'scenario':16} {'h':1} {'meet':5} {'lag':>3} {'k5':>3} {'mode':8} {'placement':30} {'status':8} "
             f"{'nodes_x':>7} {'nodes_y':>7} {'speedup':>7} {'L':>4} {'micro':>5} {'msgs':>5} {'ms':>7} "
             f"{'seq ms':>7} {'wall x':>6}")
     lines = [head, "-" * len(head)]
     for r in rows:
         f = lambda v, form: "-" if v is None else format(v, form)  # noqa: E731
         lines.append(f"{r['scenario']:16} {r['heuristic']:1} {r['meet']:5} {r['lag']:>3} {r['k5']:>3} "
-                     f"{r['mode']:8} {r['placement']:22} {r['status'][:8]:8} "
+                     f"{r['mode']:8} {r['placement']:30} {r['status'][:8]:8} "
                      f"{f(r['nodes_x'], 'd'):>7} {f(r['nodes_y'], 'd'):>7} {f(r['speedup'], '.2f'):>7} "
                      f"{r['path_length']:>4} {r['micro_steps']:>5} {f(r['messages'], 'd'):>5} "
                      f"{r['wall_time_s'] * 1000:>7.1f} {r['sequential_ms']:>7.1f} {f(r['wall_speedup'], '.2f'):>6}")
