@@ -217,6 +217,38 @@ def test_hold_and_resume_at_the_last_micro_step_arrive_without_a_fault(rig: Rig)
     assert max(abs(p - t) for p, t in zip(st.positions, steps[-1])) <= 3 and not st.fault
 
 
+def test_an_arm_slow_to_settle_after_a_resume_is_given_the_settle_time() -> None:
+    """After a hold on the last micro-step the arm settles on it within SETTLE_S (the
+    watchdog's margin alone, 0.5 s, is too close to a loaded machine's settle), and a
+    stuck arm still faults after that."""
+    from ma2k_bus.robotd.safety import SETTLE_S
+    for jam_s, fault in ((0.6, False), (SETTLE_S + 0.5, True)):
+        rig = Rig()
+        try:
+            steps = line(12, step=7)
+            rig.cmd(command="execute", micro_steps=steps, session="slow")
+            deadline = time.monotonic() + 10
+            while rig.cmd(command="status").progress < 12:
+                assert time.monotonic() < deadline
+                time.sleep(0.005)
+            assert rig.cmd(command="hold").state == "holding"
+            rig.sim.jammed.add(0)  # the waist sticks for jam_s once the arm goes on
+            rig.cmd(command="resume")
+            time.sleep(jam_s)
+            rig.sim.jammed.discard(0)
+            deadline = time.monotonic() + 10
+            while (st := rig.cmd(command="status")).state == "moving":
+                assert time.monotonic() < deadline, st
+                time.sleep(0.05)
+            if fault:
+                assert st.state == "fault" and "watchdog" in st.fault, st
+            else:
+                assert st.state == "idle" and not st.fault, st
+                assert max(abs(p - t) for p, t in zip(st.positions, steps[-1])) <= 3, st
+        finally:
+            rig.close()
+
+
 def test_stop_ends_the_motion_and_a_new_command_is_taken(rig: Rig) -> None:
     rig.cmd(command="execute", micro_steps=line(60, step=5), session="long")
     time.sleep(0.3)

@@ -45,7 +45,7 @@ from ma2k_bus.errors import Ma2kError
 from ma2k_bus.proto import Error, ProtocolError, RobotCommand, RobotStatus, decode, encode, keys
 from ma2k_bus.robotd.controller import TICK_S, Clock, ControllerLink
 from ma2k_bus.robotd.host import ControllerError, MotionRefused, Robot, Snapshot
-from ma2k_bus.robotd.safety import NOMINAL_INTERVAL_S, Limits, check_continuous_path, watchdog_s
+from ma2k_bus.robotd.safety import NOMINAL_INTERVAL_S, SETTLE_S, Limits, check_continuous_path, watchdog_s
 
 log = logging.getLogger("ma2k.robotd")
 
@@ -548,7 +548,9 @@ class RobotDaemon:
     def _await_arrival(self, job: _Job, target: tuple[int, ...], deadline: float, interval: float,
                        tolerance: int = 3) -> None:
         """Wait for the arm to arrive (holding when told, going back to the target after a
-        resume); past the watchdog's deadline hold it and fault."""
+        resume); past the watchdog's deadline, and at least :data:`SETTLE_S` after the
+        last reference was written, hold it and fault."""
+        deadline = max(deadline, self.clock.now() + SETTLE_S)
         while True:
             if job.cancelled or self._closed:
                 return
@@ -557,7 +559,7 @@ class RobotDaemon:
                 self._wait_while_held(job)
                 self._approach(job, target)
                 self._put(job, target)
-                deadline = self.clock.now() + watchdog_s(1, interval)
+                deadline = self.clock.now() + max(watchdog_s(1, interval), SETTLE_S)
                 continue
             pos = self.robot.io.positions()
             if max(abs(p - t) for p, t in zip(pos, target)) <= tolerance:

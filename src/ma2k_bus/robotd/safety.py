@@ -40,6 +40,11 @@ NOMINAL_INTERVAL_S = 0.06
 MAX_COMMAND_S = 600.0
 WATCHDOG_FACTOR = 1.1
 WATCHDOG_MARGIN_S = 0.5
+#: The least time the arm is given to settle on a motion's last reference, within the
+#: arrival tolerance, before the watchdog faults: on the simulated servo it takes
+#: 0.18-0.34 s after a hold on the last micro-step (a loaded 2-core machine), so the
+#: watchdog's own margin alone is too close to it.
+SETTLE_S = 1.5
 
 
 @dataclass(frozen=True, kw_only=True)
