@@ -160,6 +160,7 @@ def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
     """Set the coarse cells' side and count per axis in ``p``; the number of cells."""
     k = kernel()
     side = max(_COARSE, -(-(units_max + 1) // 64))  # at most 64 cells per axis
+    side = -(-side // 4) * 4  # 4 x 4 x 4 fine cells in each
     per_axis = units_max // side + 1
     p[k.PCSIDE], p[k.PCK] = side, per_axis
     return int(per_axis ** 3)
@@ -170,8 +171,8 @@ def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
     grid = np.zeros((cells, 10), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
-    return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4)]
+    return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 5), dtype=np.int32),
+            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 65, dtype=np.int64)]
 
 
 def _counts() -> NDArray[np.int64]:

@@ -787,7 +787,7 @@ def heap_pop(I, F, C, P):
 def pop_best(t, opp):
     """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
     I, S, F, C, P, R, G, HK, HV, BP = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
     return _pop_best(I, S, F, C, P, OI, CELLS)
 
 
@@ -950,14 +950,14 @@ def expand(t, kind, params, boxes, node, scratch, opp):
     the tree's capacity; ``opp`` is the bidirectional searcher's state (a dummy for the
     sequential search)."""
     I, S, F, C, P, R, G, HK, HV, BP = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
-    _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
+    _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
             kind, params, boxes, node, scratch, np.empty((6, 10), dtype=np.int64), np.empty(6),
             np.empty((64, 9)))
 
 
 @njit(cache=True)
-def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
             kind, params, boxes, node, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     umax = np.int64(P[PUMAX])
@@ -1024,7 +1024,7 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
             if sd <= tol and (m == NO_NODE or sd < md or (sd == md and sib < m)):
                 m, md = sib, sd
         if m == NO_NODE:
-            h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, s0, s1, s2, node)
+            h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, s0, s1, s2, node)
             work[na, 8] = _add_node(I, S, F, C, P, G, HK, HV, BP, s0, s1, s2, node, new_depth, h)
             if P[PBI] != 0.0:
                 _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, work[na, 8])
@@ -1048,20 +1048,30 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 
 # --- the bidirectional searcher -------------------------------------------------------------
 #
-# ``opp`` is the tuple (B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR):
+# ``opp`` is the tuple (B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB):
 #   B (cap, 3) float64 per own node: h without the opposite terms, distance to the nearest
 #     opposite node, that node's g; OI (cap, 3) int32: its id, and the node's links in its
 #     coarse cell's list of OPEN nodes (previous, next);
-#   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same coarse
-#     cell); OG (ocap,) their g;
-#   CELLS (ncells, 10) int32 per coarse cell: first opposite node, first own OPEN node, and
+#   OC (ocap, 5) int32: the opposite nodes received (x, y, z, next node in the same coarse
+#     cell, next node in the same fine cell); OG (ocap,) their g;
+#   CELLS (ncells, 10) int32 per coarse cell: first opposite node (−1: none), first own OPEN node, and
 #     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
 #     nodes, its low corner in columns 4–6; column 3: own nodes, corner in 7–9); OWN_MAX (ncells,) a bound of the nearest-opposite
 #     distance of the cell's own OPEN nodes;
-#   OCNT int64 counters (below); OSCR float64 scratch.
+#   OCNT int64 counters (below); OSCR float64 scratch;
+#   SUB (ncells · 65,) int64: each coarse cell cut into 4 × 4 × 4 fine cells, a word of 65
+#     per coarse cell: one bit per fine cell that holds opposite nodes, then the first
+#     node (id + 1, 0 for none) of each fine cell's list: a query scans only the occupied
+#     fine cells its bound reaches, not every node of a coarse cell it touches.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
+# the position of a 64-bit word's only set bit: (bit · _DEBRUIJN) >> 58 indexes _BIT
+_DEBRUIJN = np.int64(0x03F79D71B4CB0A89)
+_BIT = np.zeros(64, dtype=np.int64)
+for _i in range(64):
+    _BIT[(((1 << _i) * 0x03F79D71B4CB0A89) & ((1 << 64) - 1)) >> 58] = _i
+del _i
 
 
 @njit(cache=True)
@@ -1093,39 +1103,71 @@ def _cell_gap(P, cell, x, y, z):
 @njit(cache=True)
 def opposite_add(P, opp, bc, bg):
     """Add the opposite nodes bc (k, 3) with g bg (k,) to the index (room made)."""
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
-    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
+    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg)
 
 
 @njit(cache=True)
-def _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg):
+def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
+    side = np.int64(P[PCSIDE])
+    fine = side >> 2
     for j in range(bc.shape[0]):
         i = OCNT[ON_OPP]
         OCNT[ON_OPP] = i + 1
-        x, y, z = bc[j, 0], bc[j, 1], bc[j, 2]
+        x, y, z = np.int64(bc[j, 0]), np.int64(bc[j, 1]), np.int64(bc[j, 2])
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
         OG[i] = bg[j]
-        cell = _coarse(P, np.int64(x), np.int64(y), np.int64(z))
+        cell = _coarse(P, x, y, z)
         if CELLS[cell, 0] < 0:  # a new occupied cell: listed with its low corner
             i_occ = OCNT[ON_OCC_OPP]
-            side = np.int64(P[PCSIDE])
             CELLS[i_occ, 2] = cell
             CELLS[i_occ, 4] = (x // side) * side
             CELLS[i_occ, 5] = (y // side) * side
             CELLS[i_occ, 6] = (z // side) * side
             OCNT[ON_OCC_OPP] += 1
-        OC[i, 3] = CELLS[cell, 0]   # the lists run from the newest node to the oldest
+        # the lists (coarse cell's, fine cell's) run from the newest node to the oldest
+        OC[i, 3] = CELLS[cell, 0]
         CELLS[cell, 0] = i
+        f = (((x % side) // fine) << 4) | (((y % side) // fine) << 2) | ((z % side) // fine)
+        s = cell * 65 + 1 + f
+        OC[i, 4] = SUB[s] - 1
+        SUB[s] = i + 1
+        SUB[cell * 65] |= np.int64(1) << f  # the cell's occupied fine cells
 
 
 @njit(cache=True)
-def _scan_cell(OC, CELLS, cell, x, y, z, key):
-    """The least of ``key`` and the keys (distance << 32 | id) of the cell's nodes."""
-    j = CELLS[cell, 0]
-    while j >= 0:
-        d = max(abs(OC[j, 0] - x), abs(OC[j, 1] - y), abs(OC[j, 2] - z))
-        key = min(key, (np.int64(d) << 32) | j)
-        j = OC[j, 3]
+def _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key):
+    """The least of ``key`` and the keys (distance << 32 | id) of the nodes of coarse cell
+    ``cell`` (low corner c0, c1, c2) that lie in its fine cells within the bound
+    ``key >> 32`` of (x, y, z): no node of the others can be nearer than the bound."""
+    fine = np.int64(P[PCSIDE]) >> 2
+    r = key >> 32
+    lo0, hi0 = max(0, (x - r - c0) // fine), min(3, (x + r - c0) // fine)
+    lo1, hi1 = max(0, (y - r - c1) // fine), min(3, (y + r - c1) // fine)
+    lo2, hi2 = max(0, (z - r - c2) // fine), min(3, (z + r - c2) // fine)
+    if lo0 + lo1 + lo2 == 0 and hi0 + hi1 + hi2 == 9:  # the bound takes in the whole cell
+        n = np.int64(CELLS[cell, 0])
+        while n >= 0:
+            d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
+            key = min(key, (np.int64(d) << 32) | n)
+            n = OC[n, 3]
+        return key
+    if hi0 < lo0 or hi1 < lo1 or hi2 < lo2:  # the bound does not reach the cell
+        return key
+    # the fine cells within the bound that hold nodes, one bit each (i << 4 | j << 2 | k)
+    mx = np.int64(-1) if hi0 - lo0 == 3 else ((np.int64(1) << (16 * (hi0 - lo0 + 1))) - 1) << (16 * lo0)
+    my = (((np.int64(1) << (4 * (hi1 - lo1 + 1))) - 1) << (4 * lo1)) * np.int64(0x0001000100010001)
+    mz = (((np.int64(1) << (hi2 - lo2 + 1)) - 1) << lo2) * np.int64(0x1111111111111111)
+    m = mx & my & mz & SUB[cell * 65]
+    base = cell * 65 + 1
+    while m != 0:
+        low = m & -m
+        m ^= low
+        n = np.int64(SUB[base + _BIT[((low * _DEBRUIJN) >> 58) & 63]]) - 1
+        while n >= 0:
+            d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
+            key = min(key, (np.int64(d) << 32) | n)
+            n = OC[n, 4]
     return key
 
 
@@ -1133,12 +1175,12 @@ def _scan_cell(OC, CELLS, cell, x, y, z, key):
 def opposite_nearest(P, opp, x, y, z, hint):
     """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z) (see
     :func:`_opposite_nearest`)."""
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
-    return _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
+    return _opposite_nearest(P, OC, OG, CELLS, OCNT, SUB, x, y, z, hint)
 
 
 @njit(cache=True)
-def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
+def _opposite_nearest(P, OC, OG, CELLS, OCNT, SUB, x, y, z, hint):
     """(id, Chebyshev distance, g) of the opposite node nearest to (x, y, z), ties to the
     lower id (the least key distance << 32 | id); ``hint``, a node likely to be near (the
     parent's nearest), bounds the search from the start (the answer does not depend on
@@ -1154,13 +1196,23 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
     if hint >= 0:
         d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
         key = (np.int64(d) << 32) | hint
+    key = _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, hint >= 0)
+    best = key & 0xFFFFFFFF
+    return best, key >> 32, OG[best]
+
+
+@njit(cache=True)
+def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
+    """The least of ``key`` and the keys of the opposite nodes within its bound
+    (``key >> 32``; ``bounded``: the bound is small enough to look at the cells around the
+    point rather than at every occupied one)."""
     best_d = key >> 32
     side = np.int64(P[PCSIDE])
     k = np.int64(P[PCK])
     occupied = OCNT[ON_OCC_OPP]
     span = 2 * (best_d // side + 1) + 1
-    if hint >= 0 and span * span * span < occupied:
-        # every cell within the hint's distance, from a box of cells around the point
+    if bounded and span * span * span < occupied:
+        # every cell within the bound, from a box of cells around the point
         lo0, lo1, lo2 = max(0, (x - best_d) // side), max(0, (y - best_d) // side), max(0, (z - best_d) // side)
         hi0, hi1, hi2 = min(k - 1, (x + best_d) // side), min(k - 1, (y + best_d) // side), min(k - 1, (z + best_d) // side)
         for cx in range(lo0, hi0 + 1):
@@ -1168,7 +1220,7 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
                 for cz in range(lo2, hi2 + 1):
                     cell = (cx * k + cy) * k + cz
                     if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= (key >> 32):
-                        key = _scan_cell(OC, CELLS, cell, x, y, z, key)
+                        key = _scan_cell(P, OC, CELLS, SUB, cell, cx * side, cy * side, cz * side, x, y, z, key)
     else:
         top = side - 1
         for i in range(occupied):
@@ -1178,9 +1230,8 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint):
             g2 = CELLS[i, 6] - z
             g = max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top)
             if g <= (key >> 32):
-                key = _scan_cell(OC, CELLS, CELLS[i, 2], x, y, z, key)
-    best = key & 0xFFFFFFFF
-    return best, key >> 32, OG[best]
+                key = _scan_cell(P, OC, CELLS, SUB, CELLS[i, 2], CELLS[i, 4], CELLS[i, 5], CELLS[i, 6], x, y, z, key)
+    return key
 
 
 @njit(cache=True)
@@ -1228,12 +1279,12 @@ def _unlink_own(I, P, OI, CELLS, n):
 def node_heuristic(t, opp, x, y, z, parent):
     """:func:`_node_heuristic` of the tree ``t``."""
     I, S, F, C, P, R, G, HK, HV, BP = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
-    return _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
+    return _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent)
 
 
 @njit(cache=True)
-def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent):
+def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent):
     """The heuristic of a new node: the sequential one, plus K3 · (distance to the nearest
     opposite node) + K4 · (its depth) for a bidirectional searcher (what was found is kept
     in the scratch, for :func:`_record_opposite`)."""
@@ -1241,7 +1292,7 @@ def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent):
     if P[PBI] == 0.0:
         return base
     hint = np.int64(OI[parent, 0]) if parent >= 0 else np.int64(-1)
-    oid, od, og = _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, hint)
+    oid, od, og = _opposite_nearest(P, OC, OG, CELLS, OCNT, SUB, x, y, z, hint)
     OSCR[0], OSCR[1], OSCR[2], OSCR[3] = oid, od, base, og
     return base + P[PK3] * od + P[PK4G] * og
 
@@ -1250,12 +1301,12 @@ def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, parent):
 def receive(t, opp, bc, bg):
     """:func:`_receive` into the tree ``t``."""
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
-    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, _borrow(bc), _borrow(bg))
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, _borrow(bc), _borrow(bg))
 
 
 @njit(cache=True)
-def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
+def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg):
     """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
     to date against them (ties keep the older node), recompute its h and move it in OPEN.
     Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
@@ -1264,7 +1315,7 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg):
     if k == 0:
         return
     first = OCNT[ON_OPP]
-    _opposite_add(P, OC, OG, CELLS, OCNT, bc, bg)
+    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg)
     lo0, lo1, lo2 = bc[0, 0], bc[0, 1], bc[0, 2]
     hi0, hi1, hi2 = lo0, lo1, lo2
     for j in range(1, k):
@@ -1332,15 +1383,15 @@ def run_round(t, kind, params, boxes, opp, scratch):
     tree (OCNT[OMEET_OWN], OCNT[OMEET_OPP]: −2 for the target itself), NO_PATH when OPEN
     ran out, NODE_LIMIT at the node limit, else RUNNING."""
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
-    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                       kind, _borrow(params), _borrow(boxes), _borrow(scratch), _borrow(w), _borrow(c),
                       _borrow(k))
 
 
 @njit(cache=True)
-def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                kind, params, boxes, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     for _ in range(np.int64(P[PK5])):
@@ -1361,7 +1412,7 @@ def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, O
             _offer_meeting(I, OC, OG, OCNT, node, o, step)
             if OCNT[OBEST_COST] == 0:  # the two roots coincide: nothing can be cheaper
                 return SOLVED
-        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                 kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= np.int64(P[PMAXN]):
             return NODE_LIMIT
@@ -1399,7 +1450,7 @@ def best_meeting(t, kind, params, boxes, opp):
     the lower node id) goes to OCNT[OMEET_OWN], OCNT[OMEET_OPP] (cost OCNT[OBEST_COST]).
     Returns whether there is one."""
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes = _borrow(params), _borrow(boxes)
     k = np.empty((64, 9))
     stack = _borrow(k)
@@ -1409,9 +1460,10 @@ def best_meeting(t, kind, params, boxes, opp):
         OCNT[OBEST_COST] = _meeting_cost(I, OC, OG, OCNT[OBEST_OWN], OCNT[OBEST_OPP], step)
     for n in range(C[CN]):
         x, y, z = np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ])
-        # the node's nearest as last known bounds the search (the answer does not depend on it)
-        o, d, g = _opposite_nearest(P, OC, OG, CELLS, OCNT, x, y, z, np.int64(OI[n, 0]))
-        if d > meet:
+        # the nearest opposite node if it is within the meeting tolerance (the cells around)
+        key = _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, (meet << 32) | 0xFFFFFFFF, True)
+        o, d = key & 0xFFFFFFFF, key >> 32
+        if o == 0xFFFFFFFF:
             continue
         cost = _meeting_cost(I, OC, OG, n, o, step)
         if OCNT[OBEST_OWN] >= 0 and cost >= OCNT[OBEST_COST]:
@@ -1432,7 +1484,7 @@ def _no_room(I, C, P, HK, BP, OC, OCNT, room):
 
 
 @njit(cache=True)
-def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JG, first, last):
+def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first, last):
     """Receive the other side's nodes first..last − 1 (from its arrays J, their g as sent JG)."""
     k = last - first
     bc = np.empty((k, 3), dtype=np.int32)
@@ -1440,7 +1492,7 @@ def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JG, first, l
     for j in range(k):
         bc[j, 0], bc[j, 1], bc[j, 2] = J[first + j, 0], J[first + j, 1], J[first + j, 2]
         bg[j] = JG[first + j]
-    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, bc, bg)
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg)
 
 
 @njit(cache=True)
@@ -1458,9 +1510,9 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
     Returns RUNNING while a side runs, SOLVED when both have ended, NEED_ROOM before a
     round that might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
     I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1 = _borrow_tree(tx)
-    B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1 = _borrow_opp(ox)
+    B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1, SUB1 = _borrow_opp(ox)
     I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2 = _borrow_tree(ty)
-    B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2 = _borrow_opp(oy)
+    B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2, SUB2 = _borrow_opp(oy)
     params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
     gx, gy, ctl, hist = _borrow(gx), _borrow(gy), _borrow(ctl), _borrow(hist)
     step = np.int64(P1[PSTEP])
@@ -1482,17 +1534,17 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
                 continue
             if side == 0:
                 I, S, F, C, P, R, G, HK, HV, BP = I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1
-                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1
+                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1, SUB1
                 J, JG, JCNT, GS, scratch = I2, gy, OCNT2, gx, sx
             else:
                 I, S, F, C, P, R, G, HK, HV, BP = I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2
-                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2
+                B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2, SUB2
                 J, JG, JCNT, GS, scratch = I1, gx, OCNT1, gy, sy
             outcome = RUNNING
             j = r - lag
             if j >= 0:  # take in the other side's batch of round r − D
                 first = hist[1 - side, (j - 1) % H] if j > 0 else 0
-                _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, J, JG, first,
+                _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first,
                             hist[1 - side, j % H])
                 if ctl[peer] >= 0 and ctl[peer + 2] == j:
                     outcome = STOPPED
@@ -1508,7 +1560,7 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
                 hist[side, r % H] = C[CN]
                 continue
             before = C[CN]
-            outcome = _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+            outcome = _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                                  kind, params, boxes, scratch, work, cl, stack)
             n = C[CN]
             for i in range(before, n):  # the g its batch carries
@@ -1535,20 +1587,20 @@ def _borrow_tree(t):
 
 @njit(cache=True)
 def _borrow_opp(opp):
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
     return (_borrow(B), _borrow(OI), _borrow(OC), _borrow(OG), _borrow(CELLS), _borrow(OWN_MAX),
-            _borrow(OCNT), _borrow(OSCR))
+            _borrow(OCNT), _borrow(OSCR), _borrow(SUB))
 
 
 @njit(cache=True)
 def init_root(t, kind, params, boxes, opp):
     """Store the root (node 0) with its heuristic and clearance."""
     I, S, F, C, P, R, G, HK, HV, BP = t
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = opp
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
     x, y, z = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
     if P[PFIXED] != 0.0:
         rules(P, R, x, y, z)
-    h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, x, y, z, -1)
+    h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, -1)
     n = _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, NO_NODE, 0, h)
     if P[PBI] != 0.0:
         _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n)
@@ -1561,7 +1613,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
     the final node), NO_PATH, NODE_LIMIT, RUNNING (the budget ran out) or NEED_ROOM (before
     an expansion that might not fit)."""
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
-    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR = _borrow_opp(opp)
+    B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes, scratch = _borrow(params), _borrow(boxes), _borrow(scratch)
     maxn = np.int64(P[PMAXN])
     w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
@@ -1576,7 +1628,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
         if _reaches_target(I, F, P, kind, params, boxes, node, stack):
             C[CFINAL] = node
             return SOLVED
-        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR,
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                 kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= maxn:
             return NODE_LIMIT
