@@ -43,23 +43,25 @@ def test_opposite_index_agrees_with_brute_force(seed: int) -> None:
             assert index.nearest(tuple(q), hint) == (want, int(d[want]), g[want])
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_opposite_index_agrees_with_brute_force_in_dense_clusters(seed: int) -> None:
+@pytest.mark.parametrize("seed, units_max", [(0, 999), (1, 999), (2, 700), (3, 700)])
+def test_opposite_index_agrees_with_brute_force_in_dense_clusters(seed: int, units_max: int) -> None:
     """Trees are dense where they grow: thousands of nodes a few units apart, queried from
-    near (the cells around a point) and from far (every occupied cell), on and off the
-    fine cells' and the coarse cells' borders (multiples of 8 and 32 units)."""
+    near (the cells around a point) and from far (the occupied super cells), on and off the
+    fine, coarse and super cells' borders (multiples of 8, 32 and 128 units); a range of
+    700 units has 22 coarse cells per axis, so its last super cells are not full."""
     rng = np.random.default_rng(100 + seed)
-    centres = rng.integers(40, 960, (6, 3))
-    pts = np.clip(np.vstack([c + rng.integers(-45, 46, (500, 3)) for c in centres]), 0, 999)
+    top = units_max
+    centres = rng.integers(40, top - 40, (6, 3))
+    pts = np.clip(np.vstack([c + rng.integers(-45, 46, (500, 3)) for c in centres]), 0, top)
     pts = np.vstack([pts, pts[:50]])  # repeated points: ties on the older node
     g = rng.uniform(0, 500, len(pts))
-    index = OppositeIndex()
+    index = OppositeIndex(units_max)
     for chunk in np.array_split(np.arange(len(pts)), 23):
         index.add(pts[chunk], g[chunk])
     near = centres[rng.integers(0, 6, 150)] + rng.integers(-80, 81, (150, 3))
-    borders = (rng.integers(0, 31, (60, 3)) * 32) + rng.integers(-1, 2, (60, 3)) * rng.integers(0, 9, (60, 1))
-    far = rng.integers(0, 1000, (60, 3))
-    for q in np.clip(np.vstack([near, borders, far]), 0, 999).tolist():
+    borders = (rng.integers(0, top // 32, (60, 3)) * 32) + rng.integers(-1, 2, (60, 3)) * rng.integers(0, 9, (60, 1))
+    far = rng.integers(0, top + 1, (60, 3))
+    for q in np.clip(np.vstack([near, borders, far]), 0, top).tolist():
         d = np.abs(pts - q).max(axis=1)
         want = int(np.flatnonzero(d == d.min())[0])
         for hint in (-1, want, int(d.argmax()), int(rng.integers(0, len(pts)))):

@@ -168,11 +168,13 @@ def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
 
 def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
     k = kernel()
+    per_axis = round(cells ** (1 / 3))
+    supers = (-(-per_axis // 4)) ** 3  # 4 x 4 x 4 coarse cells each
     grid = np.zeros((cells, 10), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 5), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 65, dtype=np.int64)]
+            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 65 + 5 * supers, dtype=np.int64)]
 
 
 def _counts() -> NDArray[np.int64]:

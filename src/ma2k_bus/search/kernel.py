@@ -1059,10 +1059,12 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     nodes, its low corner in columns 4–6; column 3: own nodes, corner in 7–9); OWN_MAX (ncells,) a bound of the nearest-opposite
 #     distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
-#   SUB (ncells · 65,) int64: each coarse cell cut into 4 × 4 × 4 fine cells, a word of 65
-#     per coarse cell: one bit per fine cell that holds opposite nodes, then the first
-#     node (id + 1, 0 for none) of each fine cell's list: a query scans only the occupied
-#     fine cells its bound reaches, not every node of a coarse cell it touches.
+#   SUB int64: each coarse cell cut into 4 × 4 × 4 fine cells, 65 words per coarse cell:
+#     one bit per fine cell that holds opposite nodes, then the first node (id + 1, 0 for
+#     none) of each fine cell's list; then per super cell (4 × 4 × 4 coarse cells) a word
+#     with a bit per coarse cell that holds opposite nodes; then the occupied super cells,
+#     four words each (number, low corner). A query looks only into the occupied super
+#     cells, coarse cells and fine cells its bound reaches.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
@@ -1125,6 +1127,7 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
             CELLS[i_occ, 5] = (y // side) * side
             CELLS[i_occ, 6] = (z // side) * side
             OCNT[ON_OCC_OPP] += 1
+            _super_add(P, OCNT, SUB, x // side, y // side, z // side)
         # the lists (coarse cell's, fine cell's) run from the newest node to the oldest
         OC[i, 3] = CELLS[cell, 0]
         CELLS[cell, 0] = i
@@ -1133,6 +1136,32 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         OC[i, 4] = SUB[s] - 1
         SUB[s] = i + 1
         SUB[cell * 65] |= np.int64(1) << f  # the cell's occupied fine cells
+
+
+@njit(cache=True)
+def _super_add(P, OCNT, SUB, cx, cy, cz):
+    """Coarse cell (cx, cy, cz) holds opposite nodes now: its bit in its super cell's word,
+    and the super cell in the list of occupied ones (with its low corner) if it is new."""
+    k = np.int64(P[PCK])
+    ks = (k + 3) >> 2
+    base = k * k * k * 65
+    sc = ((cx >> 2) * ks + (cy >> 2)) * ks + (cz >> 2)
+    if SUB[base + sc] == 0:
+        side = np.int64(P[PCSIDE])
+        row = base + ks * ks * ks + 4 * OCNT[ON_OCC_SUP]
+        SUB[row], SUB[row + 1], SUB[row + 2], SUB[row + 3] = sc, (cx >> 2) * 4 * side, (cy >> 2) * 4 * side, (cz >> 2) * 4 * side
+        OCNT[ON_OCC_SUP] += 1
+    SUB[base + sc] |= np.int64(1) << (((cx & 3) << 4) | ((cy & 3) << 2) | (cz & 3))
+
+
+@njit(cache=True)
+def _range_bits(lo0, hi0, lo1, hi1, lo2, hi2):
+    """The bits (i << 4 | j << 2 | k) of the 4 x 4 x 4 sub-cells i in lo0..hi0, j in
+    lo1..hi1, k in lo2..hi2 (each range inside 0..3 and not empty)."""
+    mx = np.int64(-1) if hi0 - lo0 == 3 else ((np.int64(1) << (16 * (hi0 - lo0 + 1))) - 1) << (16 * lo0)
+    my = (((np.int64(1) << (4 * (hi1 - lo1 + 1))) - 1) << (4 * lo1)) * np.int64(0x0001000100010001)
+    mz = (((np.int64(1) << (hi2 - lo2 + 1)) - 1) << lo2) * np.int64(0x1111111111111111)
+    return mx & my & mz
 
 
 @njit(cache=True)
@@ -1154,11 +1183,8 @@ def _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key):
         return key
     if hi0 < lo0 or hi1 < lo1 or hi2 < lo2:  # the bound does not reach the cell
         return key
-    # the fine cells within the bound that hold nodes, one bit each (i << 4 | j << 2 | k)
-    mx = np.int64(-1) if hi0 - lo0 == 3 else ((np.int64(1) << (16 * (hi0 - lo0 + 1))) - 1) << (16 * lo0)
-    my = (((np.int64(1) << (4 * (hi1 - lo1 + 1))) - 1) << (4 * lo1)) * np.int64(0x0001000100010001)
-    mz = (((np.int64(1) << (hi2 - lo2 + 1)) - 1) << lo2) * np.int64(0x1111111111111111)
-    m = mx & my & mz & SUB[cell * 65]
+    # the fine cells within the bound that hold nodes
+    m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[cell * 65]
     base = cell * 65 + 1
     while m != 0:
         low = m & -m
@@ -1222,15 +1248,33 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
                     if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= (key >> 32):
                         key = _scan_cell(P, OC, CELLS, SUB, cell, cx * side, cy * side, cz * side, x, y, z, key)
     else:
+        # the occupied super cells within the bound, and in each the occupied coarse cells
+        # within it
+        ks = (k + 3) >> 2
+        base = k * k * k * 65
+        rows = base + ks * ks * ks
+        stop = 4 * side - 1
         top = side - 1
-        for i in range(occupied):
-            # the gap to the cell from its low corner, listed beside it (no division here)
-            g0 = CELLS[i, 4] - x
-            g1 = CELLS[i, 5] - y
-            g2 = CELLS[i, 6] - z
-            g = max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top)
-            if g <= (key >> 32):
-                key = _scan_cell(P, OC, CELLS, SUB, CELLS[i, 2], CELLS[i, 4], CELLS[i, 5], CELLS[i, 6], x, y, z, key)
+        for i in range(OCNT[ON_OCC_SUP]):
+            row = rows + 4 * i
+            s0, s1, s2 = SUB[row + 1], SUB[row + 2], SUB[row + 3]
+            r = key >> 32
+            g0, g1, g2 = s0 - x, s1 - y, s2 - z
+            if max(g0, -g0 - stop, g1, -g1 - stop, g2, -g2 - stop) > r:
+                continue
+            lo0, hi0 = max(0, (x - r - s0) // side), min(3, (x + r - s0) // side)
+            lo1, hi1 = max(0, (y - r - s1) // side), min(3, (y + r - s1) // side)
+            lo2, hi2 = max(0, (z - r - s2) // side), min(3, (z + r - s2) // side)
+            m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[base + SUB[row]]
+            while m != 0:
+                low = m & -m
+                m ^= low
+                b = _BIT[((low * _DEBRUIJN) >> 58) & 63]
+                c0, c1, c2 = s0 + (b >> 4) * side, s1 + ((b >> 2) & 3) * side, s2 + (b & 3) * side
+                g0, g1, g2 = c0 - x, c1 - y, c2 - z
+                if max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top) <= (key >> 32):
+                    cell = ((c0 // side) * k + c1 // side) * k + c2 // side
+                    key = _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key)
     return key
 
 

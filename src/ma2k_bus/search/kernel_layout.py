@@ -56,7 +56,8 @@ ON_OPP, ON_OCC_OPP, ON_OCC_OWN, OMEET_OWN, OMEET_OPP, OSENT, OPREV = range(7)
 # meeting "best" (OMODE 1): the round of the side's first meeting (−1: none yet) and the
 # cheapest meeting found so far (own node, opposite node or −2 for the target region, cost)
 OMODE, OFIRST, OBEST_OWN, OBEST_OPP, OBEST_COST = 7, 8, 9, 10, 11
-OCNT_SIZE = 12
+ON_OCC_SUP = 12  # super cells (4 x 4 x 4 coarse cells) holding opposite nodes
+OCNT_SIZE = 13
 # the lockstep loop's control (int64): lag, the rounds after the first meeting in percent
 # of the rounds before it (−1: meeting "first"), the next round; per side (LS_SIDE + 3·side): outcome (−1 running), rounds run,
 # the round of its last batch
