@@ -73,6 +73,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-polish", dest="polish", action="store_false",
                    help="keep a bidirectional or distributed plan's joined path as the trees made it "
                         "(by default short searches between its vertices take out detours)")
+    p.add_argument("--polish", dest="polish_sequential", action="store_true",
+                   help="polish a sequential plan's route too (by default only a joined path is "
+                        "polished: the sequential plan stays the fast reference)")
     p.add_argument("--out", help="write the plan as a sequence file (.ma2kseq)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--json-out", help="also write that JSON object to this file")
@@ -147,6 +150,13 @@ def plan_usage(args: argparse.Namespace) -> None:
                    "daemon for --execute): add one of them or leave --spawn out")
     elif args.spawn and (args.connect or args.listen or args.config):
         problem = "--spawn runs its own router on loopback: --connect, --listen and --config have no use with it"
+    elif args.polish_sequential and not args.polish:
+        problem = "--polish and --no-polish contradict each other: give one of them"
+    elif args.polish_sequential and not args.shortcut:
+        problem = "--polish works on the shortcut route: it has no use with --no-shortcut"
+    elif args.polish_sequential and bidirectional:
+        problem = ("--polish is for a sequential plan: a bidirectional or distributed plan's joined "
+                   "path is polished anyway (--no-polish keeps it as the trees made it)")
     elif args.heuristic and (args.k1 is not None or args.k2 is not None):
         problem = f"--heuristic {args.heuristic} sets both K1 and K2: give it or --k1/--k2, not both"
     elif args.bidirectional and args.mode == "free":
@@ -369,7 +379,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut,
-                          polish=args.polish)
+                          polish=args.polish, polish_sequential=args.polish_sequential)
     if args.distributed or args.execute:  # the bus options (names, credentials) before the plan
         _bus_options(args)
     if args.distributed:  # the searchers would judge these only after the wait for them

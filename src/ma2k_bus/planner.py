@@ -56,8 +56,11 @@ class PlanOptions:
     polish: after the shortcut, run short searches between the route's vertices of a
         bidirectional or distributed plan's joined path and keep what is cheaper
         (:mod:`ma2k_bus.search.polish`); False keeps the joined path as the trees made it.
-        Only with the shortcut; a sequential plan is never polished (it is the reference
-        the joined path is measured against).
+        Only with the shortcut.
+    polish_sequential: polish a sequential plan's route too (off by default: the sequential
+        plan is the fast reference a joined path is measured against; on a whole-arm
+        workspace the polish can take out much of its route's length for a few tens of
+        milliseconds more, docs/SEARCH.md). Only with ``polish`` and the shortcut.
     """
 
     k1: float | None = None
@@ -70,6 +73,7 @@ class PlanOptions:
     current: tuple[int, ...] | None = None
     shortcut: bool = True
     polish: bool = True
+    polish_sequential: bool = False
     collision: str | None = None
     padding_mm: float | None = None
 
@@ -141,6 +145,7 @@ class Task:
     t0: float
     shortcut: bool = True
     polish: bool = True
+    polish_sequential: bool = False
 
     def failed(self, status: Status, reason: str, stats: SearchStats | None = None) -> PlanResult:
         return _failed(self.scenario, self.config, self.t0, status, reason, self.start_units,
@@ -297,7 +302,8 @@ def prepare(scenario: Scenario, *, arm: ArmModel | None = None,
                            f"{label} wrist centre is inside the forbidden region '{where}'", start_u, goal_u)
     return Task(scenario=scenario, arm=arm, config=config, start_units=start_u, goal_units=goal_u,
                 states=states, motions=motions, t0=t0,
-                shortcut=options.shortcut, polish=options.polish)
+                shortcut=options.shortcut, polish=options.polish,
+                polish_sequential=options.polish_sequential)
 
 
 def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None,
@@ -345,7 +351,8 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
            extra: dict[str, Any] | None = None, *, origin: str = "", joined: bool = False) -> PlanResult:
     """Turn a solved search path into the plan's micro-steps (through the shortcut route
     when the task asks for it, polished when ``joined``, a bidirectional search's joined
-    path, and the task asks for that too), and check them exactly; a :class:`PlanResult`
+    path, or the task polishes sequential plans too, and the task asks for that), and check
+    them exactly; a :class:`PlanResult`
     with status ``rejected`` when they fail (``origin`` says where the path came from, for
     the reason)."""
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
@@ -361,14 +368,14 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         # the micro-steps of the plan through the search's own nodes (what --no-shortcut
         # gives): one per amplitude along each arc, and the start
         extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1)
-        if joined and task.polish:
+        if task.polish and (joined or task.polish_sequential):
             before = len(micro_steps(route, start_u, goal_u, config.step))  # what --no-polish gives
             route, done = polish(route, config=config, model=task.states, motion_free=task.motions.free)
             extra.update(micro_steps_before_polish=before, polish_searches=done.searches,
                          polish_nodes=done.nodes, polish_splices=done.splices)
         extra["route_vertices"] = len(route)
     extra["shortcut"] = task.shortcut
-    extra["polish"] = bool(joined and task.shortcut and task.polish)
+    extra["polish"] = bool((joined or task.polish_sequential) and task.shortcut and task.polish)
     extra.update(model_summary(task.scenario))
     # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
     # plan may fail where "hold" (the arm waits at the route's vertices while the wrist

@@ -114,6 +114,20 @@ def test_no_polish_keeps_the_joined_path_as_the_trees_made_it():
     assert polished["stats"]["nodes_x"] == raw["stats"]["nodes_x"]  # the same search
 
 
+def test_polish_polishes_a_sequential_plan_too():
+    # shelf-bays: the sequential route goes the long way round a board; --polish finds a
+    # shorter way in its searches between the route's vertices
+    runs = [ma2k("plan", "--scenario", "shelf-bays", "--json", *extra) for extra in ((), ("--polish",))]
+    for p in runs:
+        assert p.returncode == 0, p.stderr
+    raw, polished = (one_json(p.stdout) for p in runs)
+    assert raw["stats"]["polish"] is False and "polish_nodes" not in raw["stats"]
+    assert polished["stats"]["polish"] is True and polished["stats"]["polish_splices"] >= 1
+    assert polished["stats"]["micro_steps_before_polish"] == len(raw["micro_steps"]) > len(polished["micro_steps"])
+    assert polished["stats"]["nodes_generated"] == raw["stats"]["nodes_generated"]  # the same search
+    assert polished["micro_steps"][0] == raw["micro_steps"][0] and polished["micro_steps"][-1] == raw["micro_steps"][-1]
+
+
 def test_plan_is_repeatable_across_processes(plain_json, with_files):
     d, _, _ = with_files
     assert d["micro_steps"] == plain_json["micro_steps"]
@@ -392,6 +406,9 @@ NO_ROUTER = ("--connect", "tcp/127.0.0.1:9")  # nothing listens there: a wait wo
     (("--no-speedup",), "--no-speedup is an option of the bidirectional search"),
     (("--robot-id", "r1"), "--robot-id names the robot daemon"),
     (("--heuristic", "A", "--k2", "5"), "--heuristic A sets both K1 and K2"),
+    (("--polish", "--no-polish"), "--polish and --no-polish contradict each other"),
+    (("--polish", "--no-shortcut"), "--polish works on the shortcut route"),
+    (("--polish", "--bidirectional"), "--polish is for a sequential plan"),
     (("--find-timeout", "5"), "--find-timeout bounds the wait"),
     (NO_ROUTER, "the bus options"),
     (("--distributed", "--spawn", *NO_ROUTER), "--spawn runs its own router"),

@@ -811,6 +811,8 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
                 ("ours, sequential, without the shortcut",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, shortcut=False))),
+                ("ours, sequential, polished (--polish)",
+                 lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, polish_sequential=True))),
                 ("ours, bidirectional B, lockstep",
                  lambda: plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0),
                                             k3=1.0, k4=100.0, k5=4))]

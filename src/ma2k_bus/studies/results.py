@@ -127,8 +127,9 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
               "OMPL's RRTConnect with its path simplification on the same scenarios and the same "
               "state check (motions sampled at 0.5 units, the simplified path re-checked with our "
               "exact check: *valid*); steps: micro-steps at the scenario's amplitude along each "
-              "planner's C-space route (OMPL's simplified path; ours after the shortcut, and once "
-              "without it), ceil(Chebyshev / amplitude) per segment for all; time: OMPL's solve "
+              "planner's C-space route (OMPL's simplified path; ours after the shortcut, once "
+              "without it and once polished, `--polish`), ceil(Chebyshev / amplitude) per segment "
+              "for all; time: OMPL's solve "
               "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine. "
               "On the whole-arm scenarios (bin-over-wall, shelf-bays, pillar-tables) the state check "
               "is the search's whole-arm model for both.", "", "```",
