@@ -350,15 +350,16 @@ def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None
 def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
            extra: dict[str, Any] | None = None, *, origin: str = "", joined: bool = False) -> PlanResult:
     """Turn a solved search path into the plan's micro-steps (through the shortcut route
-    when the task asks for it, polished when ``joined``, a bidirectional search's joined
-    path, or the task polishes sequential plans too, and the task asks for that), and check
-    them exactly; a :class:`PlanResult`
-    with status ``rejected`` when they fail (``origin`` says where the path came from, for
+    when the task asks for it, polished when the task asks for that too and the path is
+    ``joined``, a bidirectional search's joined path, or the task polishes sequential
+    plans), and check them exactly; a :class:`PlanResult` with status ``rejected`` when
+    they fail (``origin`` says where the path came from, for
     the reason)."""
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
     route = path
     extra = dict(extra or {})
     who = f"{origin}: " if origin else ""
+    polishing = task.shortcut and task.polish and (joined or task.polish_sequential)
     if len(path) == 0 or not np.array_equal(path[0], start_u[:3]):
         return task.failed(Status.REJECTED, f"{who}the path does not begin at the start", stats)
     if task.shortcut:
@@ -368,14 +369,14 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
         # the micro-steps of the plan through the search's own nodes (what --no-shortcut
         # gives): one per amplitude along each arc, and the start
         extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1)
-        if task.polish and (joined or task.polish_sequential):
+        if polishing:
             before = len(micro_steps(route, start_u, goal_u, config.step))  # what --no-polish gives
             route, done = polish(route, config=config, model=task.states, motion_free=task.motions.free)
             extra.update(micro_steps_before_polish=before, polish_searches=done.searches,
                          polish_nodes=done.nodes, polish_splices=done.splices)
         extra["route_vertices"] = len(route)
     extra["shortcut"] = task.shortcut
-    extra["polish"] = bool((joined or task.polish_sequential) and task.shortcut and task.polish)
+    extra["polish"] = polishing
     extra.update(model_summary(task.scenario))
     # Only the points a split for the wrist adds are new to the route's arcs, so a "split"
     # plan may fail where "hold" (the arm waits at the route's vertices while the wrist

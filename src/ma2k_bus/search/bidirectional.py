@@ -157,18 +157,17 @@ class Meeting:
 
 
 def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
-    """Set the coarse cells' side and count per axis in ``p``; the number of cells."""
+    """Set the coarse cells' side and count per axis in ``p``; the count per axis."""
     k = kernel()
     side = max(_COARSE, -(-(units_max + 1) // 64))  # at most 64 cells per axis
     side = -(-side // 4) * 4  # 4 x 4 x 4 fine cells in each
     per_axis = units_max // side + 1
     p[k.PCSIDE], p[k.PCK] = side, per_axis
-    return int(per_axis ** 3)
+    return int(per_axis)
 
 
-def _opposite_arrays(cap: int, cells: int) -> list[NDArray[Any]]:
-    k = kernel()
-    per_axis = round(cells ** (1 / 3))
+def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
+    cells = per_axis ** 3
     supers = (-(-per_axis // 4)) ** 3  # 4 x 4 x 4 coarse cells each
     grid = np.zeros((cells, 10), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell

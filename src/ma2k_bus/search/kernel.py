@@ -1054,10 +1054,10 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     coarse cell's list of OPEN nodes (previous, next);
 #   OC (ocap, 5) int32: the opposite nodes received (x, y, z, next node in the same coarse
 #     cell, next node in the same fine cell); OG (ocap,) their g;
-#   CELLS (ncells, 10) int32 per coarse cell: first opposite node (−1: none), first own OPEN node, and
-#     the two lists of occupied cells (entry i of column 2: the i-th cell holding opposite
-#     nodes, its low corner in columns 4–6; column 3: own nodes, corner in 7–9); OWN_MAX (ncells,) a bound of the nearest-opposite
-#     distance of the cell's own OPEN nodes;
+#   CELLS (ncells, 10) int32 per coarse cell: first opposite node (−1: none), first own OPEN
+#     node, and the list of cells that held own nodes (entry i of column 3: the i-th such
+#     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); OWN_MAX (ncells,)
+#     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
 #   SUB int64: each coarse cell cut into 4 × 4 × 4 fine cells, 65 words per coarse cell:
 #     one bit per fine cell that holds opposite nodes, then the first node (id + 1, 0 for
@@ -1120,12 +1120,7 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
         OG[i] = bg[j]
         cell = _coarse(P, x, y, z)
-        if CELLS[cell, 0] < 0:  # a new occupied cell: listed with its low corner
-            i_occ = OCNT[ON_OCC_OPP]
-            CELLS[i_occ, 2] = cell
-            CELLS[i_occ, 4] = (x // side) * side
-            CELLS[i_occ, 5] = (y // side) * side
-            CELLS[i_occ, 6] = (z // side) * side
+        if CELLS[cell, 0] < 0:  # a new occupied cell: counted, and its super cell's bit
             OCNT[ON_OCC_OPP] += 1
             _super_add(P, OCNT, SUB, x // side, y // side, z // side)
         # the lists (coarse cell's, fine cell's) run from the newest node to the oldest
@@ -1155,6 +1150,31 @@ def _super_add(P, OCNT, SUB, cx, cy, cz):
 
 
 @njit(cache=True)
+def _sub_range(v, r, corner, unit):
+    """The sub-cells (0..3 along one axis, ``unit`` wide from ``corner``) that the interval
+    v − r .. v + r reaches: (lo, hi), empty when lo > hi."""
+    return max(0, (v - r - corner) // unit), min(3, (v + r - corner) // unit)
+
+
+@njit(cache=True)
+def _low_bit(m):
+    """The position of the lowest set bit of ``m`` (not 0), and ``m`` without it."""
+    low = m & -m
+    return _BIT[((low * _DEBRUIJN) >> 58) & 63], m ^ low
+
+
+@njit(cache=True)
+def _list_min(OC, n, link, x, y, z, key):
+    """The least of ``key`` and the keys (distance << 32 | id) of the opposite nodes of the
+    list that starts at node ``n`` and goes on through column ``link`` of OC."""
+    while n >= 0:
+        d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
+        key = min(key, (np.int64(d) << 32) | n)
+        n = np.int64(OC[n, link])
+    return key
+
+
+@njit(cache=True)
 def _range_bits(lo0, hi0, lo1, hi1, lo2, hi2):
     """The bits (i << 4 | j << 2 | k) of the 4 x 4 x 4 sub-cells i in lo0..hi0, j in
     lo1..hi1, k in lo2..hi2 (each range inside 0..3 and not empty)."""
@@ -1171,29 +1191,18 @@ def _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key):
     ``key >> 32`` of (x, y, z): no node of the others can be nearer than the bound."""
     fine = np.int64(P[PCSIDE]) >> 2
     r = key >> 32
-    lo0, hi0 = max(0, (x - r - c0) // fine), min(3, (x + r - c0) // fine)
-    lo1, hi1 = max(0, (y - r - c1) // fine), min(3, (y + r - c1) // fine)
-    lo2, hi2 = max(0, (z - r - c2) // fine), min(3, (z + r - c2) // fine)
+    lo0, hi0 = _sub_range(x, r, c0, fine)
+    lo1, hi1 = _sub_range(y, r, c1, fine)
+    lo2, hi2 = _sub_range(z, r, c2, fine)
     if lo0 + lo1 + lo2 == 0 and hi0 + hi1 + hi2 == 9:  # the bound takes in the whole cell
-        n = np.int64(CELLS[cell, 0])
-        while n >= 0:
-            d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
-            key = min(key, (np.int64(d) << 32) | n)
-            n = OC[n, 3]
-        return key
+        return _list_min(OC, np.int64(CELLS[cell, 0]), 3, x, y, z, key)
     if hi0 < lo0 or hi1 < lo1 or hi2 < lo2:  # the bound does not reach the cell
         return key
     # the fine cells within the bound that hold nodes
     m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[cell * 65]
-    base = cell * 65 + 1
     while m != 0:
-        low = m & -m
-        m ^= low
-        n = np.int64(SUB[base + _BIT[((low * _DEBRUIJN) >> 58) & 63]]) - 1
-        while n >= 0:
-            d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
-            key = min(key, (np.int64(d) << 32) | n)
-            n = OC[n, 4]
+        b, m = _low_bit(m)
+        key = _list_min(OC, np.int64(SUB[cell * 65 + 1 + b]) - 1, 4, x, y, z, key)
     return key
 
 
@@ -1262,14 +1271,12 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             g0, g1, g2 = s0 - x, s1 - y, s2 - z
             if max(g0, -g0 - stop, g1, -g1 - stop, g2, -g2 - stop) > r:
                 continue
-            lo0, hi0 = max(0, (x - r - s0) // side), min(3, (x + r - s0) // side)
-            lo1, hi1 = max(0, (y - r - s1) // side), min(3, (y + r - s1) // side)
-            lo2, hi2 = max(0, (z - r - s2) // side), min(3, (z + r - s2) // side)
+            lo0, hi0 = _sub_range(x, r, s0, side)
+            lo1, hi1 = _sub_range(y, r, s1, side)
+            lo2, hi2 = _sub_range(z, r, s2, side)
             m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[base + SUB[row]]
             while m != 0:
-                low = m & -m
-                m ^= low
-                b = _BIT[((low * _DEBRUIJN) >> 58) & 63]
+                b, m = _low_bit(m)
                 c0, c1, c2 = s0 + (b >> 4) * side, s1 + ((b >> 2) & 3) * side, s2 + (b & 3) * side
                 g0, g1, g2 = c0 - x, c1 - y, c2 - z
                 if max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top) <= (key >> 32):
