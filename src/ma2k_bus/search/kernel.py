@@ -668,13 +668,18 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     none = np.int64(1) << 62
     best = none
     mask = HK.shape[0] - 1
-    for dx in range(-reach, reach + 1):
-        nx = cx + dx
-        for dy in range(-reach, reach + 1):
-            ny = cy + dy
-            for dz in range(-reach, reach + 1):
-                nz = cz + dz
-                key = ((nx >> 3) * nb + (ny >> 3)) * nb + (nz >> 3)
+    # the block key, the offset in the block and the cell's corner minus the point, per
+    # axis as the loops go in: the innermost loop adds only its own axis's part
+    for nx in range(cx - reach, cx + reach + 1):
+        kx = (nx >> 3) * nb
+        ox = (nx & 7) << 6
+        bx = (nx - 1) * c - x
+        for ny in range(cy - reach, cy + reach + 1):
+            kxy = (kx + (ny >> 3)) * nb
+            oxy = ox | ((ny & 7) << 3)
+            by = (ny - 1) * c - y
+            for nz in range(cz - reach, cz + reach + 1):
+                key = kxy + (nz >> 3)
                 if dense:
                     blk = np.int64(G[key])
                 else:
@@ -685,11 +690,9 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
                             blk = np.int64(HV[slot])
                             break
                         slot = (slot + 1) & mask
-                off = ((nx & 7) << 6) | ((ny & 7) << 3) | (nz & 7)
-                e = BP[max(blk - 1, 0) * BLOCK + off] if blk else np.int64(0)
+                e = BP[max(blk - 1, 0) * BLOCK + (oxy | (nz & 7))] if blk else np.int64(0)
                 # the node's coordinates: its cell's corner and its offsets in the cell
-                d = max(abs((nx - 1) * c + ((e >> 16) & 255) - x),
-                        abs((ny - 1) * c + ((e >> 8) & 255) - y),
+                d = max(abs(bx + ((e >> 16) & 255)), abs(by + ((e >> 8) & 255)),
                         abs((nz - 1) * c + (e & 255) - z))
                 best = min(best, ((d << 40) | (e >> 24)) if e != 0 else none)
     d_best = best >> 40
@@ -983,21 +986,27 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
         return
     own = F[node, FCLEAR]
     known = own <= step  # else every successor lies inside this node's free ball
+    for i in range(ns):
+        work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
     if known:
+        # a successor is free when it lies inside the free ball of the stored node it
+        # repeats (whose clearance is known); the others' clearances are computed
         k = 0
-        C[CCLEARANCES] += ns
         for i in range(ns):
-            c = clearance(kind, params, boxes, float(work[i, 3]), float(work[i, 4]), float(work[i, 5]))
+            m = work[i, 6]
+            if m != NO_NODE and work[i, 7] < F[m, FCLEAR]:
+                c = F[m, FCLEAR] - work[i, 7]
+            else:
+                C[CCLEARANCES] += 1
+                c = clearance(kind, params, boxes, float(work[i, 3]), float(work[i, 4]), float(work[i, 5]))
             if c >= 0:
                 work[k, 3], work[k, 4], work[k, 5] = work[i, 3], work[i, 4], work[i, 5]
-                cl[k] = c
+                cl[k], work[k, 6], work[k, 7] = c, work[i, 6], work[i, 7]
                 k += 1
         ns = k
         if ns == 0:
             return
     C[CGEN] += ns
-    for i in range(ns):
-        work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
     if known:
         # the motions the two free balls do not cover, to successors that are no stored
         # node's repeat, are certified; a blocked one is dropped
