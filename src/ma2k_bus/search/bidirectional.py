@@ -172,7 +172,7 @@ def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     grid = np.zeros((cells, 10), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
-    return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 5), dtype=np.int32),
+    return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
             np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 65 + 5 * supers, dtype=np.int64)]
 
 

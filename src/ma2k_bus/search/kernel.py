@@ -1061,22 +1061,25 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #   B (cap, 3) float64 per own node: h without the opposite terms, distance to the nearest
 #     opposite node, that node's g; OI (cap, 3) int32: its id, and the node's links in its
 #     coarse cell's list of OPEN nodes (previous, next);
-#   OC (ocap, 5) int32: the opposite nodes received (x, y, z, next node in the same coarse
-#     cell, next node in the same fine cell); OG (ocap,) their g;
-#   CELLS (ncells, 10) int32 per coarse cell: first opposite node (−1: none), first own OPEN
+#   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same fine
+#     cell); OG (ocap,) their g;
+#   CELLS (ncells, 10) int32 per coarse cell: newest opposite node (−1: none), first own OPEN
 #     node, and the list of cells that held own nodes (entry i of column 3: the i-th such
 #     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); OWN_MAX (ncells,)
 #     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
 #   SUB int64: each coarse cell cut into 4 × 4 × 4 fine cells, 65 words per coarse cell:
-#     one bit per fine cell that holds opposite nodes, then the first node (id + 1, 0 for
-#     none) of each fine cell's list; then per super cell (4 × 4 × 4 coarse cells) a word
+#     one bit per fine cell that holds opposite nodes, then each fine cell's head word (0
+#     for none): its newest node's id + 1 << HEAD_ID, a bit (HEAD_MORE) when older ones
+#     follow in OC, the node's offsets in the fine cell (8 bits each: x << 16 | y << 8 |
+#     z); then per super cell (4 × 4 × 4 coarse cells) a word
 #     with a bit per coarse cell that holds opposite nodes; then the occupied super cells,
 #     four words each (number, low corner). A query looks only into the occupied super
 #     cells, coarse cells and fine cells its bound reaches.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
+HEAD_ID, HEAD_MORE = 25, 24  # a fine cell's head word: id + 1 << 25 | more << 24 | offsets
 # the position of a 64-bit word's only set bit: (bit · _DEBRUIJN) >> 58 indexes _BIT
 _DEBRUIJN = np.int64(0x03F79D71B4CB0A89)
 _BIT = np.zeros(64, dtype=np.int64)
@@ -1132,13 +1135,16 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         if CELLS[cell, 0] < 0:  # a new occupied cell: counted, and its super cell's bit
             OCNT[ON_OCC_OPP] += 1
             _super_add(P, OCNT, SUB, x // side, y // side, z // side)
-        # the lists (coarse cell's, fine cell's) run from the newest node to the oldest
-        OC[i, 3] = CELLS[cell, 0]
         CELLS[cell, 0] = i
+        # a fine cell's list runs from the newest node to the oldest; its head word holds
+        # the newest node itself (id + 1, a bit when more follow, its offsets in the fine
+        # cell), so a query reads the nodes of most fine cells without OC
         f = (((x % side) // fine) << 4) | (((y % side) // fine) << 2) | ((z % side) // fine)
         s = cell * 65 + 1 + f
-        OC[i, 4] = SUB[s] - 1
-        SUB[s] = i + 1
+        prev = SUB[s]
+        OC[i, 3] = (prev >> HEAD_ID) - 1
+        SUB[s] = (((i + 1) << HEAD_ID) | (np.int64(prev != 0) << HEAD_MORE)
+                  | (((x % side) % fine) << 16) | (((y % side) % fine) << 8) | ((z % side) % fine))
         SUB[cell * 65] |= np.int64(1) << f  # the cell's occupied fine cells
 
 
@@ -1173,13 +1179,13 @@ def _low_bit(m):
 
 
 @njit(cache=True)
-def _list_min(OC, n, link, x, y, z, key):
+def _list_min(OC, n, x, y, z, key):
     """The least of ``key`` and the keys (distance << 32 | id) of the opposite nodes of the
-    list that starts at node ``n`` and goes on through column ``link`` of OC."""
+    fine cell's list that goes on from node ``n`` (−1: none)."""
     while n >= 0:
         d = max(abs(OC[n, 0] - x), abs(OC[n, 1] - y), abs(OC[n, 2] - z))
         key = min(key, (np.int64(d) << 32) | n)
-        n = np.int64(OC[n, link])
+        n = np.int64(OC[n, 3])
     return key
 
 
@@ -1203,15 +1209,22 @@ def _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key):
     lo0, hi0 = _sub_range(x, r, c0, fine)
     lo1, hi1 = _sub_range(y, r, c1, fine)
     lo2, hi2 = _sub_range(z, r, c2, fine)
-    if lo0 + lo1 + lo2 == 0 and hi0 + hi1 + hi2 == 9:  # the bound takes in the whole cell
-        return _list_min(OC, np.int64(CELLS[cell, 0]), 3, x, y, z, key)
     if hi0 < lo0 or hi1 < lo1 or hi2 < lo2:  # the bound does not reach the cell
         return key
-    # the fine cells within the bound that hold nodes
-    m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[cell * 65]
+    # the fine cells within the bound that hold nodes: the newest node of each from its
+    # head word, the others (few: most fine cells hold one node) from OC
+    row = cell * 65
+    m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[row]
     while m != 0:
         b, m = _low_bit(m)
-        key = _list_min(OC, np.int64(SUB[cell * 65 + 1 + b]) - 1, 4, x, y, z, key)
+        w = SUB[row + 1 + b]
+        n = (w >> HEAD_ID) - 1
+        d = max(abs(c0 + (b >> 4) * fine + ((w >> 16) & 255) - x),
+                abs(c1 + ((b >> 2) & 3) * fine + ((w >> 8) & 255) - y),
+                abs(c2 + (b & 3) * fine + (w & 255) - z))
+        key = min(key, (d << 32) | n)
+        if (w >> HEAD_MORE) & 1:
+            key = _list_min(OC, np.int64(OC[n, 3]), x, y, z, key)
     return key
 
 
