@@ -169,11 +169,11 @@ def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
 def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     cells = per_axis ** 3
     supers = (-(-per_axis // 4)) ** 3  # 4 x 4 x 4 coarse cells each
-    grid = np.zeros((cells, 10), dtype=np.int32)
+    grid = np.zeros((cells, 16), dtype=np.int32)
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 65 + 5 * supers, dtype=np.int64)]
+            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 66 + 5 * supers, dtype=np.int64)]
 
 
 def _counts() -> NDArray[np.int64]:

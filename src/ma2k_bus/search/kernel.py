@@ -1063,9 +1063,10 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     coarse cell's list of OPEN nodes (previous, next);
 #   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same fine
 #     cell); OG (ocap,) their g;
-#   CELLS (ncells, 10) int32 per coarse cell: newest opposite node (−1: none), first own OPEN
+#   CELLS (ncells, 16) int32 per coarse cell: newest opposite node (−1: none), first own OPEN
 #     node, and the list of cells that held own nodes (entry i of column 3: the i-th such
-#     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); OWN_MAX (ncells,)
+#     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); in columns
+#     10–15 (BOX) the bounding box of the cell's opposite nodes; OWN_MAX (ncells,)
 #     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
 #   SUB int64: each coarse cell cut into 4 × 4 × 4 fine cells, 65 words per coarse cell:
@@ -1074,11 +1075,13 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     follow in OC, the node's offsets in the fine cell (8 bits each: x << 16 | y << 8 |
 #     z); then per super cell (4 × 4 × 4 coarse cells) a word
 #     with a bit per coarse cell that holds opposite nodes; then the occupied super cells,
-#     four words each (number, low corner). A query looks only into the occupied super
-#     cells, coarse cells and fine cells its bound reaches.
+#     four words each (number, low corner); then room for a query's candidate coarse cells
+#     (one word per coarse cell). A query looks only into the occupied super
+#     cells, the coarse cells whose nodes' box and the fine cells its bound reaches.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
+BOX = 10  # CELLS columns 10-15: the bounding box of the cell's opposite nodes (low, high)
 HEAD_ID, HEAD_MORE = 25, 24  # a fine cell's head word: id + 1 << 25 | more << 24 | offsets
 # the position of a 64-bit word's only set bit: (bit · _DEBRUIJN) >> 58 indexes _BIT
 _DEBRUIJN = np.int64(0x03F79D71B4CB0A89)
@@ -1096,22 +1099,11 @@ def _coarse(P, x, y, z):
 
 
 @njit(cache=True)
-def _cell_gap(P, cell, x, y, z):
-    """Chebyshev distance from (x, y, z) to coarse cell ``cell`` (0 inside)."""
-    side = np.int64(P[PCSIDE])
-    k = np.int64(P[PCK])
-    cz = cell % k
-    cy = (cell // k) % k
-    cx = cell // (k * k)
-    g = 0
-    for c, v in ((cx, x), (cy, y), (cz, z)):
-        lo = c * side
-        hi = lo + side - 1
-        if v < lo:
-            g = max(g, lo - v)
-        elif v > hi:
-            g = max(g, v - hi)
-    return g
+def _box_gap(CELLS, cell, x, y, z):
+    """Chebyshev distance from (x, y, z) to the bounding box of the opposite nodes of coarse
+    cell ``cell`` (which holds some; 0 inside): none of them is nearer."""
+    return max(0, CELLS[cell, BOX] - x, x - CELLS[cell, BOX + 3], CELLS[cell, BOX + 1] - y,
+               y - CELLS[cell, BOX + 4], CELLS[cell, BOX + 2] - z, z - CELLS[cell, BOX + 5])
 
 
 @njit(cache=True)
@@ -1135,6 +1127,15 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         if CELLS[cell, 0] < 0:  # a new occupied cell: counted, and its super cell's bit
             OCNT[ON_OCC_OPP] += 1
             _super_add(P, OCNT, SUB, x // side, y // side, z // side)
+            CELLS[cell, BOX], CELLS[cell, BOX + 1], CELLS[cell, BOX + 2] = x, y, z
+            CELLS[cell, BOX + 3], CELLS[cell, BOX + 4], CELLS[cell, BOX + 5] = x, y, z
+        else:  # the bounding box of the cell's nodes
+            CELLS[cell, BOX] = min(CELLS[cell, BOX], x)
+            CELLS[cell, BOX + 1] = min(CELLS[cell, BOX + 1], y)
+            CELLS[cell, BOX + 2] = min(CELLS[cell, BOX + 2], z)
+            CELLS[cell, BOX + 3] = max(CELLS[cell, BOX + 3], x)
+            CELLS[cell, BOX + 4] = max(CELLS[cell, BOX + 4], y)
+            CELLS[cell, BOX + 5] = max(CELLS[cell, BOX + 5], z)
         CELLS[cell, 0] = i
         # a fine cell's list runs from the newest node to the oldest; its head word holds
         # the newest node itself (id + 1, a bit when more follow, its offsets in the fine
@@ -1251,8 +1252,13 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, SUB, x, y, z, hint):
         best = key & 0xFFFFFFFF
         return best, key >> 32, OG[best]
     if hint >= 0:
-        d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
-        key = (np.int64(d) << 32) | hint
+        hx, hy, hz = np.int64(OC[hint, 0]), np.int64(OC[hint, 1]), np.int64(OC[hint, 2])
+        key = (max(abs(hx - x), abs(hy - y), abs(hz - z)) << 32) | hint
+        # the hint's coarse cell first: the answer is most often near the hint, and the
+        # nearer the first bound, the fewer cells the rest of the query looks into
+        side = np.int64(P[PCSIDE])
+        key = _scan_cell(P, OC, CELLS, SUB, _coarse(P, hx, hy, hz), (hx // side) * side,
+                         (hy // side) * side, (hz // side) * side, x, y, z, key)
     key = _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, hint >= 0)
     best = key & 0xFFFFFFFF
     return best, key >> 32, OG[best]
@@ -1276,7 +1282,7 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             for cy in range(lo1, hi1 + 1):
                 for cz in range(lo2, hi2 + 1):
                     cell = (cx * k + cy) * k + cz
-                    if CELLS[cell, 0] >= 0 and _cell_gap(P, cell, x, y, z) <= (key >> 32):
+                    if CELLS[cell, 0] >= 0 and _box_gap(CELLS, cell, x, y, z) <= (key >> 32):
                         key = _scan_cell(P, OC, CELLS, SUB, cell, cx * side, cy * side, cz * side, x, y, z, key)
     else:
         # the occupied super cells within the bound, and in each the occupied coarse cells
@@ -1285,11 +1291,12 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
         base = k * k * k * 65
         rows = base + ks * ks * ks
         stop = 4 * side - 1
-        top = side - 1
+        r = key >> 32
+        cand = rows + 4 * ks * ks * ks  # SUB's room for the candidate cells: box gap << 32 | cell
+        nc = 0
         for i in range(OCNT[ON_OCC_SUP]):
             row = rows + 4 * i
             s0, s1, s2 = SUB[row + 1], SUB[row + 2], SUB[row + 3]
-            r = key >> 32
             g0, g1, g2 = s0 - x, s1 - y, s2 - z
             if max(g0, -g0 - stop, g1, -g1 - stop, g2, -g2 - stop) > r:
                 continue
@@ -1299,11 +1306,26 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[base + SUB[row]]
             while m != 0:
                 b, m = _low_bit(m)
-                c0, c1, c2 = s0 + (b >> 4) * side, s1 + ((b >> 2) & 3) * side, s2 + (b & 3) * side
-                g0, g1, g2 = c0 - x, c1 - y, c2 - z
-                if max(g0, -g0 - top, g1, -g1 - top, g2, -g2 - top) <= (key >> 32):
-                    cell = ((c0 // side) * k + c1 // side) * k + c2 // side
-                    key = _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key)
+                cell = (((s0 // side) + (b >> 4)) * k + (s1 // side) + ((b >> 2) & 3)) * k + (s2 // side) + (b & 3)
+                g = _box_gap(CELLS, cell, x, y, z)
+                if g <= r:
+                    SUB[cand + nc] = (np.int64(g) << 32) | cell
+                    nc += 1
+        # the nearest boxes first: their nodes bring the bound down to the answer, and the
+        # query stops at the first box beyond it
+        while nc > 0:
+            j = cand
+            for i in range(cand + 1, cand + nc):
+                if SUB[i] < SUB[j]:
+                    j = i
+            c = SUB[j]
+            if (c >> 32) > (key >> 32):
+                break
+            nc -= 1
+            SUB[j] = SUB[cand + nc]
+            cell = c & 0xFFFFFFFF
+            key = _scan_cell(P, OC, CELLS, SUB, cell, (cell // (k * k)) * side, ((cell // k) % k) * side,
+                             (cell % k) * side, x, y, z, key)
     return key
 
 
