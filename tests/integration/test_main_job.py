@@ -28,8 +28,10 @@ def test_the_main_job_plans_executes_and_stops_everything(tmp_path: Path) -> Non
     # what it does is said as it goes: the processes started, the wait for them, the plan,
     # the plan's summary before the arm moves, then the arm
     said = done.stderr.replace("\r", "\n")
-    steps = ["ma2k plan: started a router on", "two idle searchers", "ma2k plan: planning on searchers",
+    steps = ["ma2k plan: started a router on", "ma2k plan: planning on searchers",
              "ma2k plan: robot ma2000: moving to the start", "executing ["]
+    if "two idle searchers" in said:  # said only when the searchers were not idle at once
+        steps.insert(1, "two idle searchers")
     assert all(s in said for s in steps), said[-2000:]
     assert [said.index(s) for s in steps] == sorted(said.index(s) for s in steps), said[-2000:]
     assert done.stdout.index("one-wall: solved") < done.stdout.index("executed on robot")
