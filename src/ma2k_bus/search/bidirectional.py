@@ -173,7 +173,17 @@ def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     grid[:, 0] = -1  # no opposite node in the cell
     grid[:, 1] = -2  # no own node ever in the cell
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), np.zeros(cells * 66 + 5 * supers, dtype=np.int64)]
+            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), _sub_words(cells, supers)]
+
+
+def _sub_words(cells: int, supers: int) -> NDArray[np.int64]:
+    """The opposite index's SUB (kernel doc): per coarse cell 65 words, per super cell a
+    mask, a list entry (4) and a box (6, empty: high x -1 below low x 0), the candidates'
+    room."""
+    sub = np.zeros(cells * 66 + 11 * supers, dtype=np.int64)
+    boxes = cells * 65 + 5 * supers
+    sub[boxes + 3:boxes + 6 * supers:6] = -1
+    return sub
 
 
 def _counts() -> NDArray[np.int64]:

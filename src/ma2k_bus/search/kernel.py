@@ -1075,9 +1075,11 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     follow in OC, the node's offsets in the fine cell (8 bits each: x << 16 | y << 8 |
 #     z); then per super cell (4 × 4 × 4 coarse cells) a word
 #     with a bit per coarse cell that holds opposite nodes; then the occupied super cells,
-#     four words each (number, low corner); then room for a query's candidate coarse cells
-#     (one word per coarse cell). A query looks only into the occupied super
-#     cells, the coarse cells whose nodes' box and the fine cells its bound reaches.
+#     four words each (number, low corner); then per super cell the bounding box of its
+#     nodes (six words: low, high; high x below low x while it has none); then room for a
+#     query's candidate coarse cells (one word per coarse cell). A query looks only into the
+#     super cells and coarse cells whose nodes' boxes its bound reaches, and into their fine
+#     cells within it.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
@@ -1137,6 +1139,7 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
             CELLS[cell, BOX + 4] = max(CELLS[cell, BOX + 4], y)
             CELLS[cell, BOX + 5] = max(CELLS[cell, BOX + 5], z)
         CELLS[cell, 0] = i
+        _super_box(P, SUB, x, y, z)
         # a fine cell's list runs from the newest node to the oldest; its head word holds
         # the newest node itself (id + 1, a bit when more follow, its offsets in the fine
         # cell), so a query reads the nodes of most fine cells without OC
@@ -1163,6 +1166,24 @@ def _super_add(P, OCNT, SUB, cx, cy, cz):
         SUB[row], SUB[row + 1], SUB[row + 2], SUB[row + 3] = sc, (cx >> 2) * 4 * side, (cy >> 2) * 4 * side, (cz >> 2) * 4 * side
         OCNT[ON_OCC_SUP] += 1
     SUB[base + sc] |= np.int64(1) << (((cx & 3) << 4) | ((cy & 3) << 2) | (cz & 3))
+
+
+@njit(cache=True)
+def _super_box(P, SUB, x, y, z):
+    """Take opposite node (x, y, z) into the bounding box of its super cell's nodes (six
+    words per super cell after the list of occupied ones: low, high; the first node sets
+    it: its super cell's bit is set already, the box's high x is still 0 … or lower)."""
+    side = np.int64(P[PCSIDE])
+    k = np.int64(P[PCK])
+    ks = (k + 3) >> 2
+    sc = (((x // side) >> 2) * ks + ((y // side) >> 2)) * ks + ((z // side) >> 2)
+    at = k * k * k * 65 + 5 * ks * ks * ks + 6 * sc
+    if SUB[at + 3] < SUB[at]:  # empty (high below low)
+        SUB[at], SUB[at + 1], SUB[at + 2], SUB[at + 3], SUB[at + 4], SUB[at + 5] = x, y, z, x, y, z
+    else:
+        SUB[at], SUB[at + 3] = min(SUB[at], x), max(SUB[at + 3], x)
+        SUB[at + 1], SUB[at + 4] = min(SUB[at + 1], y), max(SUB[at + 4], y)
+        SUB[at + 2], SUB[at + 5] = min(SUB[at + 2], z), max(SUB[at + 5], z)
 
 
 @njit(cache=True)
@@ -1290,16 +1311,17 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
         ks = (k + 3) >> 2
         base = k * k * k * 65
         rows = base + ks * ks * ks
-        stop = 4 * side - 1
         r = key >> 32
-        cand = rows + 4 * ks * ks * ks  # SUB's room for the candidate cells: box gap << 32 | cell
+        boxes = rows + 4 * ks * ks * ks  # the super cells' boxes, six words each
+        cand = boxes + 6 * ks * ks * ks  # SUB's room for the candidate cells: box gap << 32 | cell
         nc = 0
         for i in range(OCNT[ON_OCC_SUP]):
             row = rows + 4 * i
-            s0, s1, s2 = SUB[row + 1], SUB[row + 2], SUB[row + 3]
-            g0, g1, g2 = s0 - x, s1 - y, s2 - z
-            if max(g0, -g0 - stop, g1, -g1 - stop, g2, -g2 - stop) > r:
+            at = boxes + 6 * SUB[row]
+            if max(SUB[at] - x, x - SUB[at + 3], SUB[at + 1] - y, y - SUB[at + 4], SUB[at + 2] - z,
+                   z - SUB[at + 5]) > r:  # the bound does not reach the super cell's nodes
                 continue
+            s0, s1, s2 = SUB[row + 1], SUB[row + 2], SUB[row + 3]
             lo0, hi0 = _sub_range(x, r, s0, side)
             lo1, hi1 = _sub_range(y, r, s1, side)
             lo2, hi2 = _sub_range(z, r, s2, side)
