@@ -38,6 +38,19 @@ class Rig:
     def cmd(self, **kw):
         return command(self.client, RobotCommand(robot="r1", **kw), prefix="rt")
 
+    def answering(self, timeout_s: float = 10.0) -> None:
+        """Wait until a daemon started after the client answers it: the router learns of
+        its queryable a moment after it is declared."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.cmd(command="status")
+                return
+            except RobotRefused as e:
+                if "no robot daemon answers" not in str(e) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+
     def close(self) -> None:
         self.client.close()
         self.daemon.close()
@@ -305,6 +318,7 @@ def test_every_motion_is_checked_whatever_command_brings_it() -> None:
         states = WristCentreModel(ARM, load_scenario("one-wall").world)
         r.daemon = RobotDaemon(r.bus, robot_id="r1", link=r.sim, clock=r.clock, limits=Limits.of(ARM),
                                prefix="rt", park=PARK, motion_free=CertifiedMotionValidator(states).free)
+        r.answering()
         inside = [460, 200, 140, 500, 500, 500]  # its wrist centre is inside the wall
         with pytest.raises(RobotRefused, match="collides with a known obstacle"):
             r.cmd(command="move", micro_steps=np.array([inside]))
