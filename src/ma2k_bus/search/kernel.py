@@ -1171,8 +1171,9 @@ def _super_add(P, OCNT, SUB, cx, cy, cz):
 @njit(cache=True)
 def _super_box(P, SUB, x, y, z):
     """Take opposite node (x, y, z) into the bounding box of its super cell's nodes (six
-    words per super cell after the list of occupied ones: low, high; the first node sets
-    it: its super cell's bit is set already, the box's high x is still 0 … or lower)."""
+    words per super cell after the list of occupied ones: low x, y, z, high x, y, z). A box
+    is empty while its high x is below its low x (SUB is made with −1 and 0 there), and
+    the first node sets it."""
     side = np.int64(P[PCSIDE])
     k = np.int64(P[PCK])
     ks = (k + 3) >> 2
