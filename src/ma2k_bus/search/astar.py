@@ -256,8 +256,8 @@ def _rehashed(hk: NDArray[np.int64], hv: NDArray[np.int32], count: int
 def _dummy_opposite() -> tuple[NDArray[Any], ...]:
     """The bidirectional state a sequential tree passes (never read: P[PBI] is 0)."""
     k = kernel()
-    return (np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int32), np.zeros((1, 5), dtype=np.int32),
-            np.zeros(1), np.zeros((1, 10), dtype=np.int32), np.zeros(1),
+    return (np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int32), np.zeros((1, 4), dtype=np.int32),
+            np.zeros(1), np.zeros((1, 16), dtype=np.int32), np.zeros(1),
             np.zeros(k.OCNT_SIZE, dtype=np.int64), np.zeros(4), np.zeros(1, dtype=np.int64))
 
 

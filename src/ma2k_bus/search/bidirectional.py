@@ -204,10 +204,11 @@ class OppositeIndex:
     """Nearest-node queries (Chebyshev) over the opposite tree's nodes: the compiled index
     of a :class:`Searcher`, on its own (for tests).
 
-    Nodes are kept in lists per coarse cell (32 units). A query with a hint (a node likely
-    to be near, whose distance bounds the answer) looks into every cell the bound admits;
-    without one it looks into the occupied cells nearer than the best distance found. Ties
-    go to the lower id (the older node).
+    Nodes are kept in lists per fine cell, with the bounding box of each coarse cell's and
+    each super cell's nodes (the kernel's layout). A query with a hint (a node likely to be
+    near, whose distance bounds the answer) looks into the cells whose boxes the bound
+    reaches, nearest box first; without one the bound starts unlimited. Ties go to the
+    lower id (the older node).
     """
 
     def __init__(self, units_max: int = 999) -> None:

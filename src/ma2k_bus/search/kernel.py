@@ -1274,13 +1274,8 @@ def _opposite_nearest(P, OC, OG, CELLS, OCNT, SUB, x, y, z, hint):
         best = key & 0xFFFFFFFF
         return best, key >> 32, OG[best]
     if hint >= 0:
-        hx, hy, hz = np.int64(OC[hint, 0]), np.int64(OC[hint, 1]), np.int64(OC[hint, 2])
-        key = (max(abs(hx - x), abs(hy - y), abs(hz - z)) << 32) | hint
-        # the hint's coarse cell first: the answer is most often near the hint, and the
-        # nearer the first bound, the fewer cells the rest of the query looks into
-        side = np.int64(P[PCSIDE])
-        key = _scan_cell(P, OC, CELLS, SUB, _coarse(P, hx, hy, hz), (hx // side) * side,
-                         (hy // side) * side, (hz // side) * side, x, y, z, key)
+        d = max(abs(OC[hint, 0] - x), abs(OC[hint, 1] - y), abs(OC[hint, 2] - z))
+        key = (np.int64(d) << 32) | hint
     key = _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, hint >= 0)
     best = key & 0xFFFFFFFF
     return best, key >> 32, OG[best]
@@ -1327,9 +1322,10 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             lo1, hi1 = _sub_range(y, r, s1, side)
             lo2, hi2 = _sub_range(z, r, s2, side)
             m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[base + SUB[row]]
+            q0, q1, q2 = s0 // side, s1 // side, s2 // side  # the super cell's first coarse cell
             while m != 0:
                 b, m = _low_bit(m)
-                cell = (((s0 // side) + (b >> 4)) * k + (s1 // side) + ((b >> 2) & 3)) * k + (s2 // side) + (b & 3)
+                cell = ((q0 + (b >> 4)) * k + q1 + ((b >> 2) & 3)) * k + q2 + (b & 3)
                 g = _box_gap(CELLS, cell, x, y, z)
                 if g <= r:
                     SUB[cand + nc] = (np.int64(g) << 32) | cell
