@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import os
+
 import pytest
 
 from ma2k_bus.proto.auth import PEERS, TAG_BYTES, KeyPair, parent_label, tag, verify
@@ -35,6 +39,15 @@ def test_a_tag_verifies_only_for_its_payload_and_key() -> None:
     assert not verify(key, b"payload", None)
     assert not verify(key, b"payload", t[:-1])
     assert not verify(key, b"payload", bytes(TAG_BYTES))
+
+
+@pytest.mark.parametrize("size", [0, 1, 2046, 2047, 2048, 4095, 4096, 10_001])
+def test_a_tag_is_hmac_sha256_truncated_whatever_the_payload_length(size: int) -> None:
+    # the tag is hashed in pieces (so that it keeps the interpreter lock): the pieces'
+    # borders must not show in it
+    key, payload = os.urandom(32), os.urandom(size)
+    assert tag(key, payload) == hmac.new(key, payload, hashlib.sha256).digest()[:TAG_BYTES]
+    assert tag(key, bytearray(payload)) == tag(key, payload)
 
 
 @pytest.mark.parametrize("bad", [b"", b"\x00" * 31, b"\x00" * 32, "x" * 32])

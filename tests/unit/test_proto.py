@@ -12,6 +12,7 @@ import pytest
 
 from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
+from ma2k_bus.proto.messages import encode_batch
 from proto_samples import samples, samples_v2, samples_v3
 
 DATA = Path(__file__).parents[1] / "data"
@@ -188,6 +189,35 @@ def test_construction_validates_too() -> None:
     with pytest.raises(ProtocolError):
         NodeBatch(session="s", role="X", seq=0, expansions=0, coords=np.zeros((2, 3), int), g=[1.0],
                   frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0))
+
+
+@pytest.mark.parametrize("k", [0, 1, 300])
+def test_a_batch_sent_from_its_arrays_is_the_message_it_decodes_to(k: int) -> None:
+    rng = np.random.default_rng(k)
+    fields = dict(session="s-1", role="Y", seq=5, expansions=77, coords=rng.integers(0, 4000, (k, 3)),
+                  g=rng.random(k) * 100, frontier_lo=(1, 2, 3), frontier_hi=(4, 5, 6),
+                  status="solved" if k else "", met=3 if k else -1)
+    data = encode_batch(**fields)  # int64 coords from the search: the wire's int32
+    assert data == encode(NodeBatch(**fields))
+    assert decode(data) == NodeBatch(**fields)
+
+
+def test_a_batch_of_the_wrong_shapes_is_not_sent() -> None:
+    with pytest.raises(ProtocolError):
+        encode_batch(session="s", role="X", seq=0, expansions=0, coords=np.zeros((2, 2), int), g=np.zeros(2),
+                     frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0))
+    with pytest.raises(ProtocolError):
+        encode_batch(session="s", role="X", seq=0, expansions=0, coords=np.zeros((2, 3), int), g=np.zeros(3),
+                     frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0))
+
+
+def test_a_message_that_fails_to_pack_leaves_nothing_for_the_next() -> None:
+    bad = Termination(session="s", role="X", own=(1, 2, 3), theirs=(1, 2, 3), round=0, cost=1.0)
+    object.__setattr__(bad, "cost", object())  # past its checks: msgpack refuses it midway
+    with pytest.raises(TypeError):
+        encode(bad)
+    good = Termination(session="s", role="X", own=(1, 2, 3), theirs=(1, 2, 3), round=0, cost=1.0)
+    assert decode(encode(good)) == good
 
 
 def test_batch_arrays_are_read_only_little_endian() -> None:

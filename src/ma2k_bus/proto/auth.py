@@ -60,9 +60,22 @@ def parent_label(role: str) -> str:
     return f"parent-{role}"
 
 
+#: The longest piece of a payload hashed in one call. Python's one-shot ``hmac.digest``
+#: lets go of the interpreter lock on every call, and its hash objects on every piece of
+#: 2,048 bytes or more; a process whose other threads wait for that lock (a searcher: the
+#: bus's receiving thread) then hands it over and waits to get it back, up to the
+#: interpreter's switch interval (5 ms) per tag. Pieces shorter than that keep it.
+_PIECE: Final = 2047
+
+
 def tag(key: bytes, payload: bytes) -> bytes:
-    """The tag of ``payload`` under ``key``."""
-    return hmac.digest(key, payload, "sha256")[:TAG_BYTES]
+    """The tag of ``payload`` under ``key`` (HMAC-SHA256, truncated to :data:`TAG_BYTES`),
+    computed without letting go of the interpreter lock (:data:`_PIECE`)."""
+    mac = hmac.new(key, digestmod="sha256")
+    view = memoryview(payload)
+    for at in range(0, len(view), _PIECE):
+        mac.update(view[at:at + _PIECE])
+    return mac.digest()[:TAG_BYTES]
 
 
 def verify(key: bytes, payload: bytes, got: bytes | None) -> bool:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 from dataclasses import dataclass, field, fields
 from typing import Any, Final, Union
 
@@ -561,15 +562,54 @@ def _wire(value: Any) -> Any:
     return value
 
 
+_PACKERS = threading.local()
+
+
+def _pack(body: dict[str, Any]) -> bytes:
+    """``msgpack.packb(body, use_bin_type=True)`` with this thread's own packer: ``packb``
+    makes a packer, and its 256 KiB buffer, for every message."""
+    packer = getattr(_PACKERS, "packer", None)
+    if packer is None:
+        packer = _PACKERS.packer = msgpack.Packer(use_bin_type=True)
+    try:
+        return packer.pack(body)
+    except BaseException:
+        packer.reset()  # nothing half-packed is left for the next message
+        raise
+
+
 def encode(message: Message) -> bytes:
     """The wire bytes of ``message``."""
     kind = _KIND_OF.get(type(message))
     if kind is None:
         raise ProtocolError(f"not a message: {type(message).__name__}")
+    if isinstance(message, NodeBatch):  # one layout of a batch's bytes: encode_batch's
+        return encode_batch(**{f.name: getattr(message, f.name) for f in fields(message)})
     body: dict[str, Any] = {"v": VERSION, "k": kind}
     for f in fields(message):
         body[f.name] = _wire(getattr(message, f.name))
-    data = msgpack.packb(body, use_bin_type=True)
+    data = _pack(body)
+    if len(data) > MAX_PAYLOAD:
+        raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
+    return data
+
+
+def encode_batch(*, session: str, role: str, seq: int, expansions: int, coords: NDArray[np.integer],
+                 g: NDArray[np.floating], frontier_lo: tuple[int, int, int], frontier_hi: tuple[int, int, int],
+                 status: str = "", met: int = -1) -> bytes:
+    """The wire bytes of the :class:`NodeBatch` of these fields, without making the message
+    (what :func:`encode` gives for one): a searcher sends its own batch of every round this
+    way. Its own search made the arrays, so their values are not checked again here (the
+    receiver's :func:`decode` checks every field of every batch, whoever sent it); only
+    their shapes are."""
+    coords = np.ascontiguousarray(coords, dtype="<i4")
+    g = np.ascontiguousarray(g, dtype="<f8")
+    if coords.ndim != 2 or coords.shape[1] != 3 or g.shape != (len(coords),):
+        raise ProtocolError(f"a batch needs (k, 3) coords and (k,) g, not {coords.shape} and {g.shape}")
+    data = _pack({"v": VERSION, "k": "batch", "session": session, "role": role, "seq": seq,
+                          "expansions": expansions, "coords": coords.tobytes(), "g": g.tobytes(),
+                          "frontier_lo": list(frontier_lo), "frontier_hi": list(frontier_hi),
+                          "status": status, "met": met})
     if len(data) > MAX_PAYLOAD:
         raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
     return data

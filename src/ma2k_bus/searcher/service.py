@@ -40,6 +40,7 @@ from ma2k_bus.bus import Drops, Inbox, Presence, publisher
 from ma2k_bus.errors import ConfigError, Ma2kError
 from ma2k_bus.proto import (Announce, Error, HalfPath, Message, NodeBatch, PlanRequest, ProtocolError,
                             Termination, decode, encode, keys)
+from ma2k_bus.proto.messages import encode_batch
 from ma2k_bus.proto.auth import PEERS, KeyPair, parent_label, tag, verify
 from ma2k_bus.search import SearchConfig, Status
 from ma2k_bus.search.bidirectional import BiConfig, Meeting, Searcher, X, Y, stop_round, winner
@@ -49,6 +50,9 @@ from ma2k_bus.world.geometry import Box, World
 
 log = logging.getLogger("ma2k.searcher")
 
+#: How often a searching side looks whether its peer and its parent are still up (a look
+#: at every round cost more than a round of a few expansions; a wait looks at every slice).
+LOOK_EVERY_S = 0.02
 #: How long a side waits for the peer's last batch and termination once it has ended.
 ENDGAME_S = 10.0
 #: How long a searcher that accepted a request waits to see the parent's token.
@@ -142,6 +146,7 @@ class PlanRun:
         self.batches_sent = 0
         self.bytes_sent = 0
         self.search_s = self.send_s = self.wait_s = 0.0  # where the time went
+        self._next_look = 0.0  # when a round next looks whether the peer and the parent are up
         self.seq = 0
         self.expect = 0
         self._lo: np.ndarray | None = None
@@ -200,7 +205,9 @@ class PlanRun:
             return msg
 
     def _publish(self, pub: zenoh.Publisher, msg: Message, key: bytes) -> None:
-        data = encode(msg)
+        self._put(pub, encode(msg), key)
+
+    def _put(self, pub: zenoh.Publisher, data: bytes, key: bytes) -> None:
         pub.put(data, attachment=tag(key, data))
         self.bytes_sent += len(data)
 
@@ -213,10 +220,11 @@ class PlanRun:
             self._hi = np.maximum(self._hi, hi) if self._hi is not None else hi
         lo = tuple(int(v) for v in self._lo) if self._lo is not None else (0, 0, 0)
         hi = tuple(int(v) for v in self._hi) if self._hi is not None else (0, 0, 0)
-        self._publish(self.pub_batch, NodeBatch(
-            session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
-            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi, status=status,  # type: ignore[arg-type]
-            met=core.first_met if self.req.meeting == "best" else -1), self._to_peer)
+        # the wire bytes straight from the arrays (no message object per round)
+        data = encode_batch(session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
+                            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi,  # type: ignore[arg-type]
+                            status=status, met=core.first_met if self.req.meeting == "best" else -1)
+        self._put(self.pub_batch, data, self._to_peer)
         self.seq += 1
         self.batches_sent += 1
         self.send_s += time.perf_counter() - t0
@@ -282,7 +290,9 @@ class PlanRun:
                 known = [m for m in (core.first_met, peer_met) if m >= 0]
                 if known and r > stop_round(min(known), req.meeting_rounds, req.lag):
                     break
-            self._check_alive()
+            if time.monotonic() >= self._next_look:  # between rounds, not at every one
+                self._check_alive()
+                self._next_look = time.monotonic() + LOOK_EVERY_S
             t0 = time.perf_counter()
             mine = core.run_round()
             self.search_s += time.perf_counter() - t0

@@ -3,7 +3,8 @@
 Two probe processes play X and Y of a lockstep session with no search in between: in
 round r each waits for the peer's batch of round r − 1, then publishes its own. They use
 the searchers' own path end to end — the session's batch keys, the reliable blocking
-publishers, :class:`~ma2k_bus.proto.NodeBatch` encoded, tagged (:mod:`ma2k_bus.proto.auth`;
+publishers, a batch's bytes made as a searcher makes them
+(:func:`~ma2k_bus.proto.messages.encode_batch`), tagged (:mod:`ma2k_bus.proto.auth`;
 the probes share a key made from the session id, which measures the cost, not the
 security) and decoded, the verifying inbox, readiness through liveliness — so a round takes what a searcher's round adds to its
 expansions when it waits for the peer: encoding, the trip through the router, decoding,
@@ -26,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from ma2k_bus.bus import BusOptions, Inbox, Presence, open_session, publisher
-from ma2k_bus.proto import NodeBatch, decode, encode, keys
+from ma2k_bus.proto import NodeBatch, decode, keys
+from ma2k_bus.proto.messages import encode_batch
 from ma2k_bus.proto.auth import tag, verify
 
 _WAIT_S = 10.0  # for the peer's token and each of its batches
@@ -65,9 +67,9 @@ def probe(options: BusOptions, *, session: str, role: str, rounds: int, nodes: i
                     cpu0, wall0 = time.process_time(), time.perf_counter()
                 stamps.append(time.perf_counter())
                 t0 = clock()
-                data = encode(NodeBatch(session=session, role=role, seq=r, expansions=0, coords=coords, g=g,
-                                        frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
-                                        status="stopped" if r == rounds else ""))
+                data = encode_batch(session=session, role=role, seq=r, expansions=0, coords=coords, g=g,
+                                    frontier_lo=(0, 0, 0), frontier_hi=(0, 0, 0),
+                                    status="stopped" if r == rounds else "")
                 t1 = clock()
                 attachment = tag(shared, data)
                 t2 = clock()
