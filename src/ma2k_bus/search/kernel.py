@@ -986,8 +986,19 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
         return
     own = F[node, FCLEAR]
     known = own <= step  # else every successor lies inside this node's free ball
+    # stored nodes lie more than the tolerance apart, so a successor nearer to the parent
+    # than half of (tolerance + 1) repeats the parent and no other node: no lookup for it
+    # (most often the step back to where the node came from)
+    par = I[node, PARENT]
+    px, py, pz = np.int64(-(1 << 40)), np.int64(0), np.int64(0)  # no parent: nothing is near
+    if par >= 0:
+        px, py, pz = np.int64(I[par, IX]), np.int64(I[par, IY]), np.int64(I[par, IZ])
     for i in range(ns):
-        work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
+        d = max(abs(work[i, 3] - px), abs(work[i, 4] - py), abs(work[i, 5] - pz))
+        if 2 * d <= tol:
+            work[i, 6], work[i, 7] = par, d
+        else:
+            work[i, 6], work[i, 7] = nearest_stored(I, P, G, HK, HV, BP, work[i, 3], work[i, 4], work[i, 5])
     if known:
         # a successor is free when it lies inside the free ball of the stored node it
         # repeats (whose clearance is known); the others' clearances are computed
