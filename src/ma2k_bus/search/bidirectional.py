@@ -169,11 +169,12 @@ def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
 def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     cells = per_axis ** 3
     supers = (-(-per_axis // 4)) ** 3  # 4 x 4 x 4 coarse cells each
-    grid = np.zeros((cells, 16), dtype=np.int32)
-    grid[:, 0] = -1  # no opposite node in the cell
-    grid[:, 1] = -2  # no own node ever in the cell
+    # the cells start all zeros (the kernel's "none"), so only the pages the search
+    # reaches are ever touched (the cells of 64 ** 3 are 16 MiB: filling in another
+    # "none" took about 5 ms a searcher)
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
-            np.zeros(256), grid, np.zeros(cells), _counts(), np.zeros(4), _sub_words(cells, supers)]
+            np.zeros(256), np.zeros((cells, 16), dtype=np.int32), np.zeros(cells), _counts(),
+            np.zeros(4), _sub_words(cells, supers)]
 
 
 def _sub_words(cells: int, supers: int) -> NDArray[np.int64]:

@@ -1074,8 +1074,9 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     coarse cell's list of OPEN nodes (previous, next);
 #   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same fine
 #     cell); OG (ocap,) their g;
-#   CELLS (ncells, 16) int32 per coarse cell: newest opposite node (−1: none), first own OPEN
-#     node, and the list of cells that held own nodes (entry i of column 3: the i-th such
+#   CELLS (ncells, 16) int32 per coarse cell: newest opposite node + 1 (0: none), first own
+#     OPEN node + 2 (0: the cell never held one, 1: none now; zeros, so that a new index
+#     writes only the cells its nodes reach), and the list of cells that held own nodes (entry i of column 3: the i-th such
 #     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); in columns
 #     10–15 (BOX) the bounding box of the cell's opposite nodes; OWN_MAX (ncells,)
 #     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
@@ -1137,7 +1138,7 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
         OG[i] = bg[j]
         cell = _coarse(P, x, y, z)
-        if CELLS[cell, 0] < 0:  # a new occupied cell: counted, and its super cell's bit
+        if CELLS[cell, 0] == 0:  # a new occupied cell: counted, and its super cell's bit
             OCNT[ON_OCC_OPP] += 1
             _super_add(P, OCNT, SUB, x // side, y // side, z // side)
             CELLS[cell, BOX], CELLS[cell, BOX + 1], CELLS[cell, BOX + 2] = x, y, z
@@ -1149,7 +1150,7 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
             CELLS[cell, BOX + 3] = max(CELLS[cell, BOX + 3], x)
             CELLS[cell, BOX + 4] = max(CELLS[cell, BOX + 4], y)
             CELLS[cell, BOX + 5] = max(CELLS[cell, BOX + 5], z)
-        CELLS[cell, 0] = i
+        CELLS[cell, 0] = i + 1
         _super_box(P, SUB, x, y, z)
         # a fine cell's list runs from the newest node to the oldest; its head word holds
         # the newest node itself (id + 1, a bit when more follow, its offsets in the fine
@@ -1310,7 +1311,7 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             for cy in range(lo1, hi1 + 1):
                 for cz in range(lo2, hi2 + 1):
                     cell = (cx * k + cy) * k + cz
-                    if CELLS[cell, 0] >= 0 and _box_gap(CELLS, cell, x, y, z) <= (key >> 32):
+                    if CELLS[cell, 0] != 0 and _box_gap(CELLS, cell, x, y, z) <= (key >> 32):
                         key = _scan_cell(P, OC, CELLS, SUB, cell, cx * side, cy * side, cz * side, x, y, z, key)
     else:
         # the occupied super cells within the bound, and in each the occupied coarse cells
@@ -1368,7 +1369,7 @@ def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
     B[n, 1] = OSCR[1]
     B[n, 2] = OSCR[3]
     cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
-    head = CELLS[cell, 1]
+    head = CELLS[cell, 1] - 2
     if head == -2:  # never held a node: the cell joins the occupied list, with its low corner
         i_occ = OCNT[ON_OCC_OWN]
         side = np.int64(P[PCSIDE])
@@ -1383,7 +1384,7 @@ def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
     OI[n, 2] = head
     if head >= 0:
         OI[head, 1] = n
-    CELLS[cell, 1] = n
+    CELLS[cell, 1] = n + 2
     if B[n, 1] > OWN_MAX[cell]:
         OWN_MAX[cell] = B[n, 1]
 
@@ -1395,7 +1396,7 @@ def _unlink_own(I, P, OI, CELLS, n):
         OI[prev, 2] = nxt
     else:
         cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
-        CELLS[cell, 1] = nxt
+        CELLS[cell, 1] = nxt + 2
     if nxt >= 0:
         OI[nxt, 1] = prev
 
@@ -1450,7 +1451,7 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg):
     k3, k4g = P[PK3], P[PK4G]
     for i in range(OCNT[ON_OCC_OWN]):
         cell = CELLS[i, 3]
-        n = CELLS[cell, 1]
+        n = CELLS[cell, 1] - 2
         if n < 0:
             continue
         # the gap between the cell (from its low corner, listed beside it) and the batch's
