@@ -22,6 +22,7 @@ from ma2k_bus.bus import BusOptions, Presence, free_tcp_endpoint, open_session
 from ma2k_bus.parent.run import BusError, DistributedOptions, plan_distributed
 from ma2k_bus.planner import PlanOptions, plan_bidirectional
 from ma2k_bus.proto import Announce, Error, decode, encode, keys
+from ma2k_bus.searcher.service import group_rounds
 from ma2k_bus.world import load_scenario
 
 CLI = [sys.executable, "-m", "ma2k_bus.cli"]
@@ -120,9 +121,11 @@ def test_an_original_workspace_under_the_whole_arm_is_refused_before_any_searche
     assert bus.status("sa").plans_served == served
 
 
-@pytest.mark.parametrize("meeting,lag", [("first", 1), ("first", 3), ("best", 2)])
+@pytest.mark.parametrize("meeting,lag", [("first", 1), ("first", 3), ("best", 2), ("best", 4), ("first", 7),
+                                          ("best", 8)])
 def test_lockstep_over_the_bus_reproduces_the_in_process_run_for_each_meeting_and_lag(
         bus: Bus, meeting: str, lag: int) -> None:
+    # from lag 4 on a batch carries several rounds (lag // 2): the same search, fewer messages
     sc = load_scenario("two-obstacles")  # the trees meet in many places: "best" and "first" differ
     reference = plan_bidirectional(sc, k3=1.0, k4=100.0, k5=4, meeting=meeting, lag=lag)
     got = plan_distributed(sc, distributed=bus.options(k3=1.0, k4=100.0, k5=4, mode="lockstep",
@@ -133,6 +136,10 @@ def test_lockstep_over_the_bus_reproduces_the_in_process_run_for_each_meeting_an
         assert got.extra[key] == reference.extra[key], key
     assert (got.stats.path_length, got.extra["meet"], got.extra["lag"]) == (reference.stats.path_length,
                                                                             meeting, lag)
+    # each side's batches: its rounds' in groups, and its last (the in-process run counts rounds)
+    group = group_rounds(lag)
+    assert got.extra["messages"] <= -(-reference.extra["messages"] // group) + 4, (
+        group, got.extra["messages"], reference.extra["messages"])
 
 
 def test_free_running_solves_with_a_valid_plan(bus: Bus) -> None:

@@ -70,3 +70,11 @@ def samples_v3() -> dict[str, object]:
     out["batch"] = replace(out["batch"], met=2)
     out["half"] = replace(out["half"], search_s=0.125, send_s=0.0625, wait_s=0.03125)
     return out
+
+
+def samples_v4() -> dict[str, object]:
+    """The samples with the fields version 4 added set (tests/data/proto_v4_golden.json)."""
+    from dataclasses import replace
+    out = samples_v3()
+    out["batch"] = replace(out["batch"], counts=(0, 2))  # two rounds: none in the first
+    return out

@@ -13,22 +13,57 @@ import pytest
 from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
 from ma2k_bus.proto.messages import encode_batch
-from proto_samples import samples, samples_v2, samples_v3
+from proto_samples import samples, samples_v2, samples_v3, samples_v4
 
 DATA = Path(__file__).parents[1] / "data"
 GOLDEN_V1 = json.loads((DATA / "proto_v1_golden.json").read_text())
 GOLDEN_V2 = json.loads((DATA / "proto_v2_golden.json").read_text())
-GOLDEN = json.loads((DATA / "proto_v3_golden.json").read_text())
+GOLDEN_V3 = json.loads((DATA / "proto_v3_golden.json").read_text())
+GOLDEN = json.loads((DATA / "proto_v4_golden.json").read_text())
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
-def test_encoding_matches_the_golden_bytes_of_version_3(kind: str) -> None:
-    assert encode(samples_v3()[kind]).hex() == GOLDEN[kind]
+def test_encoding_matches_the_golden_bytes_of_version_4(kind: str) -> None:
+    assert encode(samples_v4()[kind]).hex() == GOLDEN[kind]
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
 def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
-    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v3()[kind]
+    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v4()[kind]
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN_V3))
+def test_version_3_bytes_still_decode_a_batch_being_one_round(kind: str) -> None:
+    got = decode(bytes.fromhex(GOLDEN_V3[kind]))
+    assert got == samples_v3()[kind]
+    if isinstance(got, NodeBatch):
+        assert got.counts == () and got.rounds == 1
+        (coords, g), = got.round_nodes()
+        assert coords.tolist() == got.coords.tolist() and g.tolist() == got.g.tolist()
+
+
+def test_a_version_3_batch_may_not_carry_counts() -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN_V3["batch"]), raw=False)
+    body["counts"] = [2]
+    with pytest.raises(ProtocolError, match="unexpected"):
+        decode(msgpack.packb(body, use_bin_type=True))
+
+
+def test_a_batch_of_several_rounds_gives_each_round_its_nodes() -> None:
+    b = samples_v4()["batch"]
+    assert isinstance(b, NodeBatch) and b.rounds == 2
+    (c0, g0), (c1, g1) = b.round_nodes()
+    assert c0.shape == (0, 3) and len(g0) == 0
+    assert c1.tolist() == b.coords.tolist() and g1.tolist() == b.g.tolist()
+
+
+@pytest.mark.parametrize("counts", [[1], [3, 0], [-1, 3], [1.0, 1], "2", [1] * 65 + [-63]])
+def test_batch_counts_that_do_not_add_up_are_refused(counts) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN["batch"]), raw=False)
+    body["counts"] = counts
+    with pytest.raises(ProtocolError) as err:
+        decode(msgpack.packb(body, use_bin_type=True))
+    assert err.value.field == "counts"
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN_V2))
@@ -73,7 +108,7 @@ def test_a_version_1_message_may_not_carry_a_field_of_version_2() -> None:
         decode(msgpack.packb(body, use_bin_type=True))
 
 
-@pytest.mark.parametrize("version", [1.0, 2.0, 3.0, True, "2", 4, 0, None])
+@pytest.mark.parametrize("version", [1.0, 2.0, 3.0, 4.0, True, "2", 5, 0, None])
 def test_versions_must_be_integers_it_knows(version) -> None:
     body = msgpack.unpackb(bytes.fromhex(GOLDEN["announce"]), raw=False)
     body["v"] = version
@@ -111,7 +146,7 @@ def _bad(body: dict) -> bytes:
 
 
 @pytest.mark.parametrize("mutate, field", [
-    (lambda b: b.update(v=4), "v"),
+    (lambda b: b.update(v=5), "v"),
     (lambda b: b.update(met=-2), "met"),
     (lambda b: b.update(v=2.0), "v"),
     (lambda b: b.update(v=True), "v"),

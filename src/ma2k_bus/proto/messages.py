@@ -1,6 +1,6 @@
 """Every message on the bus: frozen dataclasses, pure encode/decode over msgpack.
 
-Wire form (version 3): a msgpack map ``{"v": 3, "k": KIND, ...fields}`` packed with
+Wire form (version 4): a msgpack map ``{"v": 4, "k": KIND, ...fields}`` packed with
 ``use_bin_type=True``; arrays travel as raw little-endian bytes with their shape implied
 by the field (coordinates are int32 triples, costs float64). Decoding is strict: a payload
 larger than :data:`MAX_PAYLOAD`, not a map, with a version that is not one of
@@ -18,10 +18,13 @@ the per-side search counters of a half path, the robot's ``stop`` and ``jog`` co
 (``PlanRequest.collision``, ``"wrist-centre"`` or ``"whole-arm"``, and ``padding_mm``), how
 the search ends and its lockstep lag (``PlanRequest.meeting``/``meeting_rounds``/``lag``),
 the round of the sender's first meeting in a node batch (``NodeBatch.met``) and where a
-side's time went in its half path (``HalfPath.search_s``/``send_s``/``wait_s``). Version 1
-and 2 messages (recordings) still decode: the fields a later version added take their
-defaults (a version 2 request was for the wrist-centre model, the first-meeting
-termination and lag 1, as version 2 searchers ran). Encoding always writes version 3.
+side's time went in its half path (``HalfPath.search_s``/``send_s``/``wait_s``). Version 4
+added the rounds of a node batch (``NodeBatch.counts``: a batch may carry several rounds'
+nodes, so that a lockstep with a lag sends fewer messages). Version 1 to 3 messages
+(recordings) still decode: the fields a later version added take their defaults (a
+version 2 request was for the wrist-centre model, the first-meeting termination and lag
+1, as version 2 searchers ran; a version 3 batch is one round). Encoding always writes
+version 4.
 """
 
 from __future__ import annotations
@@ -38,8 +41,8 @@ from numpy.typing import NDArray
 
 from ma2k_bus.errors import Ma2kError
 
-VERSION: Final = 3
-VERSIONS: Final = (1, 2, 3)                   # what decode accepts
+VERSION: Final = 4
+VERSIONS: Final = (1, 2, 3, 4)                # what decode accepts
 COLLISIONS: Final = ("wrist-centre", "whole-arm")
 MAX_PAYLOAD: Final = 16 * 1024 * 1024       # bytes
 MAX_NODES: Final = 1_000_000                  # nodes in one batch or half path
@@ -120,6 +123,21 @@ def _check_point(name: str, value: Any) -> tuple[int, int, int]:
             and 0 <= y <= UNITS_MAX and 0 <= z <= UNITS_MAX:  # the usual case, at once
         return (x, y, z)
     return tuple(_check_int(name, v, 0, UNITS_MAX) for v in value)  # type: ignore[return-value]
+
+
+#: The most rounds one node batch may carry.
+MAX_BATCH_ROUNDS: Final = 64
+
+
+def _check_counts(value: Any, nodes: int) -> tuple[int, ...]:
+    """A node batch's nodes per round: at most MAX_BATCH_ROUNDS counts adding up to
+    ``nodes``, or none (one round)."""
+    if not isinstance(value, (list, tuple)) or len(value) > MAX_BATCH_ROUNDS:
+        raise ProtocolError(f"counts must be a list of at most {MAX_BATCH_ROUNDS} node counts", field="counts")
+    counts = tuple(_check_int("counts", v, 0, MAX_NODES) for v in value)
+    if counts and sum(counts) != nodes:
+        raise ProtocolError(f"counts add up to {sum(counts)}, not to the batch's {nodes} nodes", field="counts")
+    return counts
 
 
 def _check_key(name: str, value: Any) -> bytes:
@@ -255,14 +273,17 @@ class PlanRequest:
 
 @dataclass(frozen=True, kw_only=True)
 class NodeBatch:
-    """Tag 1, searcher → searcher: the nodes generated in one round.
+    """Tag 1, searcher → searcher: the nodes generated in one round, or in several.
 
-    ``seq`` counts the sender's batches from 0 with no gaps; ``expansions`` is the sender's
-    count so far; ``frontier_lo``/``frontier_hi`` bound the sender's tree so far (every node
+    ``seq`` is the sender's round of the first (or only) round it carries, counting from 0
+    with no gaps from one batch to the next; ``counts``, when not empty, the number of
+    nodes of each round it carries, in order (their sum the nodes'; empty: one round);
+    ``expansions`` is the sender's count so far; ``frontier_lo``/``frontier_hi`` bound the sender's tree so far (every node
     it has sent). ``status`` is empty
     while the sender searches on; in its last batch it says how the sender ended
     ("solved": it met the other tree and sent a Termination first; "stopped": the other side
-    ended first; or "no_path", "node_limit", "time_limit", "aborted")."""
+    ended first; or "no_path", "node_limit", "time_limit", "aborted"), of its last round;
+    ``met`` is the round of the sender's first meeting as of that round (-1: none)."""
 
     session: str
     role: str
@@ -274,6 +295,22 @@ class NodeBatch:
     frontier_hi: tuple[int, int, int]
     status: str = ""
     met: int = -1
+    counts: tuple[int, ...] = ()
+
+    @property
+    def rounds(self) -> int:
+        """How many rounds' nodes it carries."""
+        return len(self.counts) or 1
+
+    def round_nodes(self) -> list[tuple[NDArray[np.int32], NDArray[np.float64]]]:
+        """The nodes of each round it carries, in order: (coords, g) per round."""
+        if not self.counts:
+            return [(self.coords, self.g)]
+        out, at = [], 0
+        for n in self.counts:
+            out.append((self.coords[at:at + n], self.g[at:at + n]))
+            at += n
+        return out
 
     @property
     def final(self) -> bool:
@@ -290,6 +327,7 @@ class NodeBatch:
         _check_point("frontier_hi", self.frontier_hi)
         _check_choice("status", self.status, BATCH_STATUSES)
         _check_int("met", self.met, -1, 2**31 - 1)
+        object.__setattr__(self, "counts", _check_counts(self.counts, len(self.coords)))
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, NodeBatch) and _same(self, other)
@@ -532,11 +570,15 @@ _ADDED_IN_2: dict[type, frozenset[str]] = {
 _ADDED_IN_3: dict[type, frozenset[str]] = {
     PlanRequest: frozenset({"collision", "padding_mm", "meeting", "meeting_rounds", "lag"}),
     NodeBatch: frozenset({"met"}), HalfPath: frozenset({"search_s", "send_s", "wait_s"})}
+#: the fields version 4 added
+_ADDED_IN_4: dict[type, frozenset[str]] = {NodeBatch: frozenset({"counts"})}
 _FIELDS_OF = {
     1: {cls: names - _ADDED_IN_2.get(cls, frozenset()) - _ADDED_IN_3.get(cls, frozenset())
+        - _ADDED_IN_4.get(cls, frozenset()) for cls, names in _FIELDS.items()},
+    2: {cls: names - _ADDED_IN_3.get(cls, frozenset()) - _ADDED_IN_4.get(cls, frozenset())
         for cls, names in _FIELDS.items()},
-    2: {cls: names - _ADDED_IN_3.get(cls, frozenset()) for cls, names in _FIELDS.items()},
-    3: _FIELDS}
+    3: {cls: names - _ADDED_IN_4.get(cls, frozenset()) for cls, names in _FIELDS.items()},
+    4: _FIELDS}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -596,7 +638,7 @@ def encode(message: Message) -> bytes:
 
 def encode_batch(*, session: str, role: str, seq: int, expansions: int, coords: NDArray[np.integer],
                  g: NDArray[np.floating], frontier_lo: tuple[int, int, int], frontier_hi: tuple[int, int, int],
-                 status: str = "", met: int = -1) -> bytes:
+                 status: str = "", met: int = -1, counts: tuple[int, ...] = ()) -> bytes:
     """The wire bytes of the :class:`NodeBatch` of these fields, without making the message
     (what :func:`encode` gives for one): a searcher sends its own batch of every round this
     way. Its own search made the arrays, so their values are not checked again here (the
@@ -609,7 +651,7 @@ def encode_batch(*, session: str, role: str, seq: int, expansions: int, coords: 
     data = _pack({"v": VERSION, "k": "batch", "session": session, "role": role, "seq": seq,
                           "expansions": expansions, "coords": coords.tobytes(), "g": g.tobytes(),
                           "frontier_lo": list(frontier_lo), "frontier_hi": list(frontier_hi),
-                          "status": status, "met": met})
+                          "status": status, "met": met, "counts": list(counts)})
     if len(data) > MAX_PAYLOAD:
         raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
     return data

@@ -29,6 +29,7 @@ import logging
 import threading
 import time
 import uuid
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -109,6 +110,39 @@ def searcher_for(req: PlanRequest,
     return Searcher(req.role, root, target, cfg, states)
 
 
+def group_rounds(lag: int) -> int:
+    """How many rounds' nodes a lockstep side with lag ``lag`` sends in one batch: half
+    the lag (at least one). A side waits for the peer's round r − lag, which a batch of
+    g rounds brings at most g − 1 rounds after it was searched: with g ≤ lag neither side
+    can wait for the other at once, and half the lag keeps half of the slack the lag
+    gives for the batches' trips (measured in docs/DISTRIBUTED.md)."""
+    return max(1, lag // 2)
+
+
+@dataclass(frozen=True)
+class PeerRound:
+    """The peer's nodes of one round, as a batch brought them."""
+
+    seq: int
+    coords: np.ndarray
+    g: np.ndarray
+    met: int  # the peer's first meeting, when it was in this round or before (else -1)
+    status: str  # the batch's status, in its last round (else "")
+
+    @property
+    def final(self) -> bool:
+        return self.status != ""
+
+    @staticmethod
+    def of(batch: NodeBatch) -> list[PeerRound]:
+        parts = batch.round_nodes()
+        last = len(parts) - 1
+        return [PeerRound(seq=batch.seq + i, coords=c, g=g,
+                          met=batch.met if 0 <= batch.met <= batch.seq + i else -1,
+                          status=batch.status if i == last else "")
+                for i, (c, g) in enumerate(parts)]
+
+
 class PlanRun:
     """One plan, one role, on one bus session (the worker thread's body)."""
 
@@ -147,8 +181,12 @@ class PlanRun:
         self.bytes_sent = 0
         self.search_s = self.send_s = self.wait_s = 0.0  # where the time went
         self._next_look = 0.0  # when a round next looks whether the peer and the parent are up
-        self.seq = 0
+        self.seq = 0  # the round of the next own round's nodes, and of the peer's expected
         self.expect = 0
+        # a lockstep with lag D sends the nodes of group_rounds(D) rounds in one batch
+        self.group = group_rounds(req.lag) if req.mode == "lockstep" else 1
+        self._held: list[CoreBatch] = []
+        self._rounds_in: deque[PeerRound] = deque()
         self._lo: np.ndarray | None = None
         self._hi: np.ndarray | None = None
 
@@ -178,16 +216,16 @@ class PlanRun:
         if time.monotonic() > self.deadline + ENDGAME_S:  # the search itself ends at the deadline
             raise PeerLost("the plan's time limit passed long ago and the peer did not end")
 
-    def _next_batch(self, *, wait: bool) -> NodeBatch | None:
-        """The peer's next batch in sequence; with ``wait`` block for it."""
+    def _next_batch(self, *, wait: bool) -> PeerRound | None:
+        """The peer's next round in sequence; with ``wait`` block for it."""
         t0 = time.perf_counter()
         try:
             return self._next_batch_in(wait=wait)
         finally:
             self.wait_s += time.perf_counter() - t0
 
-    def _next_batch_in(self, *, wait: bool) -> NodeBatch | None:
-        while True:
+    def _next_batch_in(self, *, wait: bool) -> PeerRound | None:
+        while not self._rounds_in:
             msg = self.batches.get(_SLICE_S) if wait else self.batches.poll()
             if msg is None:
                 if not wait:
@@ -201,8 +239,9 @@ class PlanRun:
                 continue
             if msg.seq != self.expect:
                 raise PeerLost(f"batch sequence gap: expected {self.expect}, got {msg.seq}")
-            self.expect += 1
-            return msg
+            self.expect += msg.rounds
+            self._rounds_in.extend(PeerRound.of(msg))
+        return self._rounds_in.popleft()
 
     def _publish(self, pub: zenoh.Publisher, msg: Message, key: bytes) -> None:
         self._put(pub, encode(msg), key)
@@ -212,22 +251,37 @@ class PlanRun:
         self.bytes_sent += len(data)
 
     def _send_batch(self, core: Searcher, status: str = "") -> None:
+        """This round's nodes to the peer: held until :attr:`group` rounds are, or this
+        is the last (``status``), then sent as one batch."""
         t0 = time.perf_counter()
         batch = core.take_batch()
-        if len(batch):  # the bounds of the tree so far, kept up to date batch by batch
-            lo, hi = batch.coords.min(axis=0), batch.coords.max(axis=0)
+        self._held.append(batch)
+        if status or len(self._held) >= self.group:
+            self._flush(core, status)
+        self.send_s += time.perf_counter() - t0
+
+    def _flush(self, core: Searcher, status: str) -> None:
+        held, self._held = self._held, []
+        if len(held) == 1:
+            coords, g, counts = held[0].coords, held[0].g, ()
+        else:
+            coords = np.concatenate([b.coords for b in held])
+            g = np.concatenate([b.g for b in held])
+            counts = tuple(len(b) for b in held)
+        if len(coords):  # the bounds of the tree so far, kept up to date batch by batch
+            lo, hi = coords.min(axis=0), coords.max(axis=0)
             self._lo = np.minimum(self._lo, lo) if self._lo is not None else lo
             self._hi = np.maximum(self._hi, hi) if self._hi is not None else hi
         lo = tuple(int(v) for v in self._lo) if self._lo is not None else (0, 0, 0)
         hi = tuple(int(v) for v in self._hi) if self._hi is not None else (0, 0, 0)
         # the wire bytes straight from the arrays (no message object per round)
         data = encode_batch(session=self.req.session, role=self.role, seq=self.seq, expansions=core.expanded,
-                            coords=batch.coords, g=batch.g, frontier_lo=lo, frontier_hi=hi,  # type: ignore[arg-type]
-                            status=status, met=core.first_met if self.req.meeting == "best" else -1)
+                            coords=coords, g=g, frontier_lo=lo, frontier_hi=hi,  # type: ignore[arg-type]
+                            status=status, met=core.first_met if self.req.meeting == "best" else -1,
+                            counts=counts)
         self._put(self.pub_batch, data, self._to_peer)
-        self.seq += 1
+        self.seq += len(held)
         self.batches_sent += 1
-        self.send_s += time.perf_counter() - t0
 
     # --- the plan -----------------------------------------------------------------------
     def run(self) -> None:
@@ -260,13 +314,13 @@ class PlanRun:
         lockstep = req.mode == "lockstep"
         best = req.meeting == "best"
         mine: Status | None = None
-        peer_last: NodeBatch | None = None
+        peer_last: PeerRound | None = None
         peer_met = -1
         r = 0
         while True:
             due = r - req.lag if lockstep else r - 1
             if due >= 0:  # take in what the peer sent
-                got: list[NodeBatch] = []
+                got: list[PeerRound] = []
                 while True:
                     batch = self._next_batch(wait=lockstep)
                     if batch is None:
