@@ -10,8 +10,9 @@ The exchange protocol (docs/DISTRIBUTED.md):
 
 - before the first batch each side declares its session *ready* token and waits for the
   peer's, so no batch is published before its subscriber exists;
-- round r: (lockstep) wait for the peer's batch r − 1 — (free) take whatever batches
-  have arrived — re-evaluate OPEN, run up to K5 expansions, publish batch r;
+- round r: (lockstep) wait for the peer's nodes of round r − lag — (free) take whatever
+  batches have arrived — re-evaluate OPEN, run up to K5 expansions, publish its nodes
+  (lockstep: held until a batch holds :func:`group_rounds` rounds, one round at lag 1);
 - a side that ends publishes a Termination (if it met the other tree) and then its last
   batch with its status; on the peer's last batch a side stops, publishes its own last
   batch, and both agree on the meeting (X's when both met in the same round);
@@ -306,7 +307,7 @@ class PlanRun:
 
     def _search(self, core: Searcher) -> _Outcome:
         """The rounds, as :func:`~ma2k_bus.search.kernel.lockstep` runs them in one process:
-        round r takes in the peer's batch of round r − lag (free-running: whatever has
+        round r takes in the peer's nodes of round r − lag (free-running: whatever has
         arrived); a side stops before round r when that batch is the peer's last, or (meeting
         "best") when r is past the stop round of the earliest first meeting it knows of; it
         ends in a round when it meets (meeting "first"), runs out of nodes or of time."""
