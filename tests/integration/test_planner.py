@@ -416,3 +416,29 @@ def test_the_polish_keeps_the_ends_checks_every_arc_and_stays_in_its_budget() ->
     same, none = polish(raw.route, config=task.config, model=task.states, motion_free=task.motions.free,
                         total_nodes=0)
     assert np.array_equal(same, raw.route) and none.searches == 0 and none.cost_after == none.cost_before
+
+
+def test_the_polish_runs_no_search_twice_and_answers_as_if_it_had() -> None:
+    import ma2k_bus.search.polish as polish_module
+    from ma2k_bus.planner import plan_bidirectional, prepare
+    sc = load_scenario("pillar-tables")  # after its splice the polish asks pairs again
+    task = prepare(sc)
+    raw = plan_bidirectional(sc, options=PlanOptions(polish=False), k3=1.0, k4=1.0)
+    runs: list[tuple] = []
+
+    def search(a, b, *, config, model):
+        runs.append((tuple(a.tolist()), tuple(b.tolist()), config.max_nodes))
+        return real(a, b, config=config, model=model)
+
+    real = polish_module.search
+    polish_module.search = search
+    try:
+        route, done = polish_module.polish(raw.route, config=task.config, model=task.states,
+                                           motion_free=task.motions.free)
+    finally:
+        polish_module.search = real
+    assert len(set(runs)) == len(runs)  # no pair searched twice with one budget
+    assert done.splices >= 1 and done.searches > len(runs)  # some were asked again, and counted
+    # the answers are the ones the searches gave: the shipped plan, as the goldens hold it
+    full = plan_bidirectional(sc, k3=1.0, k4=1.0)
+    assert np.array_equal(full.route, route) and full.extra["polish_searches"] == done.searches

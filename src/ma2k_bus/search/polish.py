@@ -20,6 +20,13 @@ in-process one).
 that runs out is a pair left as it was. So the polish costs at most ``total_nodes`` nodes
 of search plus the shortcut passes, however long the route.
 
+**Asked again.** After a splice the order starts over, and the pairs of vertices the splice
+left in place are asked again: a search between the same two vertices with a budget it
+has already been run with (or, having found its path, with a budget that path fits in)
+is not run again; its answer, and its count of nodes, are the ones it gave (the same
+search gives the same answer, so the polish's result and its statistics are as if it
+had been run).
+
 **Safety.** A splice is made of arcs the search certified and the shortcut checked; the
 planner checks the plan's micro-steps whole afterwards, as it does every plan.
 """
@@ -57,6 +64,8 @@ def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion
     step = config.step
     before = cost = path_cost(best, step)
     searches = nodes = splices = 0
+    # (from, to) -> (budget, nodes generated, the shortcut path or None): see "Asked again"
+    asked: dict[tuple[tuple[int, ...], tuple[int, ...]], tuple[int, int, NDArray[np.int64] | None]] = {}
     while nodes < total_nodes:
         spliced = False
         n = len(best)
@@ -66,16 +75,24 @@ def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion
                 if left <= 0:
                     break
                 j = i + span
-                found = search(best[i], best[j], config=replace(config, max_nodes=min(window_nodes, left)),
-                               model=model)
+                budget = min(window_nodes, left)
+                pair = (tuple(best[i].tolist()), tuple(best[j].tolist()))
+                known = asked.get(pair)
+                if known is not None and (known[0] == budget or (known[2] is not None and known[1] <= budget)):
+                    used, sub = known[1], known[2]
+                else:
+                    found = search(best[i], best[j], config=replace(config, max_nodes=budget), model=model)
+                    used, sub = found.stats.nodes_generated, None
+                    if found.solved:
+                        sub = found.path
+                        if not np.array_equal(sub[-1], best[j]):  # the search ends near its goal
+                            sub = np.vstack([sub, best[j][None]])
+                        sub = shortcut(sub, step=step, motion_free=motion_free)
+                    asked[pair] = (budget, used, sub)
                 searches += 1
-                nodes += found.stats.nodes_generated
-                if not found.solved:
+                nodes += used
+                if sub is None:
                     continue
-                sub = found.path
-                if not np.array_equal(sub[-1], best[j]):  # the search ends near its goal
-                    sub = np.vstack([sub, best[j][None]])
-                sub = shortcut(sub, step=step, motion_free=motion_free)
                 if path_cost(sub, step) >= path_cost(best[i:j + 1], step):
                     continue
                 joined = shortcut(np.vstack([best[:i], sub, best[j + 1:]]), step=step, motion_free=motion_free)
