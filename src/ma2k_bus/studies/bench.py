@@ -1107,15 +1107,18 @@ def wholearm(*, repeats: int = 3, seeds: int = 10) -> dict[str, Any]:
         free = q[both[0][0].free(q) & both[1][0].free(q)][:20_000]
         step = rng.choice([-sc.step, 0, sc.step], size=free.shape)
         ends = np.clip(free + step, 0, arm.units_max)
-        for label, (states, motions) in zip(("whole_arm", "wrist_centre"), both):
+        labels = ("whole_arm", "wrist_centre")
+        for _, motions in both:
             motions.free(free[:10], ends[:10])
-            t_best = math.inf
-            for _ in range(repeats):
+        best = dict.fromkeys(labels, math.inf)
+        for _ in range(max(5, repeats)):  # the two models in turn: a ratio of one stretch
+            for label, (states, motions) in zip(labels, both):
                 t0 = time.perf_counter()
                 states.clearance(ends)
                 motions.free(free, ends)
-                t_best = min(t_best, time.perf_counter() - t0)
-            row[f"{label}_same_work_us"] = t_best / len(free) * 1e6
+                best[label] = min(best[label], time.perf_counter() - t0)
+        for label in labels:
+            row[f"{label}_same_work_us"] = best[label] / len(free) * 1e6
         row["same_work_ratio"] = row["whole_arm_same_work_us"] / row["wrist_centre_same_work_us"]
         for label, model_sc in (("whole_arm", sc), ("wrist_centre", replace(sc, collision="wrist-centre"))):
             opts = PlanOptions(k1=1.0, k2=100.0)
