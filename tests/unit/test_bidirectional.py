@@ -208,3 +208,23 @@ def test_lockstep_reports_each_sides_counters() -> None:
     assert (r.stats_x.nodes_generated, r.stats_y.nodes_generated) == (r.nodes_x, r.nodes_y)
     assert (r.stats_x.nodes_expanded, r.stats_y.nodes_expanded) == (r.expanded_x, r.expanded_y)
     assert r.stats_x.repeats > 0 and r.stats_x.nodes_stored > 0
+
+
+@pytest.mark.parametrize("bad", [[[5, 5, 61]], [[5, 5, 5], [65535, 0, 0]]])
+def test_a_batch_outside_the_arms_range_is_refused_before_the_kernel_sees_it(bad) -> None:
+    """The wire allows references up to 65535; a searcher's index covers its arm's range
+    only, and an authentic peer's batch outside it is refused, the tree left as it was."""
+    from ma2k_bus.search.bidirectional import NodeBatch
+    from ma2k_bus.world.collision import CSpaceBoxes
+    boxes = CSpaceBoxes([((20, 0, 0), (24, 40, 30))])
+    side = Searcher("X", (5, 5, 5), (40, 20, 10), BiConfig(search=SearchConfig(units_max=60)), boxes)
+    from ma2k_bus.search.compiled import kernel
+    side.run_round()
+    received = lambda: int(side._opp[6][kernel().ON_OPP])  # noqa: E731  (opposite nodes held)
+    before = (len(side), side.generated, received())
+    coords = np.array(bad, dtype=np.int32)
+    with pytest.raises(ConfigError, match="outside this arm's range 0..60"):
+        side.receive(NodeBatch(coords, np.zeros(len(coords))))
+    assert (len(side), side.generated, received()) == before
+    side.receive(NodeBatch(np.array([[40, 20, 11]], dtype=np.int32), np.zeros(1)))  # in range: taken
+    assert received() == before[2] + 1

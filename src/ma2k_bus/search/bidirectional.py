@@ -319,6 +319,13 @@ class Searcher(Tree):
         :func:`~ma2k_bus.search.kernel.receive`)."""
         if not len(batch):
             return
+        # the wire allows any reference up to 65535, the index this arm's range only: nodes
+        # outside it are refused before the kernel indexes anything with them
+        top = self.config.units_max
+        lo, hi = int(np.min(batch.coords)), int(np.max(batch.coords))
+        if lo < 0 or hi > top:
+            raise ConfigError(f"a batch of the opposite tree has nodes outside this arm's range 0..{top} "
+                              f"(from {lo} to {hi})")
         self._room(0, len(batch))
         coords = np.array(batch.coords, dtype=np.int32, order="C")  # writable: one compiled signature
         g = np.array(batch.g, dtype=np.float64)
