@@ -1076,8 +1076,9 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
 #     cell); OG (ocap,) their g;
 #   CELLS (ncells, 16) int32 per coarse cell: newest opposite node + 1 (0: none), first own
 #     OPEN node + 2 (0: the cell never held one, 1: none now; zeros, so that a new index
-#     writes only the cells its nodes reach), and the list of cells that held own nodes (entry i of column 3: the i-th such
-#     cell, its low corner in columns 7–9; columns 2 and 4–6 are not used); in columns
+#     writes only the cells its nodes reach), and the list of cells that held own nodes
+#     (entry i of column 3: the i-th such cell, its low corner in columns 7–9; columns 2
+#     and 4–6 are not used); in columns
 #     10–15 (BOX) the bounding box of the cell's opposite nodes; OWN_MAX (ncells,)
 #     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
