@@ -608,16 +608,20 @@ _PACKERS = threading.local()
 
 
 def _pack(body: dict[str, Any]) -> bytes:
-    """``msgpack.packb(body, use_bin_type=True)`` with this thread's own packer: ``packb``
-    makes a packer, and its 256 KiB buffer, for every message."""
+    """``msgpack.packb(body, use_bin_type=True)`` with this thread's own packer (``packb``
+    makes a packer, and its 256 KiB buffer, for every message); refused when larger than
+    :data:`MAX_PAYLOAD`."""
     packer = getattr(_PACKERS, "packer", None)
     if packer is None:
         packer = _PACKERS.packer = msgpack.Packer(use_bin_type=True)
     try:
-        return packer.pack(body)
+        data = packer.pack(body)
     except BaseException:
         packer.reset()  # nothing half-packed is left for the next message
         raise
+    if len(data) > MAX_PAYLOAD:
+        raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
+    return data
 
 
 def encode(message: Message) -> bytes:
@@ -630,10 +634,7 @@ def encode(message: Message) -> bytes:
     body: dict[str, Any] = {"v": VERSION, "k": kind}
     for f in fields(message):
         body[f.name] = _wire(getattr(message, f.name))
-    data = _pack(body)
-    if len(data) > MAX_PAYLOAD:
-        raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
-    return data
+    return _pack(body)
 
 
 def encode_batch(*, session: str, role: str, seq: int, expansions: int, coords: NDArray[np.integer],
@@ -648,13 +649,10 @@ def encode_batch(*, session: str, role: str, seq: int, expansions: int, coords: 
     g = np.ascontiguousarray(g, dtype="<f8")
     if coords.ndim != 2 or coords.shape[1] != 3 or g.shape != (len(coords),):
         raise ProtocolError(f"a batch needs (k, 3) coords and (k,) g, not {coords.shape} and {g.shape}")
-    data = _pack({"v": VERSION, "k": "batch", "session": session, "role": role, "seq": seq,
-                          "expansions": expansions, "coords": coords.tobytes(), "g": g.tobytes(),
-                          "frontier_lo": list(frontier_lo), "frontier_hi": list(frontier_hi),
-                          "status": status, "met": met, "counts": list(counts)})
-    if len(data) > MAX_PAYLOAD:
-        raise ProtocolError(f"message of {len(data)} bytes is larger than {MAX_PAYLOAD}")
-    return data
+    return _pack({"v": VERSION, "k": "batch", "session": session, "role": role, "seq": seq,
+                  "expansions": expansions, "coords": coords.tobytes(), "g": g.tobytes(),
+                  "frontier_lo": list(frontier_lo), "frontier_hi": list(frontier_hi),
+                  "status": status, "met": met, "counts": list(counts)})
 
 
 def _box(value: Any, i: int) -> Box:
