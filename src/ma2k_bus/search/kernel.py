@@ -45,7 +45,15 @@ def _borrow(typingctx, arr):  # type: ignore[no-untyped-def]
     """The same array without its reference count (a view that owns nothing). numba counts
     references to every array a function takes, atomically; the loops below borrow their
     arrays once, for the duration of the call that holds them, so that the many small
-    functions they call count nothing."""
+    functions they call count nothing.
+
+    Borrow only what the caller owns (a parameter, or an array inside a parameter): numba
+    frees a variable after its last use, so an array the function made itself is freed
+    right after ``_borrow(a)`` when nothing uses ``a`` later, and the view points into
+    freed memory. (The loops once borrowed their own scratch arrays this way: their writes
+    went into memory that the next allocation had been given, and now and then malloc found
+    its heap corrupted and aborted the process.) Scratch room a loop makes for itself is
+    passed on as it is (:func:`_scratch`)."""
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         ary = context.make_array(arr)(context, builder, value=args[0])
         out = context.make_array(arr)(context, builder)
@@ -55,6 +63,13 @@ def _borrow(typingctx, arr):  # type: ignore[no-untyped-def]
         out.shape, out.strides = ary.shape, ary.strides
         return out._getvalue()
     return arr(arr), codegen
+
+
+@njit(cache=True)
+def _scratch():
+    """A loop's own scratch room: the successors' work (6, 10), their clearances (6) and a
+    certification stack (64, 9). Owned arrays, never borrowed (see :func:`_borrow`)."""
+    return np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
 
 
 # --- the collision model ----------------------------------------------------------------
@@ -1511,10 +1526,9 @@ def run_round(t, kind, params, boxes, opp, scratch):
     ran out, NODE_LIMIT at the node limit, else RUNNING."""
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
-    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
+    work, cl, stack = _scratch()
     return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
-                      kind, _borrow(params), _borrow(boxes), _borrow(scratch), _borrow(w), _borrow(c),
-                      _borrow(k))
+                      kind, _borrow(params), _borrow(boxes), _borrow(scratch), work, cl, stack)
 
 
 @njit(cache=True)
@@ -1579,8 +1593,7 @@ def best_meeting(t, kind, params, boxes, opp):
     I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes = _borrow(params), _borrow(boxes)
-    k = np.empty((64, 9))
-    stack = _borrow(k)
+    stack = np.empty((64, 9))
     step = np.int64(P[PSTEP])
     meet = np.int64(P[PMEET])
     if OCNT[OBEST_OWN] >= 0:  # the kept one with the tree's depths of now
@@ -1646,8 +1659,7 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
     room = 6 * np.int64(P1[PK5])
     lag, extra = ctl[LS_LAG], ctl[LS_MROUNDS]
     H = hist.shape[1]
-    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
-    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
+    work, cl, stack = _scratch()
     for _ in range(max_rounds):
         if ctl[LS_SIDE] >= 0 and ctl[LS_SIDE + 3] >= 0:
             return SOLVED, SOLVED
@@ -1743,8 +1755,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes, scratch = _borrow(params), _borrow(boxes), _borrow(scratch)
     maxn = np.int64(P[PMAXN])
-    w, c, k = np.empty((6, 10), dtype=np.int64), np.empty(6), np.empty((64, 9))
-    work, cl, stack = _borrow(w), _borrow(c), _borrow(k)
+    work, cl, stack = _scratch()
     for _ in range(max_expansions):
         if (C[CN] + 6 > I.shape[0] or (C[CNBLOCKS] + 6) * BLOCK > BP.shape[0]
                 or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0])):
