@@ -78,6 +78,15 @@ _FIRST_CAPACITY = 1024
 POLL_EXPANSIONS = 256
 
 
+#: the distance to the goal in the heuristic: the straight Chebyshev distance (the original
+#: thesis's) or the length of the guide grid's free route (docs/SEARCH.md, "The guide grid")
+DISTANCES = ("straight", "grid")
+#: the guide grid's spacing (units) unless asked otherwise (docs/SEARCH.md), and its most
+#: points per joint
+GUIDE_SPACING = 48
+GUIDE_POINTS = 128
+
+
 class SearchModel(Protocol):
     """What the search takes of a collision model: its compiled form, and a clearance
     for the checks of the start and the goal."""
@@ -111,6 +120,8 @@ class SearchConfig:
     goal_radius: float | None = None
     max_nodes: int = 1_000_000
     units_max: int = 999
+    distance: str = "straight"
+    guide_spacing: int = GUIDE_SPACING
 
     def __post_init__(self) -> None:
         if isinstance(self.step, bool) or not isinstance(self.step, int) or not 1 <= self.step <= 99:
@@ -134,6 +145,13 @@ class SearchConfig:
             raise ConfigError(f"goal_radius must be a positive number, not {self.goal_radius!r}")
         if isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, int) or self.max_nodes < 1:
             raise ConfigError(f"max_nodes must be a positive integer, not {self.max_nodes!r}")
+        if self.distance not in DISTANCES:
+            raise ConfigError(f"distance must be one of {', '.join(DISTANCES)}, not {self.distance!r}")
+        least = -(-self.units_max // (GUIDE_POINTS - 1))
+        if (isinstance(self.guide_spacing, bool) or not isinstance(self.guide_spacing, int)
+                or not least <= self.guide_spacing <= self.units_max):
+            raise ConfigError(f"guide_spacing must be an integer {least}..{self.units_max} units (at most "
+                              f"{GUIDE_POINTS} grid points per joint), not {self.guide_spacing!r}")
 
     @property
     def tolerance(self) -> int:
@@ -295,11 +313,32 @@ class Tree:
         cap = _FIRST_CAPACITY
         nodes = np.zeros((cap, k.I_COLS), dtype=np.int32)
         self._arrays = [nodes, np.zeros(cap, dtype=np.uint8), np.zeros((cap, k.F_COLS)),
-                        np.zeros(k.C_SIZE, dtype=np.int64), p, rules, g, hk, hv, pool]
+                        np.zeros(k.C_SIZE, dtype=np.int64), p, rules, g, hk, hv, pool,
+                        self._guide(p)]
         self._scratch = np.zeros(cap, dtype=np.int32)
         self._setup_opposite(p)
         self._retuple()
         k.init_root(self.t, *self._model, self.opp)
+
+    def _guide(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The guide grid's field (with distance "grid"; its slots set in ``p``), or a
+        dummy."""
+        k = self._k
+        self.guide_clearances = 0
+        if self.config.distance != "grid":
+            return np.zeros(1)
+        s = self.config.guide_spacing
+        n = self.config.units_max // s + 1
+        kind, params, boxes = self._model
+        coarse = params.copy()
+        coarse[0] = max(params[0], s / 8.0)  # the guide's motions are checked to pieces of s / 8
+        field, self.guide_clearances = k.guide_field(kind, coarse, boxes, s, n, *self._target_t,
+                                                     *self._root_t, 3 * s)
+        reached = field[np.isfinite(field)]
+        p[k.PGRID], p[k.PGN] = s, n
+        p[k.PGFAR] = (float(reached.max()) if reached.size else 0.0) + s
+        p[k.PGOFF] = k.guide_distance(p, field, *self._target_t)
+        return field
 
     # --- the arrays -----------------------------------------------------------------------
     def _setup_opposite(self, p: NDArray[np.float64]) -> None:
@@ -407,7 +446,7 @@ class Tree:
     # --- the steps of the search (compiled) -------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
         """h(q) = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
-        return float(self._k.base_heuristic(self._arrays[4], *(int(v) for v in q)))
+        return float(self._k.base_heuristic(self._arrays[4], self._arrays[10], *(int(v) for v in q)))
 
     def pop_best(self) -> int | None:
         """Take the best OPEN node off the heap and close it; None when OPEN is empty."""

@@ -16,14 +16,16 @@ with an explicit stack) is the same for every kind. ``params[0]`` is, for every 
 smallest piece certification bisects to. Adding a kind is a new constant, a new branch in
 :func:`clearance` and its parameter layout.
 
-**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV, BP)``: per node int32 columns ``I``
+**A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV, BP, H)``: per node int32 columns ``I``
 (coordinates, parent, depth, first child, next sibling, and the heap: slot i of OPEN's
 binary heap in column HEAP, a node's slot in column HPOS), status bytes ``S``, float64
 columns ``F`` (h, clearance), int64 counters ``C``, float64 parameters ``P``, the fixed
 triad's rules ``R`` and the repeat index (blocks of cells in the pool ``BP``, found through
-a dense table ``G`` or an open-addressing hash ``HK``/``HV``). OPEN is ordered by (f, h, id). The arrays are preallocated and grown by the
-caller (doubling); a compiled loop that might run out of room returns :data:`NEED_ROOM`
-before it starts an expansion, and resumes where it stopped when called again.
+a dense table ``G`` or an open-addressing hash ``HK``/``HV``) and the guide grid's route
+lengths ``H`` (:func:`guide_field`; one unused slot with the straight distance). OPEN is
+ordered by (f, h, id). The arrays are preallocated and grown by the caller (doubling); a
+compiled loop that might run out of room returns :data:`NEED_ROOM` before it starts an
+expansion, and resumes where it stopped when called again.
 """
 
 from __future__ import annotations
@@ -804,7 +806,7 @@ def heap_pop(I, F, C, P):
 @njit(cache=True)
 def pop_best(t, opp):
     """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
     return _pop_best(I, S, F, C, P, OI, CELLS)
 
@@ -858,10 +860,175 @@ def rules(P, out, x, y, z):
 
 
 @njit(cache=True)
-def base_heuristic(P, x, y, z):
-    """h = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
+def guide_distance(P, H, x, y, z):
+    """The guide grid's distance from q to the target: the least, over the grid points at
+    the corners of q's grid cell that the grid's free routes reach, of (the point's route
+    length + its Chebyshev distance to q); P[PGFAR] + the straight distance where none is
+    reached. Inside a cell it changes by at most one per unit of Chebyshev motion, as the
+    straight distance does; between cells it jumps where an obstacle parts their corners."""
+    s = np.int64(P[PGRID])
+    n = np.int64(P[PGN])
+    i0, j0, k0 = min(x // s, n - 1), min(y // s, n - 1), min(z // s, n - 1)
+    best = np.inf
+    for di in range(2):
+        i = min(i0 + di, n - 1)
+        for dj in range(2):
+            j = min(j0 + dj, n - 1)
+            for dk in range(2):
+                k = min(k0 + dk, n - 1)
+                v = H[(i * n + j) * n + k]
+                if v < best:
+                    v += max(abs(x - i * s), abs(y - j * s), abs(z - k * s))
+                    if v < best:
+                        best = v
+    if best == np.inf:
+        tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
+        best = P[PGFAR] + max(abs(x - tx), abs(y - ty), abs(z - tz))
+    return best
+
+
+@njit(cache=True)
+def guide_field(kind, params, boxes, s, n, tx, ty, tz, rx, ry, rz, margin):
+    """The guide grid's route lengths to the target (n³, float64; inf where no free route
+    of the grid reaches): grid points i·s per axis, n per axis, joined to their 26
+    neighbours by the motions that are free (:func:`certify`, to pieces of ``params[0]``),
+    each of Chebyshev length s; the routes start at the grid points nearest to the target
+    with a free motion to it (its cell's corners, else those up to three cells away).
+    Dijkstra's algorithm: the lengths are the shortest routes', whatever the order of
+    equal keys. Once a corner of the root's (rx, ry, rz) cell is reached with length d, the
+    routes longer than d + margin are not worked out: those points get d + margin, a lower
+    bound of their length. Returns the field and the clearances computed (a count)."""
+    N = n * n * n
+    H = np.full(N, np.inf)
+    R = np.full(N, np.nan)  # clearances, computed when a point is first reached
+    done = np.zeros(N, dtype=np.bool_)
+    stack = np.empty((64, 9))
+    heap_k = np.empty(N + 64)  # a heap of (length, point), grown by doubling when full
+    heap_v = np.empty(N + 64, dtype=np.int64)
+    size = 0
+    calls = 0
+    ri, rj, rk = min(rx // s, n - 1), min(ry // s, n - 1), min(rz // s, n - 1)
+    limit = np.inf
+    ci, cj, ck = min(tx // s, n - 1), min(ty // s, n - 1), min(tz // s, n - 1)
+    ct = clearance(kind, params, boxes, float(tx), float(ty), float(tz))
+    calls += 1
+    for w in range(1, 4):  # the nearest grid points the target sees: its cell's corners, or wider
+        for i in range(max(0, ci - w + 1), min(n, ci + w + 1)):
+            for j in range(max(0, cj - w + 1), min(n, cj + w + 1)):
+                for k in range(max(0, ck - w + 1), min(n, ck + w + 1)):
+                    c = (i * n + j) * n + k
+                    if H[c] < np.inf:
+                        continue
+                    if R[c] != R[c]:
+                        R[c] = clearance(kind, params, boxes, float(i * s), float(j * s), float(k * s))
+                        calls += 1
+                    if R[c] < 0 or not certify(kind, params, boxes, float(i * s), float(j * s),
+                                               float(k * s), float(tx), float(ty), float(tz), R[c], ct, stack):
+                        continue
+                    H[c] = float(max(abs(tx - i * s), abs(ty - j * s), abs(tz - k * s)))
+                    heap_k, heap_v = _heap_room(heap_k, heap_v, size)
+                    heap_k[size], heap_v[size] = H[c], c
+                    size = _push_up(heap_k, heap_v, size)
+        if size > 0:
+            break
+    while size > 0:
+        d, c = heap_k[0], heap_v[0]
+        size -= 1
+        heap_k[0], heap_v[0] = heap_k[size], heap_v[size]
+        _push_down(heap_k, heap_v, size)
+        if done[c] or d > H[c]:
+            continue
+        if d > limit:
+            for m in range(N):
+                if not done[m]:
+                    H[m] = limit
+            break
+        done[c] = True
+        i, j, k = c // (n * n), (c // n) % n, c % n
+        if limit == np.inf and ri <= i <= ri + 1 and rj <= j <= rj + 1 and rk <= k <= rk + 1:
+            limit = d + margin
+        for di in range(-1, 2):
+            a = i + di
+            if a < 0 or a >= n:
+                continue
+            for dj in range(-1, 2):
+                b = j + dj
+                if b < 0 or b >= n:
+                    continue
+                for dk in range(-1, 2):
+                    e = k + dk
+                    if e < 0 or e >= n or (di == 0 and dj == 0 and dk == 0):
+                        continue
+                    m = (a * n + b) * n + e
+                    if done[m] or d + s >= H[m]:
+                        continue
+                    if R[m] != R[m]:
+                        R[m] = clearance(kind, params, boxes, float(a * s), float(b * s), float(e * s))
+                        calls += 1
+                    if R[m] < 0:
+                        continue
+                    if R[c] + R[m] <= s and not certify(
+                            kind, params, boxes, float(i * s), float(j * s), float(k * s),
+                            float(a * s), float(b * s), float(e * s), R[c], R[m], stack):
+                        continue
+                    H[m] = d + s
+                    heap_k, heap_v = _heap_room(heap_k, heap_v, size)
+                    heap_k[size], heap_v[size] = d + s, m
+                    size = _push_up(heap_k, heap_v, size)
+    return H, calls
+
+
+@njit(cache=True)
+def _heap_room(K, V, size):
+    """The heap's arrays with room for one more entry."""
+    if size < K.shape[0]:
+        return K, V
+    K2, V2 = np.empty(2 * K.shape[0]), np.empty(2 * K.shape[0], dtype=np.int64)
+    K2[:size], V2[:size] = K[:size], V[:size]
+    return K2, V2
+
+
+@njit(cache=True)
+def _push_up(K, V, size):
+    """Sift the entry at ``size`` up a binary min-heap of (key, value); the new size."""
+    i = size
+    while i > 0:
+        up = (i - 1) // 2
+        if K[up] < K[i] or (K[up] == K[i] and V[up] <= V[i]):
+            break
+        K[up], K[i] = K[i], K[up]
+        V[up], V[i] = V[i], V[up]
+        i = up
+    return size + 1
+
+
+@njit(cache=True)
+def _push_down(K, V, size):
+    """Sift the entry at the top of a binary min-heap of ``size`` entries down."""
+    i = 0
+    while True:
+        l = 2 * i + 1
+        if l >= size:
+            return
+        r = l + 1
+        m = l
+        if r < size and (K[r] < K[l] or (K[r] == K[l] and V[r] < V[l])):
+            m = r
+        if K[i] < K[m] or (K[i] == K[m] and V[i] <= V[m]):
+            return
+        K[m], K[i] = K[i], K[m]
+        V[m], V[i] = V[i], V[m]
+        i = m
+
+
+@njit(cache=True)
+def base_heuristic(P, H, x, y, z):
+    """h = K1·|α| (degrees) + K2·(distance to the goal region): the straight Chebyshev
+    distance (the original's) or the guide grid's (:func:`guide_distance`)."""
     tx, ty, tz = np.int64(P[PTX]), np.int64(P[PTY]), np.int64(P[PTZ])
     d = max(abs(x - tx), abs(y - ty), abs(z - tz))
+    if P[PGRID] > 0.0:  # the grid's route less its length at the target, never below the straight distance
+        d = max(float(d), guide_distance(P, H, x, y, z) - P[PGOFF])
     h = P[PK2] * max(0.0, d - P[PRADIUS])
     if P[PK1] and P[PAXIS_NORM]:
         rx, ry, rz = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
@@ -908,7 +1075,7 @@ def _target_clearance(P, kind, params, boxes):
 def reaches_target(t, kind, params, boxes, n):
     """The termination test: closer than the goal radius, with a free motion to the target
     (through the points the micro-steps will take)."""
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     return _reaches_target(I, F, P, kind, params, boxes, n, np.empty((64, 9)))
 
 
@@ -967,15 +1134,15 @@ def expand(t, kind, params, boxes, node, scratch, opp):
     doc of :mod:`ma2k_bus.search.astar` is the definition). ``scratch`` is int32 room of
     the tree's capacity; ``opp`` is the bidirectional searcher's state (a dummy for the
     sequential search)."""
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
-    _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+    _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
             kind, params, boxes, node, scratch, np.empty((6, 10), dtype=np.int64), np.empty(6),
             np.empty((64, 9)))
 
 
 @njit(cache=True)
-def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+def _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
             kind, params, boxes, node, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     umax = np.int64(P[PUMAX])
@@ -1059,7 +1226,7 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT
             if sd <= tol and (m == NO_NODE or sd < md or (sd == md and sib < m)):
                 m, md = sib, sd
         if m == NO_NODE:
-            h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, s0, s1, s2, node)
+            h = _node_heuristic(P, H, OI, OC, OG, CELLS, OCNT, OSCR, SUB, s0, s1, s2, node)
             work[na, 8] = _add_node(I, S, F, C, P, G, HK, HV, BP, s0, s1, s2, node, new_depth, h)
             if P[PBI] != 0.0:
                 _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, work[na, 8])
@@ -1420,17 +1587,17 @@ def _unlink_own(I, P, OI, CELLS, n):
 @njit(cache=True)
 def node_heuristic(t, opp, x, y, z, parent):
     """:func:`_node_heuristic` of the tree ``t``."""
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
-    return _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent)
+    return _node_heuristic(P, H, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent)
 
 
 @njit(cache=True)
-def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent):
+def _node_heuristic(P, H, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent):
     """The heuristic of a new node: the sequential one, plus K3 · (distance to the nearest
     opposite node) + K4 · (its depth) for a bidirectional searcher (what was found is kept
     in the scratch, for :func:`_record_opposite`)."""
-    base = base_heuristic(P, x, y, z)
+    base = base_heuristic(P, H, x, y, z)
     if P[PBI] == 0.0:
         return base
     hint = np.int64(OI[parent, 0]) if parent >= 0 else np.int64(-1)
@@ -1442,7 +1609,7 @@ def _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, parent):
 @njit(cache=True)
 def receive(t, opp, bc, bg):
     """:func:`_receive` into the tree ``t``."""
-    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    I, S, F, C, P, R, G, HK, HV, BP, H = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, _borrow(bc), _borrow(bg))
 
@@ -1524,15 +1691,15 @@ def run_round(t, kind, params, boxes, opp, scratch):
     """Up to K5 expansions (room for 6 · K5 nodes made): SOLVED when this side met the other
     tree (OCNT[OMEET_OWN], OCNT[OMEET_OPP]: −2 for the target itself), NO_PATH when OPEN
     ran out, NODE_LIMIT at the node limit, else RUNNING."""
-    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    I, S, F, C, P, R, G, HK, HV, BP, H = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     work, cl, stack = _scratch()
-    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+    return _run_round(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                       kind, _borrow(params), _borrow(boxes), _borrow(scratch), work, cl, stack)
 
 
 @njit(cache=True)
-def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+def _run_round(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                kind, params, boxes, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     for _ in range(np.int64(P[PK5])):
@@ -1553,7 +1720,7 @@ def _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, O
             _offer_meeting(I, OC, OG, OCNT, node, o, step)
             if OCNT[OBEST_COST] == 0:  # the two roots coincide: nothing can be cheaper
                 return SOLVED
-        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                 kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= np.int64(P[PMAXN]):
             return NODE_LIMIT
@@ -1590,7 +1757,7 @@ def best_meeting(t, kind, params, boxes, opp):
     of these and of the meetings found during the search (ties: the one kept first, then
     the lower node id) goes to OCNT[OMEET_OWN], OCNT[OMEET_OPP] (cost OCNT[OBEST_COST]).
     Returns whether there is one."""
-    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    I, S, F, C, P, R, G, HK, HV, BP, H = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes = _borrow(params), _borrow(boxes)
     stack = np.empty((64, 9))
@@ -1649,16 +1816,16 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
     :func:`run_round` says. ``hist``: (2, LS_HISTORY) node counts after each round.
     Returns RUNNING while a side runs, SOLVED when both have ended, NEED_ROOM before a
     round that might not fit. ``stats``: rounds, batches, batch nodes (updated)."""
-    I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1 = _borrow_tree(tx)
+    I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1, H1 = _borrow_tree(tx)
     B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1, SUB1 = _borrow_opp(ox)
-    I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2 = _borrow_tree(ty)
+    I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2, H2 = _borrow_tree(ty)
     B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2, SUB2 = _borrow_opp(oy)
     params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
     gx, gy, ctl, hist = _borrow(gx), _borrow(gy), _borrow(ctl), _borrow(hist)
     step = np.int64(P1[PSTEP])
     room = 6 * np.int64(P1[PK5])
     lag, extra = ctl[LS_LAG], ctl[LS_MROUNDS]
-    H = hist.shape[1]
+    NH = hist.shape[1]
     work, cl, stack = _scratch()
     for _ in range(max_rounds):
         if ctl[LS_SIDE] >= 0 and ctl[LS_SIDE + 3] >= 0:
@@ -1672,19 +1839,19 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
             if ctl[me] >= 0:
                 continue
             if side == 0:
-                I, S, F, C, P, R, G, HK, HV, BP = I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1
+                I, S, F, C, P, R, G, HK, HV, BP, H = I1, S1, F1, C1, P1, R1, G1, HK1, HV1, BP1, H1
                 B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = B1, OI1, OC1, OG1, CELLS1, OWN_MAX1, OCNT1, OSCR1, SUB1
                 J, JG, JCNT, GS, scratch = I2, gy, OCNT2, gx, sx
             else:
-                I, S, F, C, P, R, G, HK, HV, BP = I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2
+                I, S, F, C, P, R, G, HK, HV, BP, H = I2, S2, F2, C2, P2, R2, G2, HK2, HV2, BP2, H2
                 B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = B2, OI2, OC2, OG2, CELLS2, OWN_MAX2, OCNT2, OSCR2, SUB2
                 J, JG, JCNT, GS, scratch = I1, gx, OCNT1, gy, sy
             outcome = RUNNING
             j = r - lag
             if j >= 0:  # take in the other side's batch of round r − D
-                first = hist[1 - side, (j - 1) % H] if j > 0 else 0
+                first = hist[1 - side, (j - 1) % NH] if j > 0 else 0
                 _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first,
-                            hist[1 - side, j % H])
+                            hist[1 - side, j % NH])
                 if ctl[peer] >= 0 and ctl[peer + 2] == j:
                     outcome = STOPPED
             if outcome == RUNNING and extra >= 0:
@@ -1696,18 +1863,18 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
                     outcome = FINISHED
             if outcome != RUNNING:  # its last batch (round r) has no nodes
                 ctl[me], ctl[me + 2] = outcome, r
-                hist[side, r % H] = C[CN]
+                hist[side, r % NH] = C[CN]
                 continue
             before = C[CN]
-            outcome = _run_round(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+            outcome = _run_round(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                                  kind, params, boxes, scratch, work, cl, stack)
             n = C[CN]
             for i in range(before, n):  # the g its batch carries
                 GS[i] = step * I[i, DEPTH]
             ctl[me + 1] = r + 1
             stats[1] += 1
-            stats[2] += n - (hist[side, (r - 1) % H] if r > 0 else 0)  # batch 0 has the root
-            hist[side, r % H] = n
+            stats[2] += n - (hist[side, (r - 1) % NH] if r > 0 else 0)  # batch 0 has the root
+            hist[side, r % NH] = n
             if outcome != RUNNING:
                 ctl[me], ctl[me + 2] = outcome, r
         ctl[LS_ROUND] = r + 1
@@ -1719,9 +1886,9 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
 
 @njit(cache=True)
 def _borrow_tree(t):
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     return (_borrow(I), _borrow(S), _borrow(F), _borrow(C), _borrow(P), _borrow(R), _borrow(G),
-            _borrow(HK), _borrow(HV), _borrow(BP))
+            _borrow(HK), _borrow(HV), _borrow(BP), _borrow(H))
 
 
 @njit(cache=True)
@@ -1734,12 +1901,12 @@ def _borrow_opp(opp):
 @njit(cache=True)
 def init_root(t, kind, params, boxes, opp):
     """Store the root (node 0) with its heuristic and clearance."""
-    I, S, F, C, P, R, G, HK, HV, BP = t
+    I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
     x, y, z = np.int64(P[PRX]), np.int64(P[PRY]), np.int64(P[PRZ])
     if P[PFIXED] != 0.0:
         rules(P, R, x, y, z)
-    h = _node_heuristic(P, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, -1)
+    h = _node_heuristic(P, H, OI, OC, OG, CELLS, OCNT, OSCR, SUB, x, y, z, -1)
     n = _add_node(I, S, F, C, P, G, HK, HV, BP, x, y, z, NO_NODE, 0, h)
     if P[PBI] != 0.0:
         _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n)
@@ -1751,7 +1918,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
     """The sequential A* loop for at most ``max_expansions`` expansions: SOLVED (C[CFINAL]
     the final node), NO_PATH, NODE_LIMIT, RUNNING (the budget ran out) or NEED_ROOM (before
     an expansion that might not fit)."""
-    I, S, F, C, P, R, G, HK, HV, BP = _borrow_tree(t)
+    I, S, F, C, P, R, G, HK, HV, BP, H = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
     params, boxes, scratch = _borrow(params), _borrow(boxes), _borrow(scratch)
     maxn = np.int64(P[PMAXN])
@@ -1766,7 +1933,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
         if _reaches_target(I, F, P, kind, params, boxes, node, stack):
             C[CFINAL] = node
             return SOLVED
-        _expand(I, S, F, C, P, R, G, HK, HV, BP, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
+        _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
                 kind, params, boxes, node, scratch, work, cl, stack)
         if C[CGEN] >= maxn:
             return NODE_LIMIT

@@ -47,7 +47,12 @@ C_SIZE = 16
 # parameters P[i]
 (PSTEP, PK1, PK2, PTOL, PRADIUS, PUMAX, PFIXED, PRX, PRY, PRZ, PTX, PTY, PTZ, PAXIS_NORM,
  PTARGET_CLEAR, PCELL, PNB, PDENSE, PMAXN, PK3, PK4G, PMEET, PK5, PBI, PCSIDE, PCK) = range(26)
-P_SIZE = 26
+# the distance to the goal: PGRID the guide grid's spacing in units (0: the straight
+# Chebyshev distance, the original's), PGN its points per axis, PGFAR the distance given
+# where no grid point around a node is reached (beyond every reached point's), PGOFF the
+# grid's distance at the target itself (what the grid adds to a route's length there)
+PGRID, PGN, PGFAR, PGOFF = 26, 27, 28, 29
+P_SIZE = 30
 # loop outcomes; the lockstep loop's sides also end as STOPPED (the peer ended first) and
 # FINISHED (meeting "best": the rounds after the first meeting are over)
 RUNNING, SOLVED, NO_PATH, NODE_LIMIT, NEED_ROOM, STOPPED, FINISHED = 0, 1, 2, 3, 4, 5, 6

@@ -81,7 +81,8 @@ def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion
                 if known is not None and (known[0] == budget or (known[2] is not None and known[1] <= budget)):
                     used, sub = known[1], known[2]
                 else:
-                    found = search(best[i], best[j], config=replace(config, max_nodes=budget), model=model)
+                    found = search(best[i], best[j], config=replace(config, max_nodes=budget, distance="straight"),
+                                   model=model)
                     used, sub = found.stats.nodes_generated, None
                     if found.solved:
                         sub = found.path
