@@ -57,6 +57,12 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                         "(default: the scenario's padding_mm, else 20)")
     p.add_argument("--heuristic", choices=sorted(HEURISTICS),
                    help="K1 and K2 of the original thesis's heuristics: A (1, 1), B (1, 1.668), C (1, 100)")
+    p.add_argument("--distance", choices=("grid", "straight"),
+                   help="the heuristic's distance to the goal: grid (the length of a coarse grid's free route "
+                        "around the obstacles, worked out before the search) or straight (the original thesis's "
+                        "Chebyshev distance) (default: the scenario's; a file without the key: grid)")
+    p.add_argument("--guide-spacing", type=int, metavar="UNITS",
+                   help="with --distance grid: the grid's spacing in reference units (default 48)")
     p.add_argument("--k1", type=float, help="weight of the deviation term (default: scenario's)")
     p.add_argument("--k2", type=float, help="weight of the distance term (default: scenario's)")
     p.add_argument("--step", type=int, help="micro-step amplitude, units (default: scenario's)")
@@ -199,6 +205,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="one JSON object per line")
     s.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     s.add_argument("--repeats", type=int, default=3, help="runs per row; the fastest is kept (default 3)")
+    g = which.add_parser("guide", help="the heuristic's distance: straight, and the guide grid at several spacings")
+    g.add_argument("--json", action="store_true", help="one JSON object per line")
+    g.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
     d = which.add_parser("distributed", help="the parallel experiment: scenarios × A/B/C × mode × placement")
     d.add_argument("--json", action="store_true", help="one JSON object per line")
     d.add_argument("--scenario", action="append", help="only this scenario (repeatable; default: all shipped)")
@@ -379,7 +388,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = PlanOptions(k1=k1 if args.k1 is None else args.k1, k2=k2 if args.k2 is None else args.k2,
                           step=args.step, triad=args.triad, repeat_tolerance=args.repeat_tol,
                           max_nodes=args.max_nodes, timeout_s=args.timeout, shortcut=args.shortcut,
-                          polish=args.polish, polish_sequential=args.polish_sequential)
+                          polish=args.polish, polish_sequential=args.polish_sequential,
+                          distance=args.distance, guide_spacing=args.guide_spacing)
     if args.distributed or args.execute:  # the bus options (names, credentials) before the plan
         _bus_options(args)
     if args.distributed:  # the searchers would judge these only after the wait for them
@@ -586,7 +596,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _emit(bench.vs_ompl(seeds=10 if args.seeds is None else args.seeds), args.vs_json,
                      bench.format_vs_ompl)
     if args.which is None:
-        print("ma2k bench: say which benchmark (sequential, memory, kernel, wholearm, meeting, distributed, bus, "
+        print("ma2k bench: say which benchmark (sequential, guide, memory, kernel, wholearm, meeting, distributed, bus, "
               "controller, report) "
               "or --vs ompl", file=sys.stderr)
         return 2
@@ -617,6 +627,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         costs = bench.kernel(compile_run=not args.no_compile)
         print(json.dumps(costs) if args.json else bench.format_kernel(costs))
         return 0
+    if args.which == "guide":
+        return _emit(bench.guide(scenarios=tuple(args.scenario or SHIPPED)), args.json, bench.format_guide)
     if args.which == "meeting":
         return _emit(bench.meeting(scenarios=tuple(args.scenario or SHIPPED)), args.json, bench.format_meeting)
     if args.which == "distributed" and args.pool:
@@ -678,7 +690,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
                             bus_rows=bench.bus() + bench.bus(direct=True) + bench.bus(nodes=100)
                             + bench.bus(nodes=100, direct=True),
                             kernel_costs=bench.kernel(), wholearm_costs=bench.wholearm(),
-                            **_hosts_study())
+                            guide_rows=bench.guide(), **_hosts_study())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

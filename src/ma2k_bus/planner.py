@@ -29,6 +29,7 @@ from ma2k_bus.arm.model import ArmModel, load_arm
 from ma2k_bus.errors import ConfigError, KinematicsError, ScenarioError
 from ma2k_bus.microsteps import check_micro_steps, micro_steps
 from ma2k_bus.search import SearchConfig, SearchResult, SearchStats, Status, deadline, search
+from ma2k_bus.search.astar import GUIDE_SPACING
 from ma2k_bus.search.polish import polish
 from ma2k_bus.search.shortcut import path_cost, shortcut
 from ma2k_bus.world.collision import CertifiedMotionValidator, WholeArmModel, WristCentreModel
@@ -57,6 +58,8 @@ class PlanOptions:
         bidirectional or distributed plan's joined path and keep what is cheaper
         (:mod:`ma2k_bus.search.polish`); False keeps the joined path as the trees made it.
         Only with the shortcut.
+    distance: the heuristic's distance to the goal, "grid" or "straight", over the scenario's;
+        guide_spacing: the guide grid's spacing in units (None: GUIDE_SPACING).
     polish_sequential: polish a sequential plan's route too (off by default: the sequential
         plan is the fast reference a joined path is measured against; on a whole-arm
         workspace the polish can take out much of its route's length for a few tens of
@@ -76,6 +79,8 @@ class PlanOptions:
     polish_sequential: bool = False
     collision: str | None = None
     padding_mm: float | None = None
+    distance: str | None = None
+    guide_spacing: int | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,6 +115,8 @@ class PlanResult:
             "k2": self.config.k2,
             "triad": self.config.triad,
             "repeat_tolerance": self.config.tolerance,
+            "distance": self.config.distance,
+            "guide_spacing": self.config.guide_spacing if self.config.distance == "grid" else None,
             "collision": self.extra.get("collision"),
             "padding_mm": self.extra.get("padding_mm"),
             "start": None if self.start_units is None else self.start_units.tolist(),
@@ -167,7 +174,9 @@ def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> Se
         k1=options.k1 if options.k1 is not None else scenario.k1,
         k2=options.k2 if options.k2 is not None else scenario.k2,
         triad=options.triad, repeat_tolerance=options.repeat_tolerance,
-        max_nodes=options.max_nodes, units_max=arm.units_max)
+        max_nodes=options.max_nodes, units_max=arm.units_max,
+        distance=options.distance if options.distance is not None else scenario.distance,
+        guide_spacing=options.guide_spacing if options.guide_spacing is not None else GUIDE_SPACING)
 
 
 def with_model(scenario: Scenario, options: PlanOptions | None) -> Scenario:

@@ -11,6 +11,7 @@ A scenario is a TOML file (format reference: docs/SCENARIOS.md)::
     floor_clearance_mm = 50  # optional, default 50
     collision = "whole-arm"  # or "wrist-centre"; optional, default "whole-arm"
     padding_mm = 20          # whole-arm only: the margin around boxes and above the floor
+    distance = "grid"        # or "straight"; optional, default "grid": the heuristic's distance
 
     [start]                  # wrist centre (mm) and gripper angles (degrees)
     x = 400.0
@@ -57,9 +58,14 @@ COLLISION_MODELS = ("wrist-centre", "whole-arm")
 DEFAULT_COLLISION = "whole-arm"
 #: The whole-arm model's default padding (mm): docs/SCENARIOS.md "Padding".
 DEFAULT_PADDING_MM = 20.0
+#: The distances to the goal the heuristic may use (docs/SEARCH.md, "The guide grid"):
+#: the straight one (the original thesis's) or the guide grid's free route.
+DISTANCES = ("straight", "grid")
+#: A scenario that names no distance gets the guide grid's.
+DEFAULT_DISTANCE = "grid"
 _POSE_KEYS = ("x", "y", "z", "azimuth", "meridian", "roll")
 _TOP_KEYS = {"name", "description", "format", "step", "k1", "k2", "floor_clearance_mm",
-             "start", "goal", "obstacle", "collision", "padding_mm"}
+             "start", "goal", "obstacle", "collision", "padding_mm", "distance"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,8 +82,12 @@ class Scenario:
     k2: float = 100.0
     collision: str = DEFAULT_COLLISION
     padding_mm: float = DEFAULT_PADDING_MM
+    distance: str = DEFAULT_DISTANCE
 
     def __post_init__(self) -> None:
+        if self.distance not in DISTANCES:
+            raise ScenarioError(f"scenario {self.name}: distance must be one of "
+                                f"{', '.join(repr(d) for d in DISTANCES)}, not {self.distance!r}")
         if self.collision not in COLLISION_MODELS:
             raise ScenarioError(f"scenario {self.name}: collision must be one of "
                                 f"{', '.join(repr(c) for c in COLLISION_MODELS)}, not {self.collision!r}")
@@ -169,6 +179,7 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
             k2=_number(data, "k2", source, 100.0),
             collision=_text(data, "collision", source, DEFAULT_COLLISION),
             padding_mm=_number(data, "padding_mm", source, DEFAULT_PADDING_MM),
+            distance=_text(data, "distance", source, DEFAULT_DISTANCE),
         )
     except ScenarioError:
         raise
