@@ -78,3 +78,11 @@ def samples_v4() -> dict[str, object]:
     out = samples_v3()
     out["batch"] = replace(out["batch"], counts=(0, 2))  # two rounds: none in the first
     return out
+
+
+def samples_v5() -> dict[str, object]:
+    """The samples with the fields version 5 added set (tests/data/proto_v5_golden.json)."""
+    from dataclasses import replace
+    out = samples_v4()
+    out["request"] = replace(out["request"], distance="grid", guide_spacing=40)
+    return out

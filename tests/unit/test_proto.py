@@ -13,23 +13,50 @@ import pytest
 from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
 from ma2k_bus.proto.messages import encode_batch
-from proto_samples import samples, samples_v2, samples_v3, samples_v4
+from proto_samples import samples, samples_v2, samples_v3, samples_v4, samples_v5
 
 DATA = Path(__file__).parents[1] / "data"
 GOLDEN_V1 = json.loads((DATA / "proto_v1_golden.json").read_text())
 GOLDEN_V2 = json.loads((DATA / "proto_v2_golden.json").read_text())
 GOLDEN_V3 = json.loads((DATA / "proto_v3_golden.json").read_text())
-GOLDEN = json.loads((DATA / "proto_v4_golden.json").read_text())
+GOLDEN_V4 = json.loads((DATA / "proto_v4_golden.json").read_text())
+GOLDEN = json.loads((DATA / "proto_v5_golden.json").read_text())
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
-def test_encoding_matches_the_golden_bytes_of_version_4(kind: str) -> None:
-    assert encode(samples_v4()[kind]).hex() == GOLDEN[kind]
+def test_encoding_matches_the_golden_bytes_of_version_5(kind: str) -> None:
+    assert encode(samples_v5()[kind]).hex() == GOLDEN[kind]
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
 def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
-    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v4()[kind]
+    assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v5()[kind]
+
+
+@pytest.mark.parametrize("kind", sorted(GOLDEN_V4))
+def test_version_4_bytes_still_decode_a_request_being_for_the_straight_distance(kind: str) -> None:
+    got = decode(bytes.fromhex(GOLDEN_V4[kind]))
+    assert got == samples_v4()[kind]
+    if isinstance(got, PlanRequest):  # as version 4 searchers ran
+        assert got.distance == "straight"
+
+
+@pytest.mark.parametrize("field, value", [("distance", "grid"), ("guide_spacing", 40)])
+def test_a_version_4_request_may_not_carry_a_field_of_version_5(field: str, value: object) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN_V4["request"]), raw=False)
+    body[field] = value
+    with pytest.raises(ProtocolError, match="unexpected"):
+        decode(msgpack.packb(body, use_bin_type=True))
+
+
+@pytest.mark.parametrize("field, value", [("distance", "manhattan"), ("distance", 1), ("guide_spacing", 0),
+                                          ("guide_spacing", 2.5), ("guide_spacing", True)])
+def test_a_request_with_a_bad_distance_is_refused_naming_the_field(field: str, value: object) -> None:
+    body = msgpack.unpackb(bytes.fromhex(GOLDEN["request"]), raw=False)
+    body[field] = value
+    with pytest.raises(ProtocolError) as err:
+        decode(msgpack.packb(body, use_bin_type=True))
+    assert err.value.field == field
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN_V3))
@@ -108,7 +135,7 @@ def test_a_version_1_message_may_not_carry_a_field_of_version_2() -> None:
         decode(msgpack.packb(body, use_bin_type=True))
 
 
-@pytest.mark.parametrize("version", [1.0, 2.0, 3.0, 4.0, True, "2", 5, 0, None])
+@pytest.mark.parametrize("version", [1.0, 2.0, 3.0, 4.0, 5.0, True, "2", 6, 0, None])
 def test_versions_must_be_integers_it_knows(version) -> None:
     body = msgpack.unpackb(bytes.fromhex(GOLDEN["announce"]), raw=False)
     body["v"] = version
@@ -146,7 +173,7 @@ def _bad(body: dict) -> bytes:
 
 
 @pytest.mark.parametrize("mutate, field", [
-    (lambda b: b.update(v=5), "v"),
+    (lambda b: b.update(v=6), "v"),
     (lambda b: b.update(met=-2), "met"),
     (lambda b: b.update(v=2.0), "v"),
     (lambda b: b.update(v=True), "v"),

@@ -133,7 +133,8 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
         meeting=opts.meeting, meeting_rounds=opts.meeting_rounds, lag=opts.lag,
         max_nodes=cfg.max_nodes, timeout_s=timeout_s, floor_clearance=world.floor_clearance,
         boxes=boxes, arm=task.arm.source_text, parent_key=parent_key,
-        collision=task.scenario.collision, padding_mm=task.scenario.padding_mm)
+        collision=task.scenario.collision, padding_mm=task.scenario.padding_mm,
+        distance=cfg.distance, guide_spacing=cfg.guide_spacing)
     x, y = pair
     return {"X": PlanRequest(role="X", peer=y.id, peer_key=y.key, **common),
             "Y": PlanRequest(role="Y", peer=x.id, peer_key=x.key, **common)}

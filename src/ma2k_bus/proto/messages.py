@@ -1,6 +1,6 @@
 """Every message on the bus: frozen dataclasses, pure encode/decode over msgpack.
 
-Wire form (version 4): a msgpack map ``{"v": 4, "k": KIND, ...fields}`` packed with
+Wire form (version 5): a msgpack map ``{"v": 5, "k": KIND, ...fields}`` packed with
 ``use_bin_type=True``; arrays travel as raw little-endian bytes with their shape implied
 by the field (coordinates are int32 triples, costs float64). Decoding is strict: a payload
 larger than :data:`MAX_PAYLOAD`, not a map, with a version that is not one of
@@ -20,11 +20,13 @@ the search ends and its lockstep lag (``PlanRequest.meeting``/``meeting_rounds``
 the round of the sender's first meeting in a node batch (``NodeBatch.met``) and where a
 side's time went in its half path (``HalfPath.search_s``/``send_s``/``wait_s``). Version 4
 added the rounds of a node batch (``NodeBatch.counts``: a batch may carry several rounds'
-nodes, so that a lockstep with a lag sends fewer messages). Version 1 to 3 messages
-(recordings) still decode: the fields a later version added take their defaults (a
-version 2 request was for the wrist-centre model, the first-meeting termination and lag
-1, as version 2 searchers ran; a version 3 batch is one round). Encoding always writes
-version 4.
+nodes, so that a lockstep with a lag sends fewer messages). Version 5 added the
+heuristic's distance to the goal a plan request asks for (``PlanRequest.distance``,
+``"straight"`` or ``"grid"``, and the guide grid's ``guide_spacing``). Version 1 to 4
+messages (recordings) still decode: the fields a later version added take their defaults
+(a version 2 request was for the wrist-centre model, the first-meeting termination and
+lag 1, as version 2 searchers ran; a version 3 batch is one round; a version 4 request
+was for the straight distance). Encoding always writes version 5.
 """
 
 from __future__ import annotations
@@ -41,9 +43,10 @@ from numpy.typing import NDArray
 
 from ma2k_bus.errors import Ma2kError
 
-VERSION: Final = 4
-VERSIONS: Final = (1, 2, 3, 4)                # what decode accepts
+VERSION: Final = 5
+VERSIONS: Final = (1, 2, 3, 4, 5)             # what decode accepts
 COLLISIONS: Final = ("wrist-centre", "whole-arm")
+DISTANCES: Final = ("straight", "grid")
 MAX_PAYLOAD: Final = 16 * 1024 * 1024       # bytes
 MAX_NODES: Final = 1_000_000                  # nodes in one batch or half path
 MAX_TEXT: Final = 4096                        # characters of a free-text field
@@ -241,6 +244,8 @@ class PlanRequest:
     meeting: str = "first"            # "first" or "best" (v3; before: "first")
     meeting_rounds: int = 0           # "best": rounds after the first meeting, percent (v3)
     lag: int = 1                      # lockstep: round r takes in the peer's batch r - lag (v3)
+    distance: str = "straight"        # the heuristic's distance to the goal (v5)
+    guide_spacing: int = 48           # "grid": the guide grid's spacing, units (v5)
 
     def __post_init__(self) -> None:
         _check_id("session", self.session)
@@ -269,6 +274,8 @@ class PlanRequest:
         _check_choice("meeting", self.meeting, MEETINGS)
         _check_int("meeting_rounds", self.meeting_rounds, 0, 1000)
         _check_int("lag", self.lag, 1, MAX_LAG)
+        _check_choice("distance", self.distance, DISTANCES)
+        _check_int("guide_spacing", self.guide_spacing, 1, UNITS_MAX)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -572,13 +579,12 @@ _ADDED_IN_3: dict[type, frozenset[str]] = {
     NodeBatch: frozenset({"met"}), HalfPath: frozenset({"search_s", "send_s", "wait_s"})}
 #: the fields version 4 added
 _ADDED_IN_4: dict[type, frozenset[str]] = {NodeBatch: frozenset({"counts"})}
-_FIELDS_OF = {
-    1: {cls: names - _ADDED_IN_2.get(cls, frozenset()) - _ADDED_IN_3.get(cls, frozenset())
-        - _ADDED_IN_4.get(cls, frozenset()) for cls, names in _FIELDS.items()},
-    2: {cls: names - _ADDED_IN_3.get(cls, frozenset()) - _ADDED_IN_4.get(cls, frozenset())
-        for cls, names in _FIELDS.items()},
-    3: {cls: names - _ADDED_IN_4.get(cls, frozenset()) for cls, names in _FIELDS.items()},
-    4: _FIELDS}
+_ADDED_IN_5: dict[type, frozenset[str]] = {PlanRequest: frozenset({"distance", "guide_spacing"})}
+_ADDED_AFTER = {v: [added for later, added in ((2, _ADDED_IN_2), (3, _ADDED_IN_3), (4, _ADDED_IN_4),
+                                                (5, _ADDED_IN_5)) if later > v] for v in VERSIONS}
+#: the fields of each kind in each version: the current ones less those a later version added
+_FIELDS_OF = {v: {cls: names.difference(*(added.get(cls, frozenset()) for added in _ADDED_AFTER[v]))
+                  for cls, names in _FIELDS.items()} for v in VERSIONS}
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -104,7 +104,8 @@ def searcher_for(req: PlanRequest,
     ``model`` is the request's collision model when it is already built."""
     states, motions = model if model is not None else _collision_model(req)
     cfg = BiConfig(search=SearchConfig(step=req.step, k1=req.k1, k2=req.k2,
-                                       repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes),
+                                       repeat_tolerance=req.repeat_tolerance, max_nodes=req.max_nodes,
+                                       distance=req.distance, guide_spacing=req.guide_spacing),
                    k3=req.k3, k4=req.k4, k5=req.k5, meeting=req.meeting, meeting_rounds=req.meeting_rounds,
                    lag=req.lag)
     root, target = (req.start, req.goal) if req.role == X else (req.goal, req.start)
