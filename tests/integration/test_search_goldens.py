@@ -21,16 +21,21 @@ from ma2k_bus.planner import BI_HEURISTICS, HEURISTICS, PlanOptions, plan, plan_
 from ma2k_bus.world.scenario import SHIPPED, load_scenario
 
 GOLDENS = Path(__file__).resolve().parents[1] / "data" / "search_goldens.json"
-CASES = [(name, mode, label) for name in SHIPPED for mode in ("sequential", "lockstep")
+# the original cases with the straight distance (the original thesis's heuristic, as they
+# were recorded), and the same searches guided by the grid ("-grid", the distance a
+# scenario file gets unless it says otherwise)
+CASES = [(name, mode, label) for name in SHIPPED
+         for mode in ("sequential", "lockstep", "sequential-grid", "lockstep-grid")
          for label in ("A", "B", "C")]
 
 
 def compute(name: str, mode: str, label: str) -> dict[str, Any]:
     """The fields of one case that the goldens fix."""
     sc = load_scenario(name)
-    if mode == "sequential":
+    distance = "grid" if mode.endswith("-grid") else "straight"
+    if mode.startswith("sequential"):
         k1, k2 = HEURISTICS[label]
-        r = plan(sc, options=PlanOptions(k1=k1, k2=k2))
+        r = plan(sc, options=PlanOptions(k1=k1, k2=k2, distance=distance))
         s = r.stats
         counts = {"nodes_generated": s.nodes_generated, "nodes_expanded": s.nodes_expanded,
                   "nodes_stored": s.nodes_stored, "repeats": s.repeats, "redirects": s.redirects,
@@ -38,7 +43,8 @@ def compute(name: str, mode: str, label: str) -> dict[str, Any]:
     else:
         k3, k4 = BI_HEURISTICS[label]
         # the original thesis's termination and schedule, its joined path as the trees made it
-        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0, polish=False), k3=k3, k4=k4, k5=4,
+        r = plan_bidirectional(sc, options=PlanOptions(k1=1.0, k2=100.0, polish=False, distance=distance),
+                               k3=k3, k4=k4, k5=4,
                                meeting="first", lag=1)
         e = r.extra
         counts = {"nodes_x": e.get("nodes_x"), "nodes_y": e.get("nodes_y"),
