@@ -8,7 +8,7 @@ from ma2k_bus.studies.bench import format_vs_ompl, vs_ompl
 def test_ours_and_ompl_side_by_side_on_one_wall() -> None:
     rows = vs_ompl(scenarios=("one-wall",), seeds=3, repeats=1)
     planners = [r["planner"] for r in rows]
-    assert planners[0].startswith("OMPL") and len(rows) == 5
+    assert planners[0].startswith("OMPL") and len(rows) == 6  # OMPL, ours four ways, and with the grid
     for r in rows:
         assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["valid_exact"] <= 1.0
         if r["success_rate"]:
@@ -18,6 +18,7 @@ def test_ours_and_ompl_side_by_side_on_one_wall() -> None:
     assert rows[1]["median_route_micro_steps"] < rows[2]["median_route_micro_steps"]
     assert "polished" in planners[3] and rows[3]["success_rate"] == 1.0
     assert rows[3]["median_route_micro_steps"] <= rows[1]["median_route_micro_steps"]  # never dearer
+    assert "straight" in planners[1] and "--distance grid" in planners[5] and rows[5]["success_rate"] == 1.0
     table = format_vs_ompl(rows)
     assert "time/OMPL" in table and "ours, sequential" in table
 

@@ -29,7 +29,7 @@ def _row(scenario: str, label: str, result: Any, **extra: Any) -> dict[str, Any]
     s = result.stats
     return {"scenario": scenario, "heuristic": label, "status": result.status.value,
             "k1": result.config.k1, "k2": result.config.k2,
-            "repeat_tolerance": result.config.tolerance,
+            "repeat_tolerance": result.config.tolerance, "distance": result.config.distance,
             "nodes_generated": s.nodes_generated, "nodes_expanded": s.nodes_expanded,
             "path_length": s.path_length, "micro_steps": len(result.micro_steps),
             "penetration": s.penetration, "branching_factor": s.branching_factor,
@@ -62,6 +62,53 @@ def sequential(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 3,
                                                       max_nodes=max_nodes))
             rows.append(_row(sc.name, "C", r, study="repeat_tolerance"))
     return rows
+
+
+#: the guide grid's spacings `ma2k bench guide` compares (units)
+GUIDE_SPACINGS = (32, 40, 48, 56, 64)
+
+
+def guide(*, scenarios: tuple[str, ...] = SHIPPED, spacings: tuple[int, ...] = GUIDE_SPACINGS,
+          repeats: int = 5) -> list[dict[str, Any]]:
+    """Each scenario's sequential plan (K1 = 1, K2 = 100) with the straight distance and with
+    the guide grid at each spacing: nodes, micro-steps, the fastest whole plan of ``repeats``
+    and the grid's own time and clearances (docs/SEARCH.md, "The guide grid")."""
+    from ma2k_bus.planner import Task, prepare
+    from ma2k_bus.search import Tree
+    arm = load_arm()
+    rows = []
+    for name in scenarios:
+        sc = load_scenario(name)
+        for distance, spacing in [("straight", None)] + [("grid", s) for s in spacings]:
+            opts = PlanOptions(k1=1.0, k2=100.0, distance=distance, guide_spacing=spacing)
+            best = min((plan(sc, arm=arm, options=opts) for _ in range(repeats)),
+                       key=lambda r: r.stats.wall_time_s)
+            task = prepare(sc, arm=arm, options=opts)
+            assert isinstance(task, Task)
+            grid_s, calls = float("inf"), 0
+            if distance == "grid":
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    tree = Tree(task.start_units[:3], task.goal_units[:3], task.config, task.states)
+                    grid_s, calls = min(grid_s, time.perf_counter() - t0), tree.guide_clearances
+            rows.append({"scenario": name, "default": distance == sc.distance and spacing in (None, 48),
+                         "distance": distance, "guide_spacing": spacing, "status": best.status.value,
+                         "nodes_generated": best.stats.nodes_generated, "micro_steps": len(best.micro_steps),
+                         "wall_time_s": best.stats.wall_time_s,
+                         "grid_s": None if distance == "straight" else grid_s,
+                         "grid_clearances": None if distance == "straight" else calls})
+    return rows
+
+
+def format_guide(rows: list[dict[str, Any]]) -> str:
+    lines = [f"{'scenario':16} {'distance':9} {'spacing':>7} {'status':10} {'T':>7} {'steps':>5} "
+             f"{'plan ms':>8} {'grid ms':>8} {'grid clearances':>15}"]
+    for r in rows:
+        lines.append(f"{r['scenario']:16} {r['distance']:9} {r['guide_spacing'] or '–':>7} {r['status']:10} "
+                     f"{r['nodes_generated']:>7} {r['micro_steps']:>5} {r['wall_time_s'] * 1000:>8.1f} "
+                     f"{'–' if r['grid_s'] is None else format(r['grid_s'] * 1000, '.1f'):>8} "
+                     f"{'–' if r['grid_clearances'] is None else r['grid_clearances']:>15}")
+    return "\n".join(lines)
 
 
 def _search_time(sc: Any, arm: Any, opts: PlanOptions, repeats: int) -> tuple[float, Any]:
@@ -170,7 +217,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            bus_rows: list[dict[str, Any]] | None = None,
            kernel_costs: dict[str, Any] | None = None,
            wholearm_costs: dict[str, Any] | None = None,
-           hosts_rows: list[dict[str, Any]] | None = None, hosts_problem: str | None = None) -> str:
+           hosts_rows: list[dict[str, Any]] | None = None, hosts_problem: str | None = None,
+           guide_rows: list[dict[str, Any]] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -184,18 +232,34 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            "The original thesis's column is its sequential count with heuristic C; its geometry was lost "
            "(docs/ARM.md, docs/SCENARIOS.md), so it is a reference, not a bar.", "",
            "Search: the search alone (no kinematics, no micro-steps) and its nodes generated per second.", "",
-           "| scenario | h | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | thesis T | search (ms) | search nodes/s |",
-           "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "Distance: the heuristic's distance to the goal, the scenario's own (straight: the original "
+           "thesis's; grid: the guide grid's free route, docs/SEARCH.md).", "",
+           "| scenario | h | distance | status | T | expanded | L | micro-steps | P | B | cost | time (ms) | nodes/s | thesis T | search (ms) | search nodes/s |",
+           "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def fmt(v: Any, form: str) -> str:
         return "–" if v is None else format(v, form)
     for r in main:
-        out.append(f"| {r['scenario']} | {r['heuristic']} | {r['status']} | {r['nodes_generated']} | "
-                   f"{r['nodes_expanded']} | {r['path_length']} | {r['micro_steps']} | "
+        out.append(f"| {r['scenario']} | {r['heuristic']} | {r.get('distance', 'straight')} | {r['status']} | "
+                   f"{r['nodes_generated']} | {r['nodes_expanded']} | {r['path_length']} | {r['micro_steps']} | "
                    f"{fmt(r['penetration'], '.4f')} | {fmt(r['branching_factor'], '.4f')} | "
                    f"{r['cost']:.0f} | {r['wall_time_s'] * 1000:.1f} | {fmt(r['nodes_per_second'], '.0f')} | "
                    f"{fmt(r['thesis_nodes'], 'd')} | {fmt(r.get('search_time_s', None) and r['search_time_s'] * 1000, '.2f')} | "
                    f"{fmt(r.get('search_nodes_per_second'), '.0f')} |")
+    if guide_rows:
+        out += ["", "## The heuristic's distance", "",
+                "`ma2k bench guide`: each scenario's sequential plan (K1 = 1, K2 = 100) with the straight "
+                "distance (the original thesis's) and with the guide grid at each spacing (units; "
+                "docs/SEARCH.md, \"The guide grid\"): nodes generated, micro-steps, the whole plan "
+                "(fastest of 5, the grid included) and the grid alone with its clearances. **Bold**: the "
+                "scenario's own setting (the default spacing is 48).", "",
+                "| scenario | distance | spacing | status | T | micro-steps | plan (ms) | grid (ms) | grid clearances |",
+                "|---|---|---:|---|---:|---:|---:|---:|---:|"]
+        for r in guide_rows:
+            b = "**" if r["default"] else ""
+            out.append(f"| {r['scenario']} | {b}{r['distance']}{b} | {fmt(r['guide_spacing'], 'd')} | {r['status']} | "
+                       f"{b}{r['nodes_generated']}{b} | {r['micro_steps']} | {b}{r['wall_time_s'] * 1000:.1f}{b} | "
+                       f"{fmt(r['grid_s'] and r['grid_s'] * 1000, '.1f')} | {fmt(r['grid_clearances'], 'd')} |")
     out += ["", "## Repeat tolerance (one-wall, heuristic C)", "",
             "A successor within this Chebyshev distance (units) of a stored node is a repeat of it. "
             "With exact equality (0) the variable triad's nodes almost never coincide and the search "
@@ -340,13 +404,15 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "cached process's import and first plan, the whole `ma2k plan --scenario one-wall "
                 "--json` process, warm in-process plans (request to micro-steps); the cost of a "
                 "generated node in the sequential search and in the in-process lockstep search "
-                "(heuristics C, K5 = 4, the search alone), and of one bidirectional searcher doing the "
+                "(heuristics C, K5 = 4, the search alone, the straight distance: a node's cost, the guide "
+                "grid being a cost per plan), and of one bidirectional searcher doing the "
                 "sequential search's own work (K3 = K4 = 0, no peer: what the bidirectional "
                 "bookkeeping adds); encode + decode of one node batch.", "",
                 "```", format_kernel(k), "```"]
     if wholearm_costs:
         out += ["", "## The whole-arm model", "",
-                "`ma2k bench wholearm`: on each whole-arm scenario, the search alone (K1 = 1, K2 = 100) "
+                "`ma2k bench wholearm`: on each whole-arm scenario, the search alone (K1 = 1, K2 = 100, the "
+                "straight distance) "
                 "under the whole-arm model and under the wrist-centre model on the same workspace: "
                 "nodes generated T, the cost of a generated node (each model's own search tree), one "
                 "clearance on the same 100,000 random configurations, and the same work a node costs "
@@ -807,7 +873,7 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
                      "success_rate": solved / seeds, "median_time_ms": statistics.median(times) * 1000 if times else None,
                      "median_route_micro_steps": statistics.median(costs) if costs else None,
                      "valid_exact": valid / seeds})
-        ours = [("ours, sequential (K1 = 1, K2 = 100)",
+        ours = [(f"ours, sequential (K1 = 1, K2 = 100, {sc.distance})",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
                 ("ours, sequential, without the shortcut",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, shortcut=False))),
@@ -816,6 +882,9 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
                 ("ours, bidirectional B, lockstep",
                  lambda: plan_bidirectional(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0),
                                             k3=1.0, k4=100.0, k5=4))]
+        if sc.distance != "grid":  # an original workspace: also with the guide grid
+            ours.append(("ours, sequential, --distance grid",
+                         lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, distance="grid"))))
         for label, run in ours:
             results = [run() for _ in range(repeats)]
             r = results[0]
@@ -948,7 +1017,7 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
     rows = []
     for name in scenarios:
         sc = load_scenario(name)
-        opts = PlanOptions(k1=1.0, k2=100.0)
+        opts = PlanOptions(k1=1.0, k2=100.0, distance="straight")  # a node's cost, not the grid's
         seq_s, seq = _search_time(sc, arm, opts, repeats)
         task = prepare(sc, arm=arm, options=opts)
         assert isinstance(task, Task)
@@ -1121,7 +1190,7 @@ def wholearm(*, repeats: int = 3, seeds: int = 10) -> dict[str, Any]:
             row[f"{label}_same_work_us"] = best[label] / len(free) * 1e6
         row["same_work_ratio"] = row["whole_arm_same_work_us"] / row["wrist_centre_same_work_us"]
         for label, model_sc in (("whole_arm", sc), ("wrist_centre", replace(sc, collision="wrist-centre"))):
-            opts = PlanOptions(k1=1.0, k2=100.0)
+            opts = PlanOptions(k1=1.0, k2=100.0, distance="straight")  # a node's cost, not the grid's
             secs, result = _search_time(model_sc, arm, opts, repeats)
             states, _ = collision_model(model_sc, arm)
             states.clearance(q[:10])
