@@ -33,6 +33,10 @@ def test_opposite_index_agrees_with_brute_force(seed: int) -> None:
     index = OppositeIndex()
     for chunk in np.array_split(np.arange(400), 7):
         index.add(pts[chunk], g[chunk])
+    # most points have a coarse cell of their own: the cells' records grew past their first
+    from ma2k_bus.search.bidirectional import _RECORDS
+    from ma2k_bus.search.compiled import kernel
+    assert index._opp[6][kernel().ON_OCC_OPP] > 4 * _RECORDS
     for q in rng.integers(0, 1000, (200, 3)).tolist():
         d = np.abs(pts - q).max(axis=1)
         want = int(np.flatnonzero(d == d.min())[0])  # ties: the older node

@@ -174,15 +174,19 @@ def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     # "none" took about 5 ms a searcher)
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
             np.zeros(256), np.zeros((cells, 16), dtype=np.int32), np.zeros(cells), _counts(),
-            np.zeros(4), _sub_words(cells, supers)]
+            np.zeros(4), _sub_words(supers, _RECORDS)]
 
 
-def _sub_words(cells: int, supers: int) -> NDArray[np.int64]:
-    """The opposite index's SUB (kernel doc): per coarse cell 65 words, per super cell a
-    mask, a list entry (4) and a box (6, empty: high x -1 below low x 0), the candidates'
-    room."""
-    sub = np.zeros(cells * 66 + 11 * supers, dtype=np.int64)
-    boxes = cells * 65 + 5 * supers
+#: the occupied coarse cells SUB has records for at first (it grows by doubling)
+_RECORDS = 64
+
+
+def _sub_words(supers: int, records: int) -> NDArray[np.int64]:
+    """The opposite index's SUB (kernel doc): per super cell a mask, a list entry (4) and a
+    box (6, empty: high x -1 below low x 0), then room for ``records`` occupied coarse
+    cells' records."""
+    sub = np.zeros(11 * supers + kernel()._REC * records, dtype=np.int64)
+    boxes = 5 * supers
     sub[boxes + 3:boxes + 6 * supers:6] = -1
     return sub
 
@@ -194,11 +198,16 @@ def _counts() -> NDArray[np.int64]:
     return counts
 
 
-def _grow_opposite(opp: list[NDArray[Any]], more: int) -> None:
+def _grow_opposite(opp: list[NDArray[Any]], more: int, per_axis: int) -> None:
+    """Room for ``more`` opposite nodes: in OC and OG, and in SUB for as many new occupied
+    coarse cells (of ``per_axis`` ** 3)."""
     k = kernel()
     need = int(opp[6][k.ON_OPP]) + more
     if need > len(opp[2]):
         opp[2], opp[3] = _grown(opp[2], need), _grown(opp[3], need)
+    words = 11 * (-(-per_axis // 4)) ** 3 + k._REC * (int(opp[6][k.ON_OCC_OPP]) + more)
+    if words > len(opp[8]):
+        opp[8] = _grown(opp[8], words)
 
 
 class OppositeIndex:
@@ -223,7 +232,7 @@ class OppositeIndex:
     def add(self, coords: ArrayLike, g: ArrayLike) -> None:
         c = np.ascontiguousarray(np.asarray(coords).reshape(-1, 3), dtype=np.int32)
         gv = np.ascontiguousarray(np.asarray(g, dtype=np.float64).reshape(-1))
-        _grow_opposite(self._opp, len(c))
+        _grow_opposite(self._opp, len(c), int(self._p[self._k.PCK]))
         self._k.opposite_add(self._p, tuple(self._opp), c, gv)
 
     def coords(self, i: int) -> tuple[int, int, int]:
@@ -267,7 +276,7 @@ class Searcher(Tree):
         self._opp[0], self._opp[1] = _grown(self._opp[0], need), _grown(self._opp[1], need)
 
     def _grow_opposite(self, more: int) -> None:
-        _grow_opposite(self._opp, more)
+        _grow_opposite(self._opp, more, int(self._arrays[4][self._k.PCK]))
 
     @property
     def round(self) -> int:
@@ -429,7 +438,7 @@ def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: 
     ctl[k.LS_SIDE], ctl[k.LS_SIDE + 3] = -1, -1
     hist = np.zeros((2, k.LS_HISTORY), dtype=np.int64)
     sent_g = [np.zeros(len(s._arrays[0])) for s in (sx, sy)]  # each node's g as its batch carried it
-    room = 6 * config.k5
+    room = 6 * config.k5 + 1  # a round's nodes; batch 0 carries the root besides (the kernel's room)
     stopped: Status | None = None
     while True:
         for i, side in enumerate((sx, sy)):

@@ -1258,23 +1258,26 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, O
 #     cell); OG (ocap,) their g;
 #   CELLS (ncells, 16) int32 per coarse cell: newest opposite node + 1 (0: none), first own
 #     OPEN node + 2 (0: the cell never held one, 1: none now; zeros, so that a new index
-#     writes only the cells its nodes reach), and the list of cells that held own nodes
-#     (entry i of column 3: the i-th such cell, its low corner in columns 7–9; columns 2
-#     and 4–6 are not used); in columns
-#     10–15 (BOX) the bounding box of the cell's opposite nodes; OWN_MAX (ncells,)
-#     a bound of the nearest-opposite distance of the cell's own OPEN nodes;
+#     writes only the cells its nodes reach), its record's number in SUB (column 2, while
+#     it holds opposite nodes), and the list of cells that held own nodes (entry i of
+#     column 3: the i-th such cell, its low corner in columns 7–9; columns 4–6 are not
+#     used); in columns 10–15 (BOX) the bounding box of the cell's opposite nodes;
+#     OWN_MAX (ncells,) a bound of the nearest-opposite distance of the cell's own OPEN
+#     nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
-#   SUB int64: each coarse cell cut into 4 × 4 × 4 fine cells, 65 words per coarse cell:
-#     one bit per fine cell that holds opposite nodes, then each fine cell's head word (0
-#     for none): its newest node's id + 1 << HEAD_ID, a bit (HEAD_MORE) when older ones
-#     follow in OC, the node's offsets in the fine cell (8 bits each: x << 16 | y << 8 |
-#     z); then per super cell (4 × 4 × 4 coarse cells) a word
-#     with a bit per coarse cell that holds opposite nodes; then the occupied super cells,
-#     four words each (number, low corner); then per super cell the bounding box of its
-#     nodes (six words: low, high; high x below low x while it has none); then room for a
-#     query's candidate coarse cells (one word per coarse cell). A query looks only into the
-#     super cells and coarse cells whose nodes' boxes its bound reaches, and into their fine
-#     cells within it.
+#   SUB int64: per super cell (4 × 4 × 4 coarse cells) a word with a bit per coarse cell
+#     that holds opposite nodes; then the occupied super cells, four words each (number,
+#     low corner); then per super cell the bounding box of its nodes (six words: low, high;
+#     high x below low x while it has none); then a record of _REC words per occupied
+#     coarse cell, in the order the cells first received a node (CELLS column 2: its
+#     number), grown as cells are: the cell cut into 4 × 4 × 4 fine cells, one bit per
+#     fine cell that holds opposite nodes, then each fine cell's head word (0 for none):
+#     its newest node's id + 1 << HEAD_ID, a bit (HEAD_MORE) when older ones follow in OC,
+#     the node's offsets in the fine cell (8 bits each: x << 16 | y << 8 | z); and last a
+#     word of room for a query's candidate coarse cells (the i-th in the i-th record). A
+#     query looks only into the super cells and coarse cells whose nodes' boxes its bound
+#     reaches, and into their fine cells within it. The records are packed, so the pages
+#     a search touches are about as many as its occupied cells need.
 # A sequential search passes a dummy tuple of the same types (P[PBI] = 0).
 
 _SMALL = 32  # below this many opposite nodes a query looks at all of them
@@ -1321,7 +1324,8 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
         OG[i] = bg[j]
         cell = _coarse(P, x, y, z)
-        if CELLS[cell, 0] == 0:  # a new occupied cell: counted, and its super cell's bit
+        if CELLS[cell, 0] == 0:  # a new occupied cell: its record, its super cell's bit
+            CELLS[cell, 2] = OCNT[ON_OCC_OPP]
             OCNT[ON_OCC_OPP] += 1
             _super_add(P, OCNT, SUB, x // side, y // side, z // side)
             CELLS[cell, BOX], CELLS[cell, BOX + 1], CELLS[cell, BOX + 2] = x, y, z
@@ -1339,12 +1343,24 @@ def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
         # the newest node itself (id + 1, a bit when more follow, its offsets in the fine
         # cell), so a query reads the nodes of most fine cells without OC
         f = (((x % side) // fine) << 4) | (((y % side) // fine) << 2) | ((z % side) // fine)
-        s = cell * 65 + 1 + f
+        row = _record(P, CELLS, cell)
+        s = row + 1 + f
         prev = SUB[s]
         OC[i, 3] = (prev >> HEAD_ID) - 1
         SUB[s] = (((i + 1) << HEAD_ID) | (np.int64(prev != 0) << HEAD_MORE)
                   | (((x % side) % fine) << 16) | (((y % side) % fine) << 8) | ((z % side) % fine))
-        SUB[cell * 65] |= np.int64(1) << f  # the cell's occupied fine cells
+        SUB[row] |= np.int64(1) << f  # the cell's occupied fine cells
+
+
+_REC = 66  # SUB's words per occupied coarse cell: its fine cells' bits, their 64 head words, a candidate
+
+
+@njit(cache=True)
+def _record(P, CELLS, cell):
+    """Where the record of occupied coarse cell ``cell`` begins in SUB: the records follow
+    the super cells' words, in the order the cells first received a node."""
+    ks = (np.int64(P[PCK]) + 3) >> 2
+    return 11 * ks * ks * ks + _REC * np.int64(CELLS[cell, 2])
 
 
 @njit(cache=True)
@@ -1353,7 +1369,7 @@ def _super_add(P, OCNT, SUB, cx, cy, cz):
     and the super cell in the list of occupied ones (with its low corner) if it is new."""
     k = np.int64(P[PCK])
     ks = (k + 3) >> 2
-    base = k * k * k * 65
+    base = 0  # the super cells' words come first in SUB
     sc = ((cx >> 2) * ks + (cy >> 2)) * ks + (cz >> 2)
     if SUB[base + sc] == 0:
         side = np.int64(P[PCSIDE])
@@ -1373,7 +1389,7 @@ def _super_box(P, SUB, x, y, z):
     k = np.int64(P[PCK])
     ks = (k + 3) >> 2
     sc = (((x // side) >> 2) * ks + ((y // side) >> 2)) * ks + ((z // side) >> 2)
-    at = k * k * k * 65 + 5 * ks * ks * ks + 6 * sc
+    at = 5 * ks * ks * ks + 6 * sc
     if SUB[at + 3] < SUB[at]:  # empty (high below low)
         SUB[at], SUB[at + 1], SUB[at + 2], SUB[at + 3], SUB[at + 4], SUB[at + 5] = x, y, z, x, y, z
     else:
@@ -1431,7 +1447,7 @@ def _scan_cell(P, OC, CELLS, SUB, cell, c0, c1, c2, x, y, z, key):
         return key
     # the fine cells within the bound that hold nodes: the newest node of each from its
     # head word, the others (few: most fine cells hold one node) from OC
-    row = cell * 65
+    row = _record(P, CELLS, cell)
     m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[row]
     while m != 0:
         b, m = _low_bit(m)
@@ -1500,11 +1516,13 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
         # the occupied super cells within the bound, and in each the occupied coarse cells
         # within it
         ks = (k + 3) >> 2
-        base = k * k * k * 65
+        base = 0
         rows = base + ks * ks * ks
         r = key >> 32
         boxes = rows + 4 * ks * ks * ks  # the super cells' boxes, six words each
-        cand = boxes + 6 * ks * ks * ks  # SUB's room for the candidate cells: box gap << 32 | cell
+        # the room for the candidate cells (box gap << 32 | cell): the last word of each
+        # occupied coarse cell's record, the i-th candidate in the i-th record
+        cand = boxes + 6 * ks * ks * ks + _REC - 1
         nc = 0
         for i in range(OCNT[ON_OCC_SUP]):
             row = rows + 4 * i
@@ -1523,20 +1541,20 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
                 cell = ((q0 + (b >> 4)) * k + q1 + ((b >> 2) & 3)) * k + q2 + (b & 3)
                 g = _box_gap(CELLS, cell, x, y, z)
                 if g <= r:
-                    SUB[cand + nc] = (np.int64(g) << 32) | cell
+                    SUB[cand + _REC * nc] = (np.int64(g) << 32) | cell
                     nc += 1
         # the nearest boxes first: their nodes bring the bound down to the answer, and the
         # query stops at the first box beyond it
         while nc > 0:
             j = cand
-            for i in range(cand + 1, cand + nc):
+            for i in range(cand + _REC, cand + _REC * nc, _REC):
                 if SUB[i] < SUB[j]:
                     j = i
             c = SUB[j]
             if (c >> 32) > (key >> 32):
                 break
             nc -= 1
-            SUB[j] = SUB[cand + nc]
+            SUB[j] = SUB[cand + _REC * nc]
             cell = c & 0xFFFFFFFF
             key = _scan_cell(P, OC, CELLS, SUB, cell, (cell // (k * k)) * side, ((cell // k) % k) * side,
                              (cell % k) * side, x, y, z, key)
@@ -1783,9 +1801,12 @@ def best_meeting(t, kind, params, boxes, opp):
 
 
 @njit(cache=True)
-def _no_room(I, C, P, HK, BP, OC, OCNT, room):
-    """Whether a round or an expansion adding ``room`` nodes might not fit."""
+def _no_room(I, C, P, HK, BP, OC, OCNT, SUB, room):
+    """Whether a round or an expansion adding ``room`` nodes (and receiving as many
+    opposite ones) might not fit."""
+    ks = (np.int64(P[PCK]) + 3) >> 2
     return (C[CN] + room > I.shape[0] or OC.shape[0] < OCNT[ON_OPP] + room
+            or SUB.shape[0] < 11 * ks * ks * ks + _REC * (OCNT[ON_OCC_OPP] + room)
             or (C[CNBLOCKS] + room) * BLOCK > BP.shape[0]
             or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + room) > HK.shape[0]))
 
@@ -1823,15 +1844,15 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
     params, boxes, sx, sy, stats = _borrow(params), _borrow(boxes), _borrow(sx), _borrow(sy), _borrow(stats)
     gx, gy, ctl, hist = _borrow(gx), _borrow(gy), _borrow(ctl), _borrow(hist)
     step = np.int64(P1[PSTEP])
-    room = 6 * np.int64(P1[PK5])
+    room = 6 * np.int64(P1[PK5]) + 1  # a round's nodes; batch 0 carries the root besides
     lag, extra = ctl[LS_LAG], ctl[LS_MROUNDS]
     NH = hist.shape[1]
     work, cl, stack = _scratch()
     for _ in range(max_rounds):
         if ctl[LS_SIDE] >= 0 and ctl[LS_SIDE + 3] >= 0:
             return SOLVED, SOLVED
-        if (_no_room(I1, C1, P1, HK1, BP1, OC1, OCNT1, room)
-                or _no_room(I2, C2, P2, HK2, BP2, OC2, OCNT2, room)):
+        if (_no_room(I1, C1, P1, HK1, BP1, OC1, OCNT1, SUB1, room)
+                or _no_room(I2, C2, P2, HK2, BP2, OC2, OCNT2, SUB2, room)):
             return NEED_ROOM, NEED_ROOM
         r = ctl[LS_ROUND]
         for side in range(2):
