@@ -67,7 +67,8 @@ def _ensure_warm(module: ModuleType) -> None:
 
 def warm() -> None:
     """Run every compiled function once on a tiny task (each model kind, a sequential search
-    with the dense grid and with the hash, a lockstep and a distributed round)."""
+    with the dense grid and with the hash, one guided by the guide grid, a lockstep and a
+    distributed round)."""
     import numpy as np
 
     from ma2k_bus.search.astar import RepeatIndex, SearchConfig, search
@@ -81,6 +82,8 @@ def warm() -> None:
         search((5, 5, 5), (40, 20, 10), config=SearchConfig(units_max=60, repeat_tolerance=tol), model=boxes)
     search((5, 5, 5), (40, 20, 10), config=SearchConfig(units_max=60, max_nodes=10), model=boxes,
            should_stop=lambda: None)
+    search((5, 5, 5), (40, 20, 10), config=SearchConfig(units_max=60, distance="grid", guide_spacing=8),
+           model=boxes)
     run_lockstep((5, 5, 5), (40, 20, 10), config=BiConfig(search=SearchConfig(units_max=60)), model=boxes)
     sx = Searcher("X", (5, 5, 5), (40, 20, 10), BiConfig(search=SearchConfig(units_max=60)), boxes)
     sy = Searcher("Y", (40, 20, 10), (5, 5, 5), BiConfig(search=SearchConfig(units_max=60)), boxes)
