@@ -873,7 +873,7 @@ def vs_ompl(*, scenarios: tuple[str, ...] = SHIPPED, seeds: int = 10, timeout_s:
                      "success_rate": solved / seeds, "median_time_ms": statistics.median(times) * 1000 if times else None,
                      "median_route_micro_steps": statistics.median(costs) if costs else None,
                      "valid_exact": valid / seeds})
-        ours = [(f"ours, sequential (K1 = 1, K2 = 100, {sc.distance})",
+        ours = [(f"ours, sequential, {sc.distance} distance",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0))),
                 ("ours, sequential, without the shortcut",
                  lambda: plan(sc, arm=arm, options=PlanOptions(k1=1.0, k2=100.0, shortcut=False))),

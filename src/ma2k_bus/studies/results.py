@@ -132,7 +132,9 @@ def write_results(docs: str | Path = "docs", *, quick: bool = False, command: st
               "for all; time: OMPL's solve "
               "and simplify, our whole plan; all in one run, so the ratios hold on a noisy machine. "
               "On the whole-arm scenarios (bin-over-wall, shelf-bays, pillar-tables) the state check "
-              "is the search's whole-arm model for both.", "", "```",
+              "is the search's whole-arm model for both. Ours: K1 = 1, K2 = 100, with the scenario's "
+              "distance (straight on the original workspaces, grid on the whole-arm ones, "
+              "docs/SEARCH.md), and on the original workspaces also with `--distance grid`.", "", "```",
               bench.format_vs_ompl(ompl_rows), "```", "",
               "## Figures", ""]
     captions = {"sequential_k1_k2.png": "Sequential search over K1 and K2 (the original thesis's figures 6.4, 6.5)",
