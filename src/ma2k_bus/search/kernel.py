@@ -218,6 +218,7 @@ def _capsule_gap(params, boxes, ax, ay, az, bx, by, bz, radius, best):
     """min(best, the gap in mm between the capsule a → b of ``radius`` and the padded boxes
     and floor); -1 as soon as it is not positive (boxes) or negative (floor)."""
     reach = radius + params[WA_PAD]
+    point = ax == bx and ay == by and az == bz
     g = min(az, bz) - params[WP_FLOOR] - reach
     if g < 0.0:
         return -1.0
@@ -237,7 +238,8 @@ def _capsule_gap(params, boxes, ax, ay, az, bx, by, bz, radius, best):
                 lb += (lo_s - hi) * (lo_s - hi)
         if lb >= lim * lim:
             continue
-        sq = seg_box_sq(boxes, b, ax, ay, az, bx, by, bz)
+        # a ball (a = b): the box's distance is that lower bound itself, to the last bit
+        sq = lb if point else seg_box_sq(boxes, b, ax, ay, az, bx, by, bz)
         if sq <= reach * reach:
             return -1.0
         if sq < lim * lim:
