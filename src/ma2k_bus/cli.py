@@ -937,7 +937,7 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_certs(args)
         for name in SHIPPED:
             sc = load_scenario(name)
-            print(f"{name:18} {sc.collision:13} {sc.description}")
+            print(f"{name:18} {sc.collision:13} {sc.distance:9} {sc.description}")
         return 0
     except Ma2kError as exc:
         print(f"ma2k {args.command}: {exc}", file=sys.stderr)

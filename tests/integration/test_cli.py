@@ -254,10 +254,11 @@ def test_scenarios_lists_the_shipped_names():
     assert SCRIPT.is_file()
     p = subprocess.run([str(SCRIPT), "scenarios"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    rows = [line.split()[:2] for line in p.stdout.splitlines() if line.strip()]
+    rows = [line.split()[:3] for line in p.stdout.splitlines() if line.strip()]
     assert [r[0] for r in rows] == list(SHIPPED)
-    assert rows == [[n, "wrist-centre"] for n in ("one-wall", "two-obstacles", "three-obstacles")] + \
-        [[n, "whole-arm"] for n in ("bin-over-wall", "shelf-bays", "pillar-tables")]
+    # each one's collision model and heuristic distance
+    assert rows == [[n, "wrist-centre", "straight"] for n in ("one-wall", "two-obstacles", "three-obstacles")] + \
+        [[n, "whole-arm", "grid"] for n in ("bin-over-wall", "shelf-bays", "pillar-tables")]
 
 
 def _bench_rows(stdout: str) -> list[dict]:
