@@ -41,6 +41,20 @@ _PLAN_DEFAULTS: dict[str, Any] = {"mode": "lockstep", "k3": 1.0, "k4": 100.0, "k
 _BI_ONLY = ("k3", "k4", "k5", "meet", "meet_rounds", "lag")
 
 
+def _guide_blind(result: Any) -> str:
+    """A sentence when a guide grid of the plan saw no route to its target (its search then
+    ordered the nodes by the straight distance), else ""."""
+    guide = result.extra.get("guide")
+    sides = ([("the", guide)] if guide and "spacing" in guide
+             else [(f"{side}'s", g) for side, g in sorted((guide or {}).items()) if g])
+    blind = [who for who, g in sides if not g["sees_target"]]
+    if not blind:
+        return ""
+    return (f"{' and '.join(blind)} guide grid (spacing {sides[0][1]['spacing']}) saw no route to its "
+            "target from any of its points: the search ordered its nodes by the straight distance; "
+            "a finer --guide-spacing may see one")
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="plan a collision-free continuous-path step",
                        description="Plan a collision-free continuous-path step for the arm: sequential A* "
@@ -484,9 +498,14 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
     if args.json_out:
         Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json_out).write_text(json.dumps(result.to_json(), indent=1) + "\n")
+    blind = _guide_blind(result)
     if not result.solved:
         print(f"ma2k plan: {result.status.value}: {result.reason}", file=sys.stderr)
+        if blind:
+            print(f"ma2k plan: {blind}", file=sys.stderr)
         return 1
+    if blind and not args.json:
+        print(f"  {blind}")
     if args.out:
         _write_sequence(result, arm.park_units, args.out)
     if args.plot:

@@ -154,17 +154,19 @@ class Task:
     polish: bool = True
     polish_sequential: bool = False
 
-    def failed(self, status: Status, reason: str, stats: SearchStats | None = None) -> PlanResult:
+    def failed(self, status: Status, reason: str, stats: SearchStats | None = None,
+               extra: dict[str, Any] | None = None) -> PlanResult:
         return _failed(self.scenario, self.config, self.t0, status, reason, self.start_units,
-                       self.goal_units, stats)
+                       self.goal_units, stats, extra)
 
 
 def _failed(scenario: Scenario, config: SearchConfig, t0: float, status: Status, reason: str,
-            start: Any = None, goal: Any = None, stats: SearchStats | None = None) -> PlanResult:
+            start: Any = None, goal: Any = None, stats: SearchStats | None = None,
+            extra: dict[str, Any] | None = None) -> PlanResult:
     return PlanResult(status=status, reason=reason, scenario=scenario.name, config=config,
                       start_units=start, goal_units=goal, path=np.zeros((0, 3), dtype=np.int64),
                       micro_steps=np.zeros((0, 6), dtype=np.int64), stats=stats or _empty_stats(t0),
-                      extra=model_summary(scenario))
+                      extra={**(extra or {}), **model_summary(scenario)})
 
 
 def search_config(scenario: Scenario, arm: ArmModel, options: PlanOptions) -> SearchConfig:
@@ -470,9 +472,10 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
     options = options or PlanOptions()
     result: SearchResult = search(task.start_units[:3], task.goal_units[:3], config=task.config,
                                   model=task.states, should_stop=deadline(options.timeout_s))
+    guide = {"guide": result.guide} if result.guide is not None else {}
     if not result.solved:
-        return task.failed(result.status, result.reason, result.stats)
-    return finish(task, result.path, result.stats)
+        return task.failed(result.status, result.reason, result.stats, guide)
+    return finish(task, result.path, result.stats, guide)
 
 
 #: The original thesis's parallel heuristics, used with K1 = 1, K2 = 100.
@@ -514,6 +517,8 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
              "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
              "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None,
              "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag}
+    if r.guide_x is not None:
+        extra["guide"] = {"X": r.guide_x, "Y": r.guide_y}
     if r.status is not Status.SOLVED:
-        return task.failed(r.status, r.reason, stats)
+        return task.failed(r.status, r.reason, stats, {"guide": extra["guide"]} if "guide" in extra else None)
     return finish(task, r.path, stats, extra, joined=True)

@@ -83,6 +83,25 @@ def test_plan_json(plain_json):
     assert d["stats"]["nodes_generated"] > 0 and d["stats"]["path_length"] > 0
 
 
+def test_a_plan_says_its_distance_and_its_guide_grid():
+    d = one_json(ma2k("plan", "--scenario", "shelf-bays", "--json").stdout)  # a whole-arm task: grid
+    assert (d["distance"], d["guide_spacing"]) == ("grid", 48)
+    guide = d["stats"]["guide"]
+    assert guide["spacing"] == 48 and guide["clearances"] > 0 and guide["sees_target"] is True
+    d = one_json(ma2k("plan", "--scenario", "shelf-bays", "--distance", "straight", "--json").stdout)
+    assert (d["distance"], d["guide_spacing"], d["stats"].get("guide")) == ("straight", None, None)
+
+
+def test_a_guide_grid_that_sees_no_route_to_the_goal_is_said():
+    # two points per joint (0 and 999): none of them sees the goal, so the straight order
+    p = ma2k("plan", "--scenario", "bin-over-wall", "--guide-spacing", "999")
+    assert p.returncode == 0, p.stderr
+    assert "guide grid (spacing 999) saw no route to its target" in p.stdout
+    assert "saw no route" not in ma2k("plan", "--scenario", "bin-over-wall").stdout
+    p = ma2k("plan", "--scenario", "bin-over-wall", "--guide-spacing", "7")
+    assert p.returncode == 2 and "guide_spacing must be an integer 8..999" in one_line(p.stderr)
+
+
 def test_plan_without_json_prints_a_summary():
     p = ma2k("plan", "--scenario", "one-wall")
     assert p.returncode == 0, p.stderr

@@ -325,6 +325,7 @@ class Tree:
         dummy."""
         k = self._k
         self.guide_clearances = 0
+        self.guide_sees_target = False
         if self.config.distance != "grid":
             return np.zeros(1)
         s = self.config.guide_spacing
@@ -335,10 +336,20 @@ class Tree:
         field, self.guide_clearances = k.guide_field(kind, coarse, boxes, s, n, *self._target_t,
                                                      *self._root_t, 3 * s)
         reached = field[np.isfinite(field)]
+        self.guide_sees_target = bool(reached.size)  # else every node gets the straight order
         p[k.PGRID], p[k.PGN] = s, n
         p[k.PGFAR] = (float(reached.max()) if reached.size else 0.0) + s
         p[k.PGOFF] = k.guide_distance(p, field, *self._target_t)
         return field
+
+    def guide_info(self) -> dict[str, Any] | None:
+        """What the guide grid was (None with the straight distance): its spacing, the
+        clearances it took, and whether any of its points sees the target (when none does,
+        the heuristic orders the nodes as the straight distance does)."""
+        if self.config.distance != "grid":
+            return None
+        return {"spacing": self.config.guide_spacing, "clearances": int(self.guide_clearances),
+                "sees_target": self.guide_sees_target}
 
     # --- the arrays -----------------------------------------------------------------------
     def _setup_opposite(self, p: NDArray[np.float64]) -> None:
@@ -548,4 +559,4 @@ def search(start: ArrayLike, goal: ArrayLike, *, config: SearchConfig, model: Se
         break
     path = tree.path_to_root(final)[::-1].copy() if final is not None else empty
     return SearchResult(status=status, path=path, stats=tree.stats(final, time.perf_counter() - t0),
-                        reason=reason)
+                        reason=reason, guide=tree.guide_info())

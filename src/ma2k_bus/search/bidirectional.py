@@ -396,6 +396,8 @@ class BiResult:
     batch_nodes: int                  # nodes carried in them
     stats_x: SearchStats | None = None  # each side's own counters (path_length and cost 0)
     stats_y: SearchStats | None = None
+    guide_x: dict[str, Any] | None = None  # each side's guide grid (distance "grid")
+    guide_y: dict[str, Any] | None = None
 
 
 def join_halves(half_x: NDArray[np.int64], half_y: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -470,7 +472,8 @@ def run_lockstep(start: ArrayLike, goal: ArrayLike, *, config: BiConfig, model: 
     empty = np.zeros((0, 3), dtype=np.int64)
     common = dict(nodes_x=sx.generated, nodes_y=sy.generated, expanded_x=sx.expanded,
                   expanded_y=sy.expanded, rounds=rounds, batches=batches, batch_nodes=batch_nodes,
-                  stats_x=sx.stats(None, 0.0), stats_y=sy.stats(None, 0.0))
+                  stats_x=sx.stats(None, 0.0), stats_y=sy.stats(None, 0.0),
+                  guide_x=sx.guide_info(), guide_y=sy.guide_info())
     if meeting is None:
         status = stopped or ends[X] or ends[Y] or Status.NO_PATH
         return BiResult(status=status, reason=f"{status.value} in round {rounds}", path=empty,

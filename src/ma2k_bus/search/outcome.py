@@ -101,6 +101,7 @@ class SearchResult:
     path: NDArray[np.int64]
     stats: SearchStats
     reason: str = ""
+    guide: dict[str, Any] | None = None  # the guide grid's spacing, clearances, sees_target (distance "grid")
 
     @property
     def solved(self) -> bool:

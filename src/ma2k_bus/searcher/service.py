@@ -291,6 +291,11 @@ class PlanRun:
         core: Searcher | None = None
         try:
             core = searcher_for(req, self.model)
+            guide = core.guide_info()
+            if guide is not None and not guide["sees_target"]:
+                log.warning("session %s: the guide grid (spacing %d) sees no route to %s's target; "
+                            "this side orders its nodes by the straight distance", req.session,
+                            guide["spacing"], req.role)
             # wait for the peer's ready token; give up with the parent, or when the peer does
             # not come (a request naming a peer that never asked for us holds us no longer)
             peer_end = time.monotonic() + PEER_GRACE_S
