@@ -334,7 +334,7 @@ class Tree:
         coarse = params.copy()
         coarse[0] = max(params[0], s / 8.0)  # the guide's motions are checked to pieces of s / 8
         field, self.guide_clearances = k.guide_field(kind, coarse, boxes, s, n, *self._target_t,
-                                                     *self._root_t, 3 * s)
+                                                     *self._root_t, 2 * s)
         reached = field[np.isfinite(field)]
         self.guide_sees_target = bool(reached.size)  # else every node gets the straight order
         p[k.PGRID], p[k.PGN] = s, n
