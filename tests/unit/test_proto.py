@@ -49,16 +49,6 @@ def test_a_version_4_request_may_not_carry_a_field_of_version_5(field: str, valu
         decode(msgpack.packb(body, use_bin_type=True))
 
 
-@pytest.mark.parametrize("field, value", [("distance", "manhattan"), ("distance", 1), ("guide_spacing", 0),
-                                          ("guide_spacing", 2.5), ("guide_spacing", True)])
-def test_a_request_with_a_bad_distance_is_refused_naming_the_field(field: str, value: object) -> None:
-    body = msgpack.unpackb(bytes.fromhex(GOLDEN["request"]), raw=False)
-    body[field] = value
-    with pytest.raises(ProtocolError) as err:
-        decode(msgpack.packb(body, use_bin_type=True))
-    assert err.value.field == field
-
-
 @pytest.mark.parametrize("kind", sorted(GOLDEN_V3))
 def test_version_3_bytes_still_decode_a_batch_being_one_round(kind: str) -> None:
     got = decode(bytes.fromhex(GOLDEN_V3[kind]))
@@ -114,8 +104,9 @@ def test_a_version_2_request_may_not_carry_a_field_of_version_3(field: str, valu
 @pytest.mark.parametrize("field, value", [("collision", "capsules"), ("collision", None),
                                           ("padding_mm", -1.0), ("padding_mm", math.inf), ("padding_mm", "20"),
                                           ("meeting", "last"), ("lag", 0), ("lag", 65), ("meeting_rounds", -1),
-                                          ("meeting_rounds", 1001)])
-def test_a_request_with_a_bad_model_meeting_or_lag_is_refused_naming_the_field(field, value) -> None:
+                                          ("meeting_rounds", 1001), ("distance", "manhattan"), ("distance", 1),
+                                          ("guide_spacing", 0), ("guide_spacing", 2.5), ("guide_spacing", True)])
+def test_a_request_with_a_bad_model_meeting_lag_or_distance_is_refused_naming_the_field(field, value) -> None:
     body = msgpack.unpackb(bytes.fromhex(GOLDEN["request"]), raw=False)
     body[field] = value
     with pytest.raises(ProtocolError) as err:
