@@ -517,8 +517,7 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
              "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
              "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None,
              "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag}
-    if r.guide_x is not None:
-        extra["guide"] = {"X": r.guide_x, "Y": r.guide_y}
+    guide = {"guide": {"X": r.guide_x, "Y": r.guide_y}} if r.guide_x is not None else {}
     if r.status is not Status.SOLVED:
-        return task.failed(r.status, r.reason, stats, {"guide": extra["guide"]} if "guide" in extra else None)
-    return finish(task, r.path, stats, extra, joined=True)
+        return task.failed(r.status, r.reason, stats, guide)
+    return finish(task, r.path, stats, {**extra, **guide}, joined=True)

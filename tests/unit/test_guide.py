@@ -122,7 +122,9 @@ def test_a_target_no_grid_point_sees_leaves_the_straight_distance() -> None:
     straight = Tree(START, GOAL, SearchConfig(**cfg), inside.model)
     for q in [START, (60, 100, 50), (125, 40, 100)]:
         assert grid.heuristic(q) == pytest.approx(straight.heuristic(q))
-    assert grid.guide_info() == {"spacing": 20, "clearances": grid.guide_clearances, "sees_target": False}
+    info = grid.guide_info()
+    assert info == {"spacing": 20, "clearances": info["clearances"], "sees_target": False}
+    assert info["clearances"] > 0
     assert straight.guide_info() is None
     assert Tree(START, GOAL, SearchConfig(distance="grid", **cfg), WALL.model).guide_info()["sees_target"]
 

@@ -324,8 +324,7 @@ class Tree:
         """The guide grid's field (with distance "grid"; its slots set in ``p``), or a
         dummy."""
         k = self._k
-        self.guide_clearances = 0
-        self.guide_sees_target = False
+        self._guide_info: dict[str, Any] | None = None
         if self.config.distance != "grid":
             return np.zeros(1)
         s = self.config.guide_spacing
@@ -333,10 +332,10 @@ class Tree:
         kind, params, boxes = self._model
         coarse = params.copy()
         coarse[0] = max(params[0], s / 8.0)  # the guide's motions are checked to pieces of s / 8
-        field, self.guide_clearances = k.guide_field(kind, coarse, boxes, s, n, *self._target_t,
-                                                     *self._root_t, 2 * s)
+        field, calls = k.guide_field(kind, coarse, boxes, s, n, *self._target_t, *self._root_t, 2 * s)
         reached = field[np.isfinite(field)]
-        self.guide_sees_target = bool(reached.size)  # else every node gets the straight order
+        # none reached: no grid point sees the target, and every node gets the straight order
+        self._guide_info = {"spacing": s, "clearances": int(calls), "sees_target": bool(reached.size)}
         p[k.PGRID], p[k.PGN] = s, n
         p[k.PGFAR] = (float(reached.max()) if reached.size else 0.0) + s
         p[k.PGOFF] = k.guide_distance(p, field, *self._target_t)
@@ -346,10 +345,7 @@ class Tree:
         """What the guide grid was (None with the straight distance): its spacing, the
         clearances it took, and whether any of its points sees the target (when none does,
         the heuristic orders the nodes as the straight distance does)."""
-        if self.config.distance != "grid":
-            return None
-        return {"spacing": self.config.guide_spacing, "clearances": int(self.guide_clearances),
-                "sees_target": self.guide_sees_target}
+        return None if self._guide_info is None else dict(self._guide_info)
 
     # --- the arrays -----------------------------------------------------------------------
     def _setup_opposite(self, p: NDArray[np.float64]) -> None:
@@ -456,7 +452,8 @@ class Tree:
 
     # --- the steps of the search (compiled) -------------------------------------------------
     def heuristic(self, q: tuple[int, int, int]) -> float:
-        """h(q) = K1·|α| (degrees) + K2·(Chebyshev distance to the goal region)."""
+        """h(q) = K1·|α| (degrees) + K2·(distance to the goal region: the straight
+        Chebyshev distance, or the guide grid's)."""
         return float(self._k.base_heuristic(self._arrays[4], self._arrays[10], *(int(v) for v in q)))
 
     def pop_best(self) -> int | None:

@@ -156,17 +156,18 @@ class Meeting:
     cost: float  # g of the own node + g of the opposite node
 
 
-def _coarse_grid(p: NDArray[np.float64], units_max: int) -> int:
-    """Set the coarse cells' side and count per axis in ``p``; the count per axis."""
+def _coarse_grid(p: NDArray[np.float64], units_max: int) -> None:
+    """Set the coarse cells' side and count per axis in ``p``."""
     k = kernel()
     side = max(_COARSE, -(-(units_max + 1) // 64))  # at most 64 cells per axis
     side = -(-side // 4) * 4  # 4 x 4 x 4 fine cells in each
     per_axis = units_max // side + 1
     p[k.PCSIDE], p[k.PCK] = side, per_axis
-    return int(per_axis)
 
 
-def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
+def _opposite_arrays(cap: int, p: NDArray[np.float64]) -> list[NDArray[Any]]:
+    """The bidirectional state of a tree of ``cap`` nodes (the coarse grid set in ``p``)."""
+    per_axis = int(p[kernel().PCK])
     cells = per_axis ** 3
     supers = (-(-per_axis // 4)) ** 3  # 4 x 4 x 4 coarse cells each
     # the cells start all zeros (the kernel's "none"), so only the pages the search
@@ -174,18 +175,18 @@ def _opposite_arrays(cap: int, per_axis: int) -> list[NDArray[Any]]:
     # "none" took about 5 ms a searcher)
     return [np.zeros((cap, 3)), np.zeros((cap, 3), dtype=np.int32), np.zeros((256, 4), dtype=np.int32),
             np.zeros(256), np.zeros((cells, 16), dtype=np.int32), np.zeros(cells), _counts(),
-            np.zeros(4), _sub_words(supers, _RECORDS)]
+            np.zeros(4), _sub_words(p, supers, _RECORDS)]
 
 
 #: the occupied coarse cells SUB has records for at first (it grows by doubling)
 _RECORDS = 64
 
 
-def _sub_words(supers: int, records: int) -> NDArray[np.int64]:
+def _sub_words(p: NDArray[np.float64], supers: int, records: int) -> NDArray[np.int64]:
     """The opposite index's SUB (kernel doc): per super cell a mask, a list entry (4) and a
     box (6, empty: high x -1 below low x 0), then room for ``records`` occupied coarse
     cells' records."""
-    sub = np.zeros(11 * supers + kernel()._REC * records, dtype=np.int64)
+    sub = np.zeros(kernel().sub_words(p, records), dtype=np.int64)
     boxes = 5 * supers
     sub[boxes + 3:boxes + 6 * supers:6] = -1
     return sub
@@ -198,14 +199,14 @@ def _counts() -> NDArray[np.int64]:
     return counts
 
 
-def _grow_opposite(opp: list[NDArray[Any]], more: int, per_axis: int) -> None:
+def _grow_opposite(opp: list[NDArray[Any]], more: int, p: NDArray[np.float64]) -> None:
     """Room for ``more`` opposite nodes: in OC and OG, and in SUB for as many new occupied
-    coarse cells (of ``per_axis`` ** 3)."""
+    coarse cells (the coarse grid set in ``p``)."""
     k = kernel()
     need = int(opp[6][k.ON_OPP]) + more
     if need > len(opp[2]):
         opp[2], opp[3] = _grown(opp[2], need), _grown(opp[3], need)
-    words = 11 * (-(-per_axis // 4)) ** 3 + k._REC * (int(opp[6][k.ON_OCC_OPP]) + more)
+    words = int(k.sub_words(p, int(opp[6][k.ON_OCC_OPP]) + more))
     if words > len(opp[8]):
         opp[8] = _grown(opp[8], words)
 
@@ -224,7 +225,8 @@ class OppositeIndex:
     def __init__(self, units_max: int = 999) -> None:
         self._k = kernel()
         self._p = np.zeros(self._k.P_SIZE)
-        self._opp = _opposite_arrays(1, _coarse_grid(self._p, units_max))
+        _coarse_grid(self._p, units_max)
+        self._opp = _opposite_arrays(1, self._p)
 
     def __len__(self) -> int:
         return int(self._opp[6][self._k.ON_OPP])
@@ -232,7 +234,7 @@ class OppositeIndex:
     def add(self, coords: ArrayLike, g: ArrayLike) -> None:
         c = np.ascontiguousarray(np.asarray(coords).reshape(-1, 3), dtype=np.int32)
         gv = np.ascontiguousarray(np.asarray(g, dtype=np.float64).reshape(-1))
-        _grow_opposite(self._opp, len(c), int(self._p[self._k.PCK]))
+        _grow_opposite(self._opp, len(c), self._p)
         self._k.opposite_add(self._p, tuple(self._opp), c, gv)
 
     def coords(self, i: int) -> tuple[int, int, int]:
@@ -267,7 +269,8 @@ class Searcher(Tree):
         k, cfg = self._k, self.bi
         p[k.PBI], p[k.PK3], p[k.PK4G] = 1.0, cfg.k3, cfg.k4 / cfg.search.step  # K4 weighs depths
         p[k.PMEET], p[k.PK5] = cfg.meet, cfg.k5
-        self._opp = _opposite_arrays(len(self._arrays[0]), _coarse_grid(p, cfg.search.units_max))
+        _coarse_grid(p, cfg.search.units_max)
+        self._opp = _opposite_arrays(len(self._arrays[0]), p)
         self._opp[6][k.OMODE] = 1 if cfg.meeting == "best" else 0
         # the opposite root is known from the start: this tree's target, with g = 0
         k.opposite_add(p, tuple(self._opp), np.array([self._target_t], dtype=np.int32), np.zeros(1))
@@ -276,7 +279,7 @@ class Searcher(Tree):
         self._opp[0], self._opp[1] = _grown(self._opp[0], need), _grown(self._opp[1], need)
 
     def _grow_opposite(self, more: int) -> None:
-        _grow_opposite(self._opp, more, int(self._arrays[4][self._k.PCK]))
+        _grow_opposite(self._opp, more, self._arrays[4])
 
     @property
     def round(self) -> int:

@@ -921,16 +921,12 @@ def guide_field(kind, params, boxes, s, n, tx, ty, tz, rx, ry, rz, margin):
                     c = (i * n + j) * n + k
                     if H[c] < np.inf:
                         continue
-                    if R[c] != R[c]:
-                        R[c] = clearance(kind, params, boxes, float(i * s), float(j * s), float(k * s))
-                        calls += 1
+                    calls += _point_clearance(kind, params, boxes, R, c, i * s, j * s, k * s)
                     if R[c] < 0 or not certify(kind, params, boxes, float(i * s), float(j * s),
                                                float(k * s), float(tx), float(ty), float(tz), R[c], ct, stack):
                         continue
                     H[c] = float(max(abs(tx - i * s), abs(ty - j * s), abs(tz - k * s)))
-                    heap_k, heap_v = _heap_room(heap_k, heap_v, size)
-                    heap_k[size], heap_v[size] = H[c], c
-                    size = _push_up(heap_k, heap_v, size)
+                    heap_k, heap_v, size = _heap_push(heap_k, heap_v, size, H[c], c)
         if size > 0:
             break
     while size > 0:
@@ -964,9 +960,7 @@ def guide_field(kind, params, boxes, s, n, tx, ty, tz, rx, ry, rz, margin):
                     m = (a * n + b) * n + e
                     if done[m] or d + s >= H[m]:
                         continue
-                    if R[m] != R[m]:
-                        R[m] = clearance(kind, params, boxes, float(a * s), float(b * s), float(e * s))
-                        calls += 1
+                    calls += _point_clearance(kind, params, boxes, R, m, a * s, b * s, e * s)
                     if R[m] < 0:
                         continue
                     if R[c] + R[m] <= s and not certify(
@@ -974,20 +968,30 @@ def guide_field(kind, params, boxes, s, n, tx, ty, tz, rx, ry, rz, margin):
                             float(a * s), float(b * s), float(e * s), R[c], R[m], stack):
                         continue
                     H[m] = d + s
-                    heap_k, heap_v = _heap_room(heap_k, heap_v, size)
-                    heap_k[size], heap_v[size] = d + s, m
-                    size = _push_up(heap_k, heap_v, size)
+                    heap_k, heap_v, size = _heap_push(heap_k, heap_v, size, d + s, m)
     return H, calls
 
 
 @njit(cache=True)
-def _heap_room(K, V, size):
-    """The heap's arrays with room for one more entry."""
-    if size < K.shape[0]:
-        return K, V
-    K2, V2 = np.empty(2 * K.shape[0]), np.empty(2 * K.shape[0], dtype=np.int64)
-    K2[:size], V2[:size] = K[:size], V[:size]
-    return K2, V2
+def _point_clearance(kind, params, boxes, R, c, x, y, z):
+    """R[c], grid point c's clearance at (x, y, z), worked out when not known yet (NaN);
+    the number of clearances this took (0 or 1)."""
+    if R[c] == R[c]:
+        return 0
+    R[c] = clearance(kind, params, boxes, float(x), float(y), float(z))
+    return 1
+
+
+@njit(cache=True)
+def _heap_push(K, V, size, key, value):
+    """Push (key, value) on the binary min-heap of ``size`` entries in K, V (grown by
+    doubling when full); the arrays and the new size."""
+    if size == K.shape[0]:
+        K2, V2 = np.empty(2 * size), np.empty(2 * size, dtype=np.int64)
+        K2[:size], V2[:size] = K, V
+        K, V = K2, V2
+    K[size], V[size] = key, value
+    return K, V, _push_up(K, V, size)
 
 
 @njit(cache=True)
@@ -1138,9 +1142,9 @@ def expand(t, kind, params, boxes, node, scratch, opp):
     sequential search)."""
     I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
+    work, cl, stack = _scratch()
     _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB,
-            kind, params, boxes, node, scratch, np.empty((6, 10), dtype=np.int64), np.empty(6),
-            np.empty((64, 9)))
+            kind, params, boxes, node, scratch, work, cl, stack)
 
 
 @njit(cache=True)
@@ -1358,11 +1362,18 @@ _REC = 66  # SUB's words per occupied coarse cell: its fine cells' bits, their 6
 
 
 @njit(cache=True)
+def sub_words(P, records):
+    """SUB's words up to the end of record ``records`` - 1: the super cells' words, then
+    the records of the occupied coarse cells (also where record ``records`` begins)."""
+    ks = (np.int64(P[PCK]) + 3) >> 2
+    return 11 * ks * ks * ks + _REC * np.int64(records)
+
+
+@njit(cache=True)
 def _record(P, CELLS, cell):
     """Where the record of occupied coarse cell ``cell`` begins in SUB: the records follow
     the super cells' words, in the order the cells first received a node."""
-    ks = (np.int64(P[PCK]) + 3) >> 2
-    return 11 * ks * ks * ks + _REC * np.int64(CELLS[cell, 2])
+    return sub_words(P, CELLS[cell, 2])
 
 
 @njit(cache=True)
@@ -1371,14 +1382,13 @@ def _super_add(P, OCNT, SUB, cx, cy, cz):
     and the super cell in the list of occupied ones (with its low corner) if it is new."""
     k = np.int64(P[PCK])
     ks = (k + 3) >> 2
-    base = 0  # the super cells' words come first in SUB
-    sc = ((cx >> 2) * ks + (cy >> 2)) * ks + (cz >> 2)
-    if SUB[base + sc] == 0:
+    sc = ((cx >> 2) * ks + (cy >> 2)) * ks + (cz >> 2)  # the super cells' words come first in SUB
+    if SUB[sc] == 0:
         side = np.int64(P[PCSIDE])
-        row = base + ks * ks * ks + 4 * OCNT[ON_OCC_SUP]
+        row = ks * ks * ks + 4 * OCNT[ON_OCC_SUP]
         SUB[row], SUB[row + 1], SUB[row + 2], SUB[row + 3] = sc, (cx >> 2) * 4 * side, (cy >> 2) * 4 * side, (cz >> 2) * 4 * side
         OCNT[ON_OCC_SUP] += 1
-    SUB[base + sc] |= np.int64(1) << (((cx & 3) << 4) | ((cy & 3) << 2) | (cz & 3))
+    SUB[sc] |= np.int64(1) << (((cx & 3) << 4) | ((cy & 3) << 2) | (cz & 3))
 
 
 @njit(cache=True)
@@ -1518,8 +1528,7 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
         # the occupied super cells within the bound, and in each the occupied coarse cells
         # within it
         ks = (k + 3) >> 2
-        base = 0
-        rows = base + ks * ks * ks
+        rows = ks * ks * ks
         r = key >> 32
         boxes = rows + 4 * ks * ks * ks  # the super cells' boxes, six words each
         # the room for the candidate cells (box gap << 32 | cell): the last word of each
@@ -1536,7 +1545,7 @@ def _nearest_within(P, OC, CELLS, OCNT, SUB, x, y, z, key, bounded):
             lo0, hi0 = _sub_range(x, r, s0, side)
             lo1, hi1 = _sub_range(y, r, s1, side)
             lo2, hi2 = _sub_range(z, r, s2, side)
-            m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[base + SUB[row]]
+            m = _range_bits(lo0, hi0, lo1, hi1, lo2, hi2) & SUB[SUB[row]]
             q0, q1, q2 = s0 // side, s1 // side, s2 // side  # the super cell's first coarse cell
             while m != 0:
                 b, m = _low_bit(m)
@@ -1806,9 +1815,8 @@ def best_meeting(t, kind, params, boxes, opp):
 def _no_room(I, C, P, HK, BP, OC, OCNT, SUB, room):
     """Whether a round or an expansion adding ``room`` nodes (and receiving as many
     opposite ones) might not fit."""
-    ks = (np.int64(P[PCK]) + 3) >> 2
     return (C[CN] + room > I.shape[0] or OC.shape[0] < OCNT[ON_OPP] + room
-            or SUB.shape[0] < 11 * ks * ks * ks + _REC * (OCNT[ON_OCC_OPP] + room)
+            or SUB.shape[0] < sub_words(P, OCNT[ON_OCC_OPP] + room)
             or (C[CNBLOCKS] + room) * BLOCK > BP.shape[0]
             or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + room) > HK.shape[0]))
 

@@ -17,6 +17,7 @@ from ma2k_bus.arm.model import load_arm
 from ma2k_bus.planner import HEURISTICS, PlanOptions, plan, speedup, to_units
 from ma2k_bus.arm.kinematics import ik_nearest
 from ma2k_bus.search import SearchConfig, search
+from ma2k_bus.search.astar import GUIDE_SPACING
 from ma2k_bus.world.collision import WristCentreModel
 from ma2k_bus.world.geometry import World, hollow_box
 from ma2k_bus.world.scenario import SHIPPED, WHOLE_ARM_TASKS, load_scenario
@@ -90,8 +91,9 @@ def guide(*, scenarios: tuple[str, ...] = SHIPPED, spacings: tuple[int, ...] = G
                 for _ in range(repeats):
                     t0 = time.perf_counter()
                     tree = Tree(task.start_units[:3], task.goal_units[:3], task.config, task.states)
-                    grid_s, calls = min(grid_s, time.perf_counter() - t0), tree.guide_clearances
-            rows.append({"scenario": name, "default": distance == sc.distance and spacing in (None, 48),
+                    grid_s = min(grid_s, time.perf_counter() - t0)
+                    calls = tree.guide_info()["clearances"]  # type: ignore[index]
+            rows.append({"scenario": name, "default": distance == sc.distance and spacing in (None, GUIDE_SPACING),
                          "distance": distance, "guide_spacing": spacing, "status": best.status.value,
                          "nodes_generated": best.stats.nodes_generated, "micro_steps": len(best.micro_steps),
                          "wall_time_s": best.stats.wall_time_s,

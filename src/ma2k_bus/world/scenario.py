@@ -45,6 +45,7 @@ from typing import Any
 
 from ma2k_bus.arm.kinematics import Pose
 from ma2k_bus.errors import ConfigError, KinematicsError, ScenarioError
+from ma2k_bus.search.astar import DISTANCES  # the heuristic's distances (docs/SEARCH.md, "The guide grid")
 from ma2k_bus.world.geometry import DEFAULT_FLOOR_CLEARANCE_MM, Box, World
 
 #: The original thesis's workspaces (wrist-centre model).
@@ -58,9 +59,6 @@ COLLISION_MODELS = ("wrist-centre", "whole-arm")
 DEFAULT_COLLISION = "whole-arm"
 #: The whole-arm model's default padding (mm): docs/SCENARIOS.md "Padding".
 DEFAULT_PADDING_MM = 20.0
-#: The distances to the goal the heuristic may use (docs/SEARCH.md, "The guide grid"):
-#: the straight one (the original thesis's) or the guide grid's free route.
-DISTANCES = ("straight", "grid")
 #: A scenario that names no distance gets the guide grid's.
 DEFAULT_DISTANCE = "grid"
 _POSE_KEYS = ("x", "y", "z", "azimuth", "meridian", "roll")
