@@ -76,9 +76,8 @@ def test_the_field_is_the_shortest_free_route_of_the_grid(s: int, target: tuple[
 def test_routes_beyond_the_root_and_a_margin_get_that_bound() -> None:
     k = kernel()
     s, n = 20, UMAX // 20 + 1
-    full, _ = k.guide_field(*WALL.model.kernel_model, s, n, *GOAL, *GOAL, 10 ** 9)
+    full, all_calls = k.guide_field(*WALL.model.kernel_model, s, n, *GOAL, *GOAL, 10 ** 9)
     bounded, calls = k.guide_field(*WALL.model.kernel_model, s, n, *GOAL, *GOAL, 2 * s)
-    _, all_calls = k.guide_field(*WALL.model.kernel_model, s, n, *GOAL, *GOAL, 10 ** 9)
     limit = bounded.max()
     assert np.isfinite(limit) and limit < full[np.isfinite(full)].max()
     near = full <= limit  # worked out: the same lengths; the rest: the bound, below their own
