@@ -19,7 +19,7 @@ smallest piece certification bisects to. Adding a kind is a new constant, a new 
 **A tree** is the tuple ``(I, S, F, C, P, R, G, HK, HV, BP, H)``: per node int32 columns ``I``
 (coordinates, parent, depth, first child, next sibling, and the heap: slot i of OPEN's
 binary heap in column HEAP, a node's slot in column HPOS), status bytes ``S``, float64
-columns ``F`` (h, clearance), int64 counters ``C``, float64 parameters ``P``, the fixed
+columns ``F`` (h, clearance; and heap slot i's key), int64 counters ``C``, float64 parameters ``P``, the fixed
 triad's rules ``R`` and the repeat index (blocks of cells in the pool ``BP``, found through
 a dense table ``G`` or an open-addressing hash ``HK``/``HV``) and the guide grid's route
 lengths ``H`` (:func:`guide_field`; one unused slot with the straight distance). OPEN is
@@ -721,55 +721,61 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
 
 
 # --- OPEN: a binary heap of node ids ordered by (f, h, id) ----------------------------------
+#
+# Slot i of the heap holds a node id in I[i, HEAP] and that node's key beside it, in
+# F[i, FQF] (f) and F[i, FQH] (h): a sift compares slots without reading the nodes' rows,
+# which lie all over the tree. Every change of a node's depth or h is followed at once by
+# heap_update of that node, so the keys in the slots are always the nodes' own.
 
 @njit(cache=True)
-def _before(I, F, P, a, b):
-    step = np.int64(P[PSTEP])
-    fa = step * np.int64(I[a, DEPTH]) + F[a, FH]
-    fb = step * np.int64(I[b, DEPTH]) + F[b, FH]
+def _before(fa, ha, a, fb, hb, b):
     if fa != fb:
         return fa < fb
-    if F[a, FH] != F[b, FH]:
-        return F[a, FH] < F[b, FH]
+    if ha != hb:
+        return ha < hb
     return a < b
 
 
 @njit(cache=True)
-def _place(I, pos, n):
-    """Node n into heap slot pos."""
+def _place(I, F, pos, n, f, h):
+    """Node n with key (f, h) into heap slot pos."""
     I[pos, HEAP] = n
     I[n, HPOS] = pos
+    F[pos, FQF] = f
+    F[pos, FQH] = h
 
 
 @njit(cache=True)
-def _sift_up(I, F, C, P, pos):
-    n = I[pos, HEAP]
+def _sift_up(I, F, pos):
+    n, f, h = I[pos, HEAP], F[pos, FQF], F[pos, FQH]
     while pos > 0:
         up = (pos - 1) >> 1
         m = I[up, HEAP]
-        if not _before(I, F, P, n, m):
+        if not _before(f, h, n, F[up, FQF], F[up, FQH], m):
             break
-        _place(I, pos, m)
+        _place(I, F, pos, m, F[up, FQF], F[up, FQH])
         pos = up
-    _place(I, pos, n)
+    _place(I, F, pos, n, f, h)
+    return pos
 
 
 @njit(cache=True)
-def _sift_down(I, F, C, P, pos):
+def _sift_down(I, F, C, pos):
     size = C[CHSIZE]
-    n = I[pos, HEAP]
+    n, f, h = I[pos, HEAP], F[pos, FQF], F[pos, FQH]
     while True:
         child = 2 * pos + 1
         if child >= size:
             break
-        if child + 1 < size and _before(I, F, P, I[child + 1, HEAP], I[child, HEAP]):
+        if child + 1 < size and _before(F[child + 1, FQF], F[child + 1, FQH], I[child + 1, HEAP],
+                                        F[child, FQF], F[child, FQH], I[child, HEAP]):
             child += 1
         m = I[child, HEAP]
-        if not _before(I, F, P, m, n):
+        if not _before(F[child, FQF], F[child, FQH], m, f, h, n):
             break
-        _place(I, pos, m)
+        _place(I, F, pos, m, F[child, FQF], F[child, FQH])
         pos = child
-    _place(I, pos, n)
+    _place(I, F, pos, n, f, h)
 
 
 @njit(cache=True)
@@ -779,12 +785,8 @@ def heap_update(I, F, C, P, n):
     if pos < 0:
         pos = C[CHSIZE]
         C[CHSIZE] += 1
-        I[pos, HEAP] = n
-        I[n, HPOS] = pos
-        _sift_up(I, F, C, P, pos)
-    else:
-        _sift_up(I, F, C, P, pos)
-        _sift_down(I, F, C, P, I[n, HPOS])
+    _place(I, F, pos, n, np.int64(P[PSTEP]) * np.int64(I[n, DEPTH]) + F[n, FH], F[n, FH])
+    _sift_down(I, F, C, _sift_up(I, F, pos))
 
 
 @njit(cache=True)
@@ -798,10 +800,8 @@ def heap_pop(I, F, C, P):
     size -= 1
     C[CHSIZE] = size
     if size > 0:
-        last = I[size, HEAP]
-        I[0, HEAP] = last
-        I[last, HPOS] = 0
-        _sift_down(I, F, C, P, 0)
+        _place(I, F, 0, I[size, HEAP], F[size, FQF], F[size, FQH])
+        _sift_down(I, F, C, 0)
     return n
 
 

@@ -37,7 +37,8 @@ FAR = 1e9          # ... and this with no boxes
 IX, IY, IZ, PARENT, DEPTH, CHILD, SIB, HEAP, HPOS = range(9)
 I_COLS = 9
 FH, FCLEAR = 0, 1
-F_COLS = 2
+FQF, FQH = 2, 3  # row i: the key (f, h) of the node in heap slot i (I[i, HEAP])
+F_COLS = 4
 OPEN, CLOSED = 1, 0
 NO_NODE = -1
 # counters C[i]
