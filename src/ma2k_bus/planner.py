@@ -366,6 +366,7 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
     plans), and check them exactly; a :class:`PlanResult` with status ``rejected`` when
     they fail (``origin`` says where the path came from, for
     the reason)."""
+    t_finish = time.perf_counter()
     start_u, goal_u, config = task.start_units, task.goal_units, task.config
     route = path
     extra = dict(extra or {})
@@ -399,6 +400,8 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
             break
     if problem is not None:
         return task.failed(Status.REJECTED, f"{who}the micro-steps fail the final check: {problem}", stats)
+    # where the plan's time went after its search: the route, its micro-steps, their check
+    extra["finish_s"] = time.perf_counter() - t_finish
     return PlanResult(status=Status.SOLVED, reason="", scenario=task.scenario.name, config=config,
                       start_units=start_u, goal_units=goal_u, path=path, micro_steps=steps,
                       stats=replace(stats, wall_time_s=time.perf_counter() - task.t0),
@@ -475,7 +478,8 @@ def plan(scenario: Scenario, *, arm: ArmModel | None = None,
     guide = {"guide": result.guide} if result.guide is not None else {}
     if not result.solved:
         return task.failed(result.status, result.reason, result.stats, guide)
-    return finish(task, result.path, result.stats, guide)
+    # the search's own time (its tree and guide grid included), beside finish_s
+    return finish(task, result.path, result.stats, {**guide, "search_s": result.stats.wall_time_s})
 
 
 #: The original thesis's parallel heuristics, used with K1 = 1, K2 = 100.
@@ -516,7 +520,8 @@ def bidirectional(task: Task, *, k3: float, k4: float, k5: int, timeout_s: float
     extra = {**bidirectional_extra(x=x, y=y, half_x=len(r.half_x), half_y=len(r.half_y)),
              "rounds": r.rounds, "messages": r.batches, "batch_nodes": r.batch_nodes,
              "k3": k3, "k4": k4, "k5": k5, "meeting_side": r.meeting.side if r.meeting else None,
-             "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag}
+             "meet": cfg.meeting, "meeting_rounds": cfg.meeting_rounds, "lag": cfg.lag,
+             "search_s": stats.wall_time_s}  # both searchers', one after the other
     guide = {"guide": {"X": r.guide_x, "Y": r.guide_y}} if r.guide_x is not None else {}
     if r.status is not Status.SOLVED:
         return task.failed(r.status, r.reason, stats, guide)

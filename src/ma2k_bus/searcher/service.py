@@ -181,7 +181,9 @@ class PlanRun:
         self._parent_seen = False
         self.batches_sent = 0
         self.bytes_sent = 0
-        self.search_s = self.send_s = self.wait_s = 0.0  # where the time went
+        # where the time went: its search (its tree and guide grid, its rounds and taking in the
+        # peer's batches), sending its batches, waiting for the peer's
+        self.search_s = self.send_s = self.wait_s = 0.0
         self._next_look = 0.0  # when a round next looks whether the peer and the parent are up
         self.seq = 0  # the round of the next own round's nodes, and of the peer's expected
         self.expect = 0
@@ -290,7 +292,9 @@ class PlanRun:
         req = self.req
         core: Searcher | None = None
         try:
+            t0 = time.perf_counter()
             core = searcher_for(req, self.model)
+            self.search_s += time.perf_counter() - t0  # its tree and guide grid are its search's work
             guide = core.guide_info()
             if guide is not None and not guide["sees_target"]:
                 log.warning("session %s: the guide grid (spacing %d) sees no route to %s's target; "
