@@ -589,7 +589,8 @@ def _hosts_study() -> dict[str, Any]:
     why = problem()
     if why is not None:
         return {"hosts_problem": why}
-    settings = dict(scenarios=("three-obstacles",), heuristics=("C",), meetings=("best",), lags=(4,), k5s=(4, 100))
+    settings = dict(scenarios=("three-obstacles", "shelf-bays"), heuristics=("C",), meetings=("best",), lags=(4,),
+                    k5s=(4, 100))
     return {"hosts_rows": bench.distributed(repeats=2, **settings) + bench.distributed_hosts(repeats=2, **settings)}
 
 
@@ -709,7 +710,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
                             bus_rows=bench.bus() + bench.bus(direct=True) + bench.bus(nodes=100)
                             + bench.bus(nodes=100, direct=True),
                             kernel_costs=bench.kernel(), wholearm_costs=bench.wholearm(),
-                            guide_rows=bench.guide(), **_hosts_study())
+                            guide_rows=bench.guide(),
+                            time_rows=bench.distributed(heuristics=("B",), meetings=("best",), modes=("lockstep",),
+                                                        lags=(4,), repeats=3),
+                            **_hosts_study())
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
         print(text)

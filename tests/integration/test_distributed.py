@@ -23,6 +23,7 @@ from ma2k_bus.parent.run import BusError, DistributedOptions, plan_distributed
 from ma2k_bus.planner import PlanOptions, plan_bidirectional
 from ma2k_bus.proto import Announce, Error, decode, encode, keys
 from ma2k_bus.searcher.service import group_rounds
+from ma2k_bus.studies.bench import time_goes
 from ma2k_bus.world import load_scenario
 
 CLI = [sys.executable, "-m", "ma2k_bus.cli"]
@@ -330,6 +331,20 @@ def test_bench_distributed_plans_on_the_searchers_behind_a_running_router(bus: B
         if r["mode"] == "lockstep":  # the same search over the bus as in one process
             assert (r["nodes_x"], r["nodes_y"], r["micro_steps"]) == (inproc["nodes_x"], inproc["nodes_y"],
                                                                      inproc["micro_steps"])
+        # where the time went: the parts are the plan's own and add up to no more than it
+        split = time_goes(r)
+        assert 0 < split["finish"] < r["time_s"] and r["sequential_search_s"] + r["sequential_finish_s"] < (
+            r["sequential_time_s"])
+        if r["placement"] == "in-process":
+            assert 0 < split["search"] < r["time_s"] and split["floor"] == split["search"] / 2 + split["finish"]
+        else:
+            sides = r["time_split"]
+            for role in "XY":
+                side = sides[role]
+                assert 0 < side["search_s"] and side["search_s"] + side["send_s"] + side["wait_s"] <= side["wall_s"]
+                assert side["wall_s"] < r["time_s"]
+            assert split["floor"] == max(split["search_x"], split["search_y"]) + split["finish"] < r["time_s"]
+        assert split["floor_ratio"] == split["floor"] / r["sequential_time_s"]
     bad = subprocess.run(CLI + ["bench", "distributed", "--prefix", "x"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "give --connect too" in bad.stderr
     bad = subprocess.run(CLI + ["bench", "distributed", "--connect", "udp/127.0.0.1:abc"], capture_output=True,

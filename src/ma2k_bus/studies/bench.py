@@ -220,7 +220,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
            kernel_costs: dict[str, Any] | None = None,
            wholearm_costs: dict[str, Any] | None = None,
            hosts_rows: list[dict[str, Any]] | None = None, hosts_problem: str | None = None,
-           guide_rows: list[dict[str, Any]] | None = None) -> str:
+           guide_rows: list[dict[str, Any]] | None = None,
+           time_rows: list[dict[str, Any]] | None = None) -> str:
     """docs/BENCHMARKS.md: the tables, the machine, the command that made them."""
     main = [r for r in rows if "study" not in r]
     study = [r for r in rows if r.get("study") == "repeat_tolerance"]
@@ -346,27 +347,67 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                        f"{r['micro_steps']} | {fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | "
                        f"{r['sequential_ms']:.1f} | {fmt(r.get('wall_speedup'), '.2f')} | {ms('search_s')} | "
                        f"{ms('send_s')} | {ms('wait_s')} |")
+    if time_rows:
+        out += ["", "## Where a distributed plan's time goes", "",
+                "Every shipped scenario with the distributed plan's defaults (heuristic B: K3 = 1, K4 = 100; "
+                "K5 = 4, lockstep, lag 4, meeting best), in one process and as two searcher processes on "
+                "loopback through the router, warm, beside the sequential plan (K1 = 1, K2 = 100, the "
+                "scenario's distance), fastest of the runs. The sequential plan's time is its search (its "
+                "tree and guide grid included) and its finish (the shortcut route, the micro-steps and "
+                "their exact check). Over the bus, from each side's half path: its search (its tree and "
+                "guide grid, its rounds, taking in the other's batches), X's sending and waiting; the "
+                "parent's finish of the joined route (shortcut, polish, micro-steps, check); the rest "
+                "(request, dispatch, collecting the half paths). In one process the search is both "
+                "searchers', one after the other. **Floor**: the slower side's search plus the finish, "
+                "what the plan would take if the exchange cost nothing; in one process half the search "
+                "(the slower side did at least half) plus the finish, what it would take with each "
+                "searcher on a core of its own and a free exchange: a lower bound for any placement. "
+                "Floor / sequential is the best wall-clock ratio this search could reach on this "
+                "machine, against the targets of 0.7 and 1.5.", "",
+                "| scenario | placement | time (ms) | sequential (ms) | seq. search (ms) | seq. finish (ms) | wall speedup | X search (ms) | Y search (ms) | X send (ms) | X wait (ms) | finish (ms) | rest (ms) | floor (ms) | floor / sequential |",
+                "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        ratios: dict[str, list[float]] = {}
+        for r in time_rows:
+            t = time_goes(r)
+            ms = lambda key: fmt(t[key] * 1000, ".1f") if key in t else "–"  # noqa: E731
+            in_one = r["placement"] == "in-process"
+            if "floor_ratio" in t:
+                ratios.setdefault(r["placement"], []).append(t["floor_ratio"])
+            out.append(f"| {r['scenario']} | {r['placement']} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
+                       f"{fmt((r.get('sequential_search_s') or 0) * 1000, '.1f')} | "
+                       f"{fmt((r.get('sequential_finish_s') or 0) * 1000, '.1f')} | {fmt(r.get('wall_speedup'), '.2f')} | "
+                       f"{ms('search' if in_one else 'search_x')} | {ms('search_y')} | {ms('send_x')} | {ms('wait_x')} | "
+                       f"{ms('finish')} | "
+                       f"{ms('rest')} | {ms('floor')} | {fmt(t.get('floor_ratio'), '.2f')} |")
+        for placement, values in ratios.items():
+            out += ["", f"Floor / sequential, {placement}: {min(values):.2f} to {max(values):.2f} over the "
+                        f"{len(values)} scenarios (the wall-clock target: 0.7 on three-obstacles and the "
+                        f"hardest whole-arm task, 1.5 on every scenario)."]
     if hosts_rows or hosts_problem:
         out += ["", "## Across hosts", "",
                 "The same plans in one process, as two searcher processes on loopback, and with the "
                 "router, the two searchers and the parent each on a host of its own (four network "
                 "namespaces joined by a bridge, 198.18.0.0/24: `ma2k bench distributed --hosts`); "
-                "heuristic C (K3 = 100, K4 = 1), meeting best, lag 4, K5 = 4 and 100, warm. The "
+                "heuristic C (K3 = 100, K4 = 1), meeting best, lag 4, K5 = 4 and 100, warm; "
+                "three-obstacles and shelf-bays (the hardest whole-arm task). The "
                 "hosts share this machine's cores (the namespaces add no latency of their own). "
-                "Where X's time went, from its half path: its search, sending its batches and "
-                "waiting for Y's.", ""]
+                "Where the time went, as in the table above: each side's search (its tree and guide "
+                "grid included), X's sending and waiting, the parent's finish, and the floor (the "
+                "slower side's search plus the finish) over the sequential plan's time.", ""]
         if hosts_problem:
             out += [f"Not measured on this machine: {hosts_problem}."]
         if hosts_rows:
-            out += ["| scenario | placement | mode | K5 | status | nodes_x | nodes_y | micro-steps | rounds | time (ms) | sequential (ms) | wall speedup | X search (ms) | X send (ms) | X wait (ms) |",
-                    "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            out += ["| scenario | placement | mode | K5 | status | nodes_x | nodes_y | micro-steps | rounds | time (ms) | sequential (ms) | wall speedup | X search (ms) | Y search (ms) | X send (ms) | X wait (ms) | finish (ms) | floor / sequential |",
+                    "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
             for r in hosts_rows:
-                split = (r.get("time_split") or {}).get("X") or {}
-                ms = lambda key: fmt(split[key] * 1000, ".1f") if key in split else "–"  # noqa: E731
+                t = time_goes(r)
+                ms = lambda key: fmt(t[key] * 1000, ".1f") if key in t else "–"  # noqa: E731
                 out.append(f"| {r['scenario']} | {r['placement']} | {r['mode']} | {r['k5']} | {r['status']} | "
                            f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {r['micro_steps']} | "
                            f"{fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
-                           f"{fmt(r.get('wall_speedup'), '.2f')} | {ms('search_s')} | {ms('send_s')} | {ms('wait_s')} |")
+                           f"{fmt(r.get('wall_speedup'), '.2f')} | {ms('search_x') if 'search_x' in t else ms('search')} | "
+                           f"{ms('search_y')} | {ms('send_x')} | {ms('wait_x')} | {ms('finish')} | "
+                           f"{fmt(t.get('floor_ratio'), '.2f')} |")
     if bus_rows:
         out += ["", "## One lockstep round over the bus", "",
                 "Two probe processes play X and Y of a lockstep session with no search: each waits "
@@ -495,7 +536,10 @@ def distributed(*, scenarios: tuple[str, ...] = SHIPPED, heuristics: tuple[str, 
                         "parallelisation_computational": e.get("parallelisation_computational"),
                         "parallelisation_longitudinal": e.get("parallelisation_longitudinal"),
                         "messages": e.get("messages"), "bytes": e.get("bytes"), "rounds": e.get("rounds"),
-                        "time_split": e.get("time_split"),
+                        "time_split": e.get("time_split"), "search_s": e.get("search_s"),
+                        "finish_s": e.get("finish_s"),
+                        "sequential_search_s": seq.extra.get("search_s"),
+                        "sequential_finish_s": seq.extra.get("finish_s"),
                         "wall_time_s": wall, "time_s": wall, "sequential_time_s": seq_s,
                         "wall_speedup": seq_s / wall if wall > 0 else None,
                         "sequential_nodes": seq.stats.nodes_generated,
@@ -747,6 +791,37 @@ def format_bus(rows: list[dict[str, Any]]) -> str:
         f"{r['p50_us']:>8.0f} {r['p90_us']:>8.0f} {r['mean_us']:>8.0f} {r['max_us']:>8.0f} "
         f"{r['encode_cpu_us']:>5.0f} {r['tag_cpu_us']:>5.0f} {r['put_cpu_us']:>5.0f} {r['decode_cpu_us']:>5.0f} "
         f"{r['process_cpu_us']:>7.0f}" for r in rows])
+
+
+def time_goes(row: dict[str, Any]) -> dict[str, Any]:
+    """Where a distributed plan's time went (a row of :func:`distributed`), in seconds: each
+    side's search (its tree and guide grid, its rounds, taking in the peer's batches), send
+    and wait, from its half path; the parent's finish of the joined route (shortcut, polish,
+    micro-steps, their check); the rest (the request, the dispatch to the searchers, the
+    collection of their half paths). ``floor``: the slower side's search plus the finish,
+    what the plan would take if the exchange cost nothing; ``floor_ratio`` over the
+    sequential plan's time. In one process ``search`` is both searchers', one after the
+    other, and the floor takes half of it (the slower side did at least half): what the
+    plan would take with each searcher on a core of its own and a free exchange, a lower
+    bound for any placement. Empty when the row has no split (a failed plan)."""
+    finish, seq = row.get("finish_s"), row.get("sequential_time_s")
+    if finish is None or not seq:
+        return {}
+    split = row.get("time_split")
+    if split is None:  # in one process
+        search = row.get("search_s")
+        if search is None:
+            return {}
+        floor = search / 2 + finish
+        return {"search": search, "finish": finish, "rest": row["time_s"] - search - finish,
+                "floor": floor, "floor_ratio": floor / seq}
+    x, y = split.get("X") or {}, split.get("Y") or {}
+    if not x or not y:
+        return {}
+    floor = max(x["search_s"], y["search_s"]) + finish
+    return {"search_x": x["search_s"], "search_y": y["search_s"], "send_x": x["send_s"], "wait_x": x["wait_s"],
+            "finish": finish, "rest": row["time_s"] - max(x["wall_s"], y["wall_s"]) - finish,
+            "floor": floor, "floor_ratio": floor / seq}
 
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:
