@@ -80,6 +80,6 @@ def test_the_kernel_compiles_once_and_says_so(tmp_path: Path) -> None:
         assert any(cache.rglob("*.nbi"))  # numba's index files: the cache is there
     plans = [json.loads(r.stdout) for r in runs]
     for p in plans:  # everything but the timings
-        for key in ("wall_time_s", "nodes_per_second"):
+        for key in ("wall_time_s", "nodes_per_second", "search_s", "finish_s"):
             p["stats"].pop(key)
     assert plans[0] == plans[1]
