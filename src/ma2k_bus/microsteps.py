@@ -7,7 +7,7 @@ micro-steps, the *amplitude*; a planner's micro-steps never exceed it. Rules:
 - waist, shoulder and elbow follow the search's path node by node; an arc longer than the
   amplitude (a redirected repeat, or the final gap to the goal that the termination test
   leaves open) is split into equal parts, rounded to whole units — the very points
-  (:func:`ma2k_bus.search.arc_points`) whose motions the search checked;
+  (:func:`ma2k_bus.search.astar.path_points`) whose motions the search checked;
 - the wrist joints' total change is spread evenly over all micro-steps (rounded); when it
   would need increments above the amplitude, more micro-steps are needed, given one at a
   time to the arc whose parts are longest (so the count is exactly what the wrist needs):
@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.search.astar import arc_points
+from ma2k_bus.search.astar import path_points
 
 
 def _round(x: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -54,14 +54,13 @@ def _parts(points: NDArray[np.int64], step: int, needed: int) -> list[int]:
 def _split(points: NDArray[np.int64], step: int, needed: int, refine: str) -> NDArray[np.int64]:
     """Split each arc into its :func:`_parts`; with ``refine="hold"`` the parts beyond
     ``ceil(length / step)`` repeat the arc's end (the arm waits while the wrist goes on)."""
-    out: list[tuple[int, ...]] = [tuple(int(v) for v in points[0])]
-    for a, b, n in zip(points[:-1].tolist(), points[1:].tolist(), _parts(points, step, needed)):
-        own = max(1, -(-max(abs(x - y) for x, y in zip(a, b)) // step))
-        if refine == "split":
-            out += arc_points(tuple(a), tuple(b), step, n)
-        else:
-            out += arc_points(tuple(a), tuple(b), step, own) + [tuple(b)] * (n - own)
-    return np.array(out, dtype=np.int64)
+    parts = np.array(_parts(points, step, needed), dtype=np.int64)
+    if refine == "split":
+        return np.vstack([points[:1], path_points(points, step, parts)])
+    own = np.maximum(1, -(-np.abs(np.diff(points, axis=0)).max(axis=1) // step))
+    times = np.ones(int(own.sum()), dtype=np.int64)
+    times[np.cumsum(own) - 1] += parts - own  # each arc's end, once more per extra part
+    return np.vstack([points[:1], np.repeat(path_points(points, step, own), times, axis=0)])
 
 
 def micro_steps(path: ArrayLike, start: ArrayLike, goal: ArrayLike, step: int, *,

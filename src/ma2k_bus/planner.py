@@ -323,8 +323,8 @@ def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None
     it is one the search could have made: it begins at ``first`` (the task's start by
     default), every arc is at most ``max_arc`` units long (Chebyshev; default twice the
     amplitude, longer than any arc the search makes) and free, checked exactly through the
-    very points the micro-steps will take (:func:`~ma2k_bus.search.arc_points`)."""
-    from ma2k_bus.search.astar import arc_points
+    very points the micro-steps will take (:func:`~ma2k_bus.search.astar.path_points`)."""
+    from ma2k_bus.search.astar import path_points
     pts = np.asarray(path)
     if pts.ndim != 2 or pts.shape[1:] != (3,) or len(pts) == 0:
         return f"a path must be a non-empty (k, 3) array, not shape {pts.shape}"
@@ -341,20 +341,14 @@ def route_problem(task: Task, path: ArrayLike, *, first: ArrayLike | None = None
     if arcs.max() > longest:
         k = int(arcs.argmax())
         return f"arc {k + 1} is {int(arcs[k])} units long, longer than any the search makes ({longest})"
-    rows = pts.tolist()
-    a, b = [], []
-    for p, q in zip(rows[:-1], rows[1:]):
-        prev = p
-        for point in arc_points(tuple(p), tuple(q), step):
-            a.append(prev)
-            b.append(point)
-            prev = point
-    free = task.motions.free(np.array(a, dtype=np.float64), np.array(b, dtype=np.float64))
+    b = path_points(pts, step)
+    a = np.vstack([pts[:1], b[:-1]])
+    free = task.motions.free(a.astype(np.float64), b.astype(np.float64))
     if not free.all():
         k = int(np.argmin(free))
-        where = offender(task.states, task.scenario.world, np.array(b[k], np.float64))
+        where = offender(task.states, task.scenario.world, b[k].astype(np.float64))
         inside = f" ({where})" if where is not None else ""
-        return f"the motion {a[k]} -> {b[k]} collides{inside}"
+        return f"the motion {a[k].tolist()} -> {b[k].tolist()} collides{inside}"
     return None
 
 
@@ -375,7 +369,7 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
     if len(path) == 0 or not np.array_equal(path[0], start_u[:3]):
         return task.failed(Status.REJECTED, f"{who}the path does not begin at the start", stats)
     if task.shortcut:
-        # the search checked its last gap to the goal through arc_points: the route's too
+        # the search checked its last gap to the goal through these points: the route's too
         full = path if np.array_equal(path[-1], goal_u[:3]) else np.vstack([path, goal_u[None, :3]])
         route = shortcut(full, step=config.step, motion_free=task.motions.free)
         # the micro-steps of the plan through the search's own nodes (what --no-shortcut

@@ -353,6 +353,26 @@ def test_arc_points_split_long_arcs_at_rounded_equal_parts() -> None:
     assert arc_points((0, 0, 0), (4, 0, 0), 7, parts=4) == [(1, 0, 0), (2, 0, 0), (3, 0, 0), (4, 0, 0)]
 
 
+def test_a_paths_points_are_the_kernels_arc_points_one_by_one() -> None:
+    # the compiled checks certify arcs through kernel.arc_point and the micro-steps are made
+    # of path_points: the two must round every point alike (halves included)
+    from ma2k_bus.search.astar import path_points
+    from ma2k_bus.search.compiled import kernel
+    k = kernel()
+    rng = np.random.default_rng(7)
+    for step in (1, 7, 20):
+        path = rng.integers(0, 1000, (40, 3))
+        path[1::3] = path[0:-1:3] + rng.integers(-3 * step, 3 * step + 1, path[1::3].shape)  # short arcs too
+        path[5] = path[4]  # an arc of length 0: one part, its end
+        parts = np.maximum(1, -(-np.abs(np.diff(path, axis=0)).max(axis=1) // step))
+        for given in (None, parts + rng.integers(0, 3, len(parts))):
+            n = parts if given is None else given
+            want = [k.arc_point(*a, *b, i, m) for a, b, m in zip(path[:-1].tolist(), path[1:].tolist(), n.tolist())
+                    for i in range(1, m + 1)]
+            assert path_points(path, step, given).tolist() == [list(p) for p in want]
+    assert path_points(np.zeros((1, 3), dtype=np.int64), 7).shape == (0, 3)
+
+
 def test_micro_steps_use_the_arc_points_the_search_checked() -> None:
     from ma2k_bus.search import arc_points
     path = np.array([[100, 100, 100], [113, 105, 99]])  # one redirected arc, 13 long

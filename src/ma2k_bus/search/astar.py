@@ -175,21 +175,35 @@ def deadline(seconds: float | None) -> StopCondition | None:
     return stop
 
 
+def path_points(path: ArrayLike, step: int, parts: ArrayLike | None = None) -> NDArray[np.int64]:
+    """The integer points every arc of ``path`` (k, 3) is split into so that no increment
+    exceeds ``step``, one after the other (m, 3): arc i → i + 1 in ``parts[i]`` equal parts
+    (default ``ceil(Chebyshev / step)``, at least 1), each point rounded half up, the arc's
+    start excluded and its end included (``path[0]`` is not among them). The search checks
+    long arcs (redirected repeats, the last gap to the target) through these very points,
+    and the micro-steps are made of them (the kernel's ``arc_point`` rounds the same way)."""
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
+    if len(p) < 2:
+        return np.zeros((0, 3), dtype=np.int64)
+    a, delta = p[:-1], np.diff(p, axis=0)
+    if parts is None:
+        n = np.maximum(1, -(-np.abs(delta).max(axis=1) // step))
+    else:
+        n = np.asarray(parts, dtype=np.int64).reshape(len(delta))
+    arc = np.repeat(np.arange(len(n)), n)  # the arc of each point, and its part 1..n
+    i = np.arange(len(arc)) - np.repeat(np.cumsum(n) - n, n) + 1
+    # a + (b − a)·i / n + ½ in the order Python's integers and floats take it: the product
+    # exact, one correctly rounded division, then the two additions
+    out = np.floor(a[arc] + (delta[arc] * i[:, None]) / n[arc][:, None] + 0.5).astype(np.int64)
+    out[np.cumsum(n) - 1] = p[1:]  # each arc ends at its end exactly
+    return out
+
+
 def arc_points(a: tuple[int, int, int], b: tuple[int, int, int], step: int,
                parts: int | None = None) -> list[tuple[int, int, int]]:
-    """The integer points an arc a → b is split into so that no increment exceeds ``step``:
-    ``parts = ceil(Chebyshev(a, b) / step)`` equal parts (or ``parts`` if given), each point
-    rounded half up; ``a`` excluded, ``b`` included. The search checks long arcs (redirected
-    repeats, the last gap to the target) through these very points, and the micro-steps
-    are made of them.
-    """
-    d = max(abs(b[0] - a[0]), abs(b[1] - a[1]), abs(b[2] - a[2]))
-    n = parts if parts is not None else max(1, -(-d // step))
-    if n == 1:
-        return [b]
-    return [tuple(math.floor(a[k] + (b[k] - a[k]) * i / n + 0.5) for k in range(3))  # type: ignore[misc]
-            for i in range(1, n)] + [b]
-
+    """:func:`path_points` of the one arc a → b (``parts`` equal parts if given), as tuples."""
+    pts = path_points((a, b), step, None if parts is None else (parts,))
+    return [(int(x), int(y), int(z)) for x, y, z in pts.tolist()]
 
 
 class RepeatIndex:

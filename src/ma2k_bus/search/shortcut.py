@@ -13,7 +13,7 @@ densified at the micro-step points, so a corner can be cut between points *on* t
 not only at their ends. Passes stop when the cost no longer drops (at most ``passes``).
 
 **What "free" means.** An arc is checked exactly as the search checks one: the motion
-through the very integer points (:func:`~ma2k_bus.search.astar.arc_points`) the
+through the very integer points (:func:`~ma2k_bus.search.astar.path_points`) the
 micro-steps will visit, each motion certified by the injected ``motion_free``. Gallop
 and bisection find *a* far visible node, not always the farthest (visibility along a
 path need not be monotone); every accepted arc is checked, so the result is always free.
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.search.astar import arc_points
+from ma2k_bus.search.astar import arc_points, path_points
 
 #: motion_free(a, b, clear_a, clear_b): motions a[i] → b[i] ((N, 3) each; the ends'
 #: clearances, NaN where unknown) → (N,) True where free.
@@ -79,10 +79,7 @@ class _Arcs:
 
 
 def _densify(path: list[Point], step: int) -> list[Point]:
-    out = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
-        out += arc_points(a, b, step)
-    return out
+    return [path[0]] + list(map(tuple, path_points(path, step).tolist()))  # type: ignore[arg-type]
 
 
 def _farthest_pass(points: list[Point], arcs: _Arcs) -> list[Point]:
@@ -124,7 +121,7 @@ def shortcut(path: ArrayLike, *, step: int, motion_free: MotionFree, passes: int
     if len(p) < 3:
         return p.copy()
     arcs = _Arcs(step, motion_free)
-    best = [tuple(int(v) for v in row) for row in p]
+    best = list(map(tuple, p.tolist()))
     cost = path_cost(best, step)
     points: list[Point] = best  # type: ignore[assignment]
     for _ in range(max(1, passes)):
