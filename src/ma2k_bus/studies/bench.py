@@ -357,8 +357,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "their exact check). Over the bus, from each side's half path: its search (its tree and "
                 "guide grid, its rounds, taking in the other's batches), X's sending and waiting; the "
                 "parent's finish of the joined route (shortcut, polish, micro-steps, check); the rest "
-                "(request, dispatch, collecting the half paths). In one process the search is both "
-                "searchers', one after the other. **Floor**: the slower side's search plus the finish, "
+                "(request, dispatch, collecting the half paths). In one process the search (in the X "
+                "column) is both searchers', one after the other. **Floor**: the slower side's search plus the finish, "
                 "what the plan would take if the exchange cost nothing; in one process half the search "
                 "(the slower side did at least half) plus the finish, what it would take with each "
                 "searcher on a core of its own and a free exchange: a lower bound for any placement. "
@@ -392,8 +392,10 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "three-obstacles and shelf-bays (the hardest whole-arm task). The "
                 "hosts share this machine's cores (the namespaces add no latency of their own). "
                 "Where the time went, as in the table above: each side's search (its tree and guide "
-                "grid included), X's sending and waiting, the parent's finish, and the floor (the "
-                "slower side's search plus the finish) over the sequential plan's time.", ""]
+                "grid included; in one process, in the X column, both searchers'), X's sending and "
+                "waiting, the parent's finish, and the floor (the slower side's search plus the "
+                "finish; in one process half the search plus the finish) over the sequential plan's "
+                "time.", ""]
         if hosts_problem:
             out += [f"Not measured on this machine: {hosts_problem}."]
         if hosts_rows:
