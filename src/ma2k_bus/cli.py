@@ -471,7 +471,8 @@ def _plan_and_report(args: argparse.Namespace, arm: Any, scenario: Any, options:
         print(f"{scenario.name}: solved, {len(result.micro_steps)} micro-steps of amplitude "
               f"{result.config.step}; T = {s.nodes_generated} nodes generated, "
               f"{s.nodes_expanded} expanded, L = {s.path_length}, P = {ratio(s.penetration)}, "
-              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms", flush=True)
+              f"B = {ratio(s.branching_factor)}, {s.wall_time_s * 1000:.1f} ms"
+              + _time_split(result), flush=True)
         print("  checked with the " + (f"whole-arm model (links and tool, padding {scenario.padding_mm:g} mm)"
                                        if scenario.collision == "whole-arm" else
                                        "wrist-centre model (the wrist centre only, as in the original work)"),
@@ -579,6 +580,22 @@ def _execute(args: argparse.Namespace, result: PlanResult, *, spawned: bool, sce
         print(f"ma2k plan: execution ended {final.state}: {final.fault}", file=sys.stderr)
         return 1
     return 0
+
+
+def _time_split(result: PlanResult) -> str:
+    """Where a plan's time went, for its summary line: its search (its tree and guide grid;
+    a distributed plan's slower searcher's), the route and check after it, and the rest
+    (the poses, the model, loading the kernel; for a distributed plan the exchange too)."""
+    extra = result.extra
+    search = extra.get("search_s")
+    split = extra.get("time_split")
+    if search is None and split:
+        search = max(side["search_s"] for side in split.values())
+    if search is None or "finish_s" not in extra:
+        return ""
+    rest = max(0.0, result.stats.wall_time_s - search - extra["finish_s"])
+    return (f" (search {search * 1000:.1f} ms, route and check {extra['finish_s'] * 1000:.1f} ms, "
+            f"the rest {rest * 1000:.1f} ms)")
 
 
 def _hosts_study() -> dict[str, Any]:

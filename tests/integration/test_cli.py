@@ -107,6 +107,12 @@ def test_plan_without_json_prints_a_summary():
     assert p.returncode == 0, p.stderr
     assert "one-wall: solved" in p.stdout
     assert "nodes generated" in p.stdout
+    # where its time went: the three parts add up to the plan's time (each rounded to 0.1 ms)
+    m = re.search(r", ([0-9.]+) ms \(search ([0-9.]+) ms, route and check ([0-9.]+) ms, the rest ([0-9.]+) ms\)",
+                  p.stdout)
+    assert m is not None, p.stdout
+    total, *parts = (float(v) for v in m.groups())
+    assert all(v > 0 for v in parts) and abs(sum(parts) - total) <= 0.2
 
 
 def test_no_shortcut_follows_the_search_nodes(plain_json):
