@@ -370,19 +370,20 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
         for r in time_rows:
             t = time_goes(r)
             ms = lambda key: fmt(t[key] * 1000, ".1f") if key in t else "–"  # noqa: E731
+            seq_ms = lambda key: fmt(r[key] * 1000, ".1f") if r.get(key) is not None else "–"  # noqa: E731
             in_one = r["placement"] == "in-process"
             if "floor_ratio" in t:
                 ratios.setdefault(r["placement"], []).append(t["floor_ratio"])
-            out.append(f"| {r['scenario']} | {r['placement']} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
-                       f"{fmt((r.get('sequential_search_s') or 0) * 1000, '.1f')} | "
-                       f"{fmt((r.get('sequential_finish_s') or 0) * 1000, '.1f')} | {fmt(r.get('wall_speedup'), '.2f')} | "
-                       f"{ms('search' if in_one else 'search_x')} | {ms('search_y')} | {ms('send_x')} | {ms('wait_x')} | "
-                       f"{ms('finish')} | "
-                       f"{ms('rest')} | {ms('floor')} | {fmt(t.get('floor_ratio'), '.2f')} |")
+            out.append(f"| {r['scenario']} | {r['placement']} | {r['wall_time_s'] * 1000:.1f} | "
+                       f"{r['sequential_ms']:.1f} | {seq_ms('sequential_search_s')} | "
+                       f"{seq_ms('sequential_finish_s')} | {fmt(r.get('wall_speedup'), '.2f')} | "
+                       f"{ms('search' if in_one else 'search_x')} | {ms('search_y')} | {ms('send_x')} | "
+                       f"{ms('wait_x')} | {ms('finish')} | {ms('rest')} | {ms('floor')} | "
+                       f"{fmt(t.get('floor_ratio'), '.2f')} |")
         for placement, values in ratios.items():
             out += ["", f"Floor / sequential, {placement}: {min(values):.2f} to {max(values):.2f} over the "
-                        f"{len(values)} scenarios (the wall-clock target: 0.7 on three-obstacles and the "
-                        f"hardest whole-arm task, 1.5 on every scenario)."]
+                        f"{len(values)} scenarios (the wall-clock targets: 0.7 on three-obstacles and shelf-bays, "
+                        f"the hardest whole-arm task; 1.5 on every scenario)."]
     if hosts_rows or hosts_problem:
         out += ["", "## Across hosts", "",
                 "The same plans in one process, as two searcher processes on loopback, and with the "
@@ -407,7 +408,8 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 out.append(f"| {r['scenario']} | {r['placement']} | {r['mode']} | {r['k5']} | {r['status']} | "
                            f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {r['micro_steps']} | "
                            f"{fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
-                           f"{fmt(r.get('wall_speedup'), '.2f')} | {ms('search_x') if 'search_x' in t else ms('search')} | "
+                           f"{fmt(r.get('wall_speedup'), '.2f')} | "
+                           f"{ms('search_x') if 'search_x' in t else ms('search')} | "
                            f"{ms('search_y')} | {ms('send_x')} | {ms('wait_x')} | {ms('finish')} | "
                            f"{fmt(t.get('floor_ratio'), '.2f')} |")
     if bus_rows:
