@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 from ma2k_bus.bus import BusOptions, Presence, free_tcp_endpoint, open_session
-from ma2k_bus.parent.run import BusError, DistributedOptions, find_searchers, plan_distributed
+from ma2k_bus.parent.run import BusError, DistributedOptions, plan_distributed
 from ma2k_bus.planner import PlanOptions, plan_bidirectional
-from ma2k_bus.proto import VERSION, Announce, Error, decode, encode, keys
+from ma2k_bus.proto import Announce, Error, decode, encode, keys
 from ma2k_bus.searcher.service import group_rounds
 from ma2k_bus.studies.bench import time_goes
 from ma2k_bus.world import load_scenario
@@ -237,36 +237,6 @@ def test_no_searchers_is_a_clear_error_within_the_find_timeout() -> None:
         assert time.monotonic() - t0 < 5.0
     finally:
         b.close()
-
-
-def test_a_searcher_of_another_protocol_version_is_never_paired_and_is_named(bus: Bus) -> None:
-    # a searcher of an older install announces itself in its own version: this parent could
-    # not make it read a request nor read its batches, so it pairs the two of its version at
-    # once (no attempt lost on it) and names it when no pair can be made
-    old = Announce(searcher="0old", state="idle", session="", plans_served=0, dropped=0, key=b"\x01" * 32)
-    body = msgpack.unpackb(encode(old), raw=False)
-    body["v"] = VERSION - 1
-    v4 = msgpack.packb(body, use_bin_type=True)
-    assert decode(v4) == old  # a well-formed status of the version before
-    token = bus.session.liveliness().declare_token(keys.searcher_token("0old", bus.prefix))
-    answering = bus.session.declare_queryable(keys.searcher_status("0old", bus.prefix),
-                                              lambda q: q.reply(q.key_expr, v4))
-    try:
-        assert bus.presence.wait(lambda alive: keys.searcher_token("0old", bus.prefix) in alive, timeout=10)
-        got = plan_distributed(load_scenario("one-wall"), distributed=bus.options())
-        assert got.solved, got.reason
-        (attempt,) = got.extra["attempts"]
-        assert sorted(attempt["searchers"]) == ["sa", "sb"]
-        presence = Presence(bus.session, keys.searchers(bus.prefix))
-        try:
-            with pytest.raises(BusError, match=f"0old cannot serve: it speaks protocol version {VERSION - 1}, "
-                                               f"this parent {VERSION}"):
-                find_searchers(bus.session, bus.options(), presence, exclude=frozenset({"sb"}), timeout_s=1.0)
-        finally:
-            presence.close()
-    finally:
-        answering.undeclare()
-        token.undeclare()
 
 
 def test_a_searcher_lost_mid_plan_is_survived_in_this_process_when_no_pair_is_left() -> None:

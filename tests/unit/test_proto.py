@@ -10,7 +10,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode, decode_versioned,
+from ma2k_bus.proto import (MAX_PAYLOAD, NodeBatch, PlanRequest, ProtocolError, Termination, decode,
                             encode, keys)
 from ma2k_bus.proto.messages import encode_batch
 from proto_samples import samples, samples_v2, samples_v3, samples_v4, samples_v5
@@ -31,14 +31,6 @@ def test_encoding_matches_the_golden_bytes_of_version_5(kind: str) -> None:
 @pytest.mark.parametrize("kind", sorted(GOLDEN))
 def test_golden_bytes_decode_to_the_sample(kind: str) -> None:
     assert decode(bytes.fromhex(GOLDEN[kind])) == samples_v5()[kind]
-
-
-@pytest.mark.parametrize("version, golden", [(1, GOLDEN_V1), (2, GOLDEN_V2), (3, GOLDEN_V3), (4, GOLDEN_V4),
-                                             (5, GOLDEN)])
-def test_the_version_of_a_message_is_the_one_it_was_written_in(version: int, golden: dict) -> None:
-    for hexed in golden.values():
-        got, msg = decode_versioned(bytes.fromhex(hexed))
-        assert got == version and msg == decode(bytes.fromhex(hexed))
 
 
 @pytest.mark.parametrize("kind", sorted(GOLDEN_V4))

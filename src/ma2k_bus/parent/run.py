@@ -41,8 +41,7 @@ from ma2k_bus.bus import secure as secure_profile
 from ma2k_bus.errors import Ma2kError
 from ma2k_bus.planner import (PlanOptions, PlanResult, Task, bidirectional, bidirectional_extra,
                               bidirectional_stats, finish, prepare, route_problem, side_counts)
-from ma2k_bus.proto import (VERSION, Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode,
-                            decode_versioned, encode, keys)
+from ma2k_bus.proto import Announce, Box, Error, HalfPath, PlanRequest, ProtocolError, decode, encode, keys
 from ma2k_bus.proto import PlanResult as ResultMessage
 from ma2k_bus.proto.auth import KeyPair, parent_label, verify
 from ma2k_bus.search import Status
@@ -141,16 +140,15 @@ def _requests(task: Task, opts: DistributedOptions, session: str, pair: tuple[_S
             "Y": PlanRequest(role="Y", peer=x.id, peer_key=x.key, **common)}
 
 
-def _answer(key: str, replies: list[Any], timeout: float) -> tuple[int, Announce]:
-    """The protocol version and the status a query of ``key`` was answered with."""
+def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
     if not replies:
         raise BusError(f"no answer from {key} within {timeout:g} s")
     reply = replies[0]
     if reply.ok is not None:
-        version, msg = decode_versioned(reply.ok.payload.to_bytes())
+        msg = decode(reply.ok.payload.to_bytes())
         if not isinstance(msg, Announce):
             raise BusError(f"{key} answered with {type(msg).__name__}")
-        return version, msg
+        return msg
     try:
         err = decode(reply.err.payload.to_bytes())
     except ProtocolError as exc:
@@ -171,7 +169,6 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
     wait = opts.find_timeout_s if timeout_s is None else timeout_s
     end = time.monotonic() + wait
     told = False
-    unfit: dict[str, str] = {}  # searchers that cannot serve this parent, and why
     while True:
         ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
         idle: list[_Searcher] = []
@@ -180,17 +177,9 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
                  for sid in ids if sid not in exclude]
         for sid, replies in asked:
             try:
-                version, status = _answer(keys.searcher_status(sid, opts.prefix), list(replies),
-                                          STATUS_TIMEOUT_S)
-            except ProtocolError as exc:  # e.g. a status in a version newer than this parent's
-                unfit[sid] = f"its status is unreadable here: {exc}"
+                status = _answer(keys.searcher_status(sid, opts.prefix), list(replies), STATUS_TIMEOUT_S)
+            except (BusError, ProtocolError):
                 continue
-            except BusError:
-                continue
-            if version != VERSION:  # it could not read this parent's request, nor we its batches
-                unfit[sid] = f"it speaks protocol version {version}, this parent {VERSION}"
-                continue
-            unfit.pop(sid, None)
             # a searcher that cannot authenticate its messages (no key) cannot serve
             if status.state == "idle" and status.searcher == sid and status.key:
                 idle.append(_Searcher(sid, status.key))
@@ -205,9 +194,8 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
             told = True
         if left <= 0:
             skipped = f", {len(exclude)} left out after a failure" if exclude else ""
-            why = "".join(f"; {sid} cannot serve: {reason}" for sid, reason in sorted(unfit.items()))
             raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:.3g} s "
-                           f"(searchers up: {', '.join(ids) or 'none'}{skipped}){why}")
+                           f"(searchers up: {', '.join(ids) or 'none'}{skipped})")
         presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
 
 
@@ -436,7 +424,7 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
                                      timeout=5.0)) for sid, role in zip(ids, ("X", "Y"))]
             for sid, replies in pending:
                 try:
-                    _answer(keys.searcher_request(sid, opts.prefix), list(replies), 5.0)  # its acceptance
+                    _answer(keys.searcher_request(sid, opts.prefix), list(replies), 5.0)
                 except SearcherBusy:
                     raise
                 except BusError as exc:  # no answer, or a refusal of a request we made well

@@ -6,8 +6,7 @@ Nothing here imports zenoh: the process modules carry these bytes over the bus.
 
 from ma2k_bus.proto.messages import (MAX_PAYLOAD, VERSION, VERSIONS, Announce, Box, Error, HalfPath, Message,
                                      NodeBatch, PlanRequest, PlanResult, ProtocolError, RobotCommand,
-                                     RobotStatus, Termination, decode, decode_versioned, encode)
+                                     RobotStatus, Termination, decode, encode)
 
 __all__ = ["MAX_PAYLOAD", "VERSION", "VERSIONS", "Announce", "Box", "Error", "HalfPath", "Message", "NodeBatch",
-           "PlanRequest", "PlanResult", "ProtocolError", "RobotCommand", "RobotStatus", "Termination", "decode",
-           "decode_versioned", "encode"]
+           "PlanRequest", "PlanResult", "ProtocolError", "RobotCommand", "RobotStatus", "Termination", "decode", "encode"]

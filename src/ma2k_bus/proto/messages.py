@@ -679,11 +679,6 @@ def _box(value: Any, i: int) -> Box:
 
 def decode(data: bytes) -> Message:
     """The message in ``data``; :class:`ProtocolError` for anything malformed."""
-    return decode_versioned(data)[1]
-
-
-def decode_versioned(data: bytes) -> tuple[int, Message]:
-    """The protocol version ``data`` was written in, and its message (:func:`decode`)."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ProtocolError("payload must be bytes")
     if len(data) > MAX_PAYLOAD:
@@ -725,7 +720,7 @@ def decode_versioned(data: bytes) -> tuple[int, Message]:
         if key in body and not isinstance(body[key], (bytes, bytearray)):
             raise ProtocolError(f"{key} must be bytes", field=key)
     try:
-        return version, cls(**body)
+        return cls(**body)  # type: ignore[no-any-return]
     except ProtocolError:
         raise
     except (TypeError, ValueError) as exc:
