@@ -8,9 +8,10 @@ import threading
 
 import numpy as np
 
-from ma2k_bus.bus import BusOptions
+from ma2k_bus.bus import BusOptions, Presence, open_session
 from ma2k_bus.parent.run import DistributedOptions, Spawned, plan_distributed
 from ma2k_bus.planner import plan_bidirectional
+from ma2k_bus.proto import keys
 from ma2k_bus.world import load_scenario
 
 
@@ -19,6 +20,15 @@ def test_four_searchers_serve_eight_parents_at_once_with_the_solo_results() -> N
     reference = plan_bidirectional(sc, meeting="first")
     spawned = Spawned("pool8", searchers=4)
     try:
+        # all four up before the parents start: with two of them still starting, the first
+        # two could serve all eight plans one after the other and the pool would not be tried
+        session = open_session(BusOptions(connect=(spawned.endpoint,)))
+        presence = Presence(session, keys.searchers("pool8"))
+        try:
+            assert presence.wait(lambda alive: len(alive) == 4, timeout=60), presence.alive()
+        finally:
+            presence.close()
+            session.close()
         dist = DistributedOptions(prefix="pool8", meeting="first", bus=BusOptions(connect=(spawned.endpoint,)),
                                   find_timeout_s=60.0, timeout_s=120.0)
         results: list = [None] * 8
