@@ -54,7 +54,12 @@ class BusError(Ma2kError):
 
 
 class SearcherBusy(BusError):
-    """A searcher found idle had been taken by another parent by the time it was asked."""
+    """A searcher found idle had been taken by another parent by the time it was asked
+    (``searcher``: its id)."""
+
+    def __init__(self, message: str, searcher: str = "") -> None:
+        super().__init__(message)
+        self.searcher = searcher
 
 
 class SearcherLost(BusError):
@@ -161,16 +166,18 @@ def _answer(key: str, replies: list[Any], timeout: float) -> Announce:
 
 
 def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Presence, *,
-                   exclude: frozenset[str] = frozenset(),
-                   timeout_s: float | None = None) -> tuple[_Searcher, _Searcher]:
+                   exclude: frozenset[str] = frozenset(), timeout_s: float | None = None,
+                   later: frozenset[str] = frozenset()) -> tuple[_Searcher, _Searcher]:
     """Two idle searchers not in ``exclude``, in id order; :class:`BusError` when there are
-    not two within ``timeout_s`` (default: the find timeout)."""
+    not two within ``timeout_s`` (default: the find timeout). The idle ones are taken in id
+    order, those in ``later`` (just taken by another parent) after the others."""
     prefix_len = len(keys.searchers(opts.prefix)) - 1
     wait = opts.find_timeout_s if timeout_s is None else timeout_s
     end = time.monotonic() + wait
     told = False
     while True:
-        ids = sorted(k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:])
+        ids = sorted((k[prefix_len:] for k in presence.alive() if "/" not in k[prefix_len:]),
+                     key=lambda sid: (sid in later, sid))
         idle: list[_Searcher] = []
         # every status asked at once: one searcher slow to answer (or never) delays no other
         asked = [(sid, bus.get(keys.searcher_status(sid, opts.prefix), timeout=STATUS_TIMEOUT_S))
@@ -184,8 +191,9 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
             if status.state == "idle" and status.searcher == sid and status.key:
                 idle.append(_Searcher(sid, status.key))
             if len(idle) == 2:
-                opts.notify(f"planning on searchers {idle[0].id} (X) and {idle[1].id} (Y), {opts.mode}…")
-                return idle[0], idle[1]
+                x, y = sorted(idle, key=lambda found: found.id)
+                opts.notify(f"planning on searchers {x.id} (X) and {y.id} (Y), {opts.mode}…")
+                return x, y
         left = end - time.monotonic()
         if not told and left > 0:
             where = ", ".join(opts.bus.connect) or "the bus"
@@ -195,7 +203,7 @@ def find_searchers(bus: zenoh.Session, opts: DistributedOptions, presence: Prese
         if left <= 0:
             skipped = f", {len(exclude)} left out after a failure" if exclude else ""
             raise BusError(f"found {len(idle)} idle searcher(s) of the 2 needed within {wait:.3g} s "
-                           f"(searchers up: {', '.join(ids) or 'none'}{skipped})")
+                           f"(searchers up: {', '.join(sorted(ids)) or 'none'}{skipped})")
         presence.wait(lambda alive: len(alive) > len(ids), timeout=min(left, 0.5))
 
 
@@ -303,6 +311,7 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
     pause = random.Random()
     attempts: list[_Attempt] = []
     excluded: set[str] = set()
+    taken: set[str] = set()  # searchers another parent took from under this one
     while True:
         session = uuid.uuid4().hex[:12]
         left = end - time.monotonic()
@@ -312,10 +321,13 @@ def _run(bus: zenoh.Session, task: Task, opts: DistributedOptions) -> PlanResult
             # a retry looks briefly: when no other pair is idle now, this process plans
             find_s = max(0.5, find_end - time.monotonic()) if not attempts else min(left, RETRY_FIND_S)
             result, attempt = _plan(bus, task, opts, session, exclude=frozenset(excluded), timeout_s=left,
-                                    find_s=find_s)
-        except SearcherBusy:
+                                    find_s=find_s, later=frozenset(taken))
+        except SearcherBusy as exc:
             if time.monotonic() > find_end:
                 raise
+            # the next try asks the others first: the parents that lost a pair to another
+            # spread over the pool instead of all waiting for the same two again
+            taken.add(exc.searcher)
             time.sleep(pause.uniform(0.05, 0.3))
             continue
         except RouterLost as exc:
@@ -393,12 +405,13 @@ def _wait_for_router(bus: zenoh.Session, end: float) -> bool:
 
 
 def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str, *,
-          exclude: frozenset[str], timeout_s: float, find_s: float) -> tuple[PlanResult, _Attempt]:
+          exclude: frozenset[str], timeout_s: float, find_s: float,
+          later: frozenset[str] = frozenset()) -> tuple[PlanResult, _Attempt]:
     t0 = time.perf_counter()
     router = _routers(bus)  # when it changes mid-plan, the router was lost (or restarted)
     presence = Presence(bus, keys.searchers(opts.prefix))
     try:
-        pair = find_searchers(bus, opts, presence, exclude=exclude, timeout_s=find_s)
+        pair = find_searchers(bus, opts, presence, exclude=exclude, timeout_s=find_s, later=later)
         ids = (pair[0].id, pair[1].id)
         mine = KeyPair()
         shared = {role: mine.session_key(s.key, session, parent_label(role)) for role, s in zip("XY", pair)}
@@ -425,8 +438,8 @@ def _plan(bus: zenoh.Session, task: Task, opts: DistributedOptions, session: str
             for sid, replies in pending:
                 try:
                     _answer(keys.searcher_request(sid, opts.prefix), list(replies), 5.0)
-                except SearcherBusy:
-                    raise
+                except SearcherBusy as exc:
+                    raise SearcherBusy(str(exc), sid) from None
                 except BusError as exc:  # no answer, or a refusal of a request we made well
                     if _router_changed(bus, router):
                         raise RouterLost("the link to the router closed") from None
