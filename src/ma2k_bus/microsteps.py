@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.errors import ConfigError
-from ma2k_bus.search.astar import path_points
+from ma2k_bus.search.astar import arc_parts, path_points
 
 
 def _round(x: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -39,7 +39,7 @@ def _parts(points: NDArray[np.int64], step: int, needed: int) -> list[int]:
     when the wrist needs more than their sum, the extra ones one at a time to the arc whose
     parts are then longest (ties to the earlier arc), so no arc gets more than it must."""
     lengths = np.abs(np.diff(points, axis=0)).max(axis=1).tolist() if len(points) > 1 else []
-    parts = [max(1, -(-int(d) // step)) for d in lengths]
+    parts: list[int] = arc_parts(points, step).tolist()
     extra = needed - sum(parts)
     if extra > 0 and parts:
         heap = [(-lengths[k] / parts[k], k) for k in range(len(parts))]
@@ -57,7 +57,7 @@ def _split(points: NDArray[np.int64], step: int, needed: int, refine: str) -> ND
     parts = np.array(_parts(points, step, needed), dtype=np.int64)
     if refine == "split":
         return np.vstack([points[:1], path_points(points, step, parts)])
-    own = np.maximum(1, -(-np.abs(np.diff(points, axis=0)).max(axis=1) // step))
+    own = arc_parts(points, step)
     times = np.ones(int(own.sum()), dtype=np.int64)
     times[np.cumsum(own) - 1] += parts - own  # each arc's end, once more per extra part
     return np.vstack([points[:1], np.repeat(path_points(points, step, own), times, axis=0)])

@@ -175,6 +175,13 @@ def deadline(seconds: float | None) -> StopCondition | None:
     return stop
 
 
+def arc_parts(path: ArrayLike, step: int) -> NDArray[np.int64]:
+    """How many parts each arc of ``path`` (k, 3) is split into so that no increment exceeds
+    ``step``: ``ceil(Chebyshev / step)``, at least 1 (k − 1,)."""
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
+    return np.maximum(1, -(-np.abs(np.diff(p, axis=0)).max(axis=1, initial=0) // step))
+
+
 def path_points(path: ArrayLike, step: int, parts: ArrayLike | None = None) -> NDArray[np.int64]:
     """The integer points every arc of ``path`` (k, 3) is split into so that no increment
     exceeds ``step``, one after the other (m, 3): arc i → i + 1 in ``parts[i]`` equal parts
@@ -186,16 +193,14 @@ def path_points(path: ArrayLike, step: int, parts: ArrayLike | None = None) -> N
     if len(p) < 2:
         return np.zeros((0, 3), dtype=np.int64)
     a, delta = p[:-1], np.diff(p, axis=0)
-    if parts is None:
-        n = np.maximum(1, -(-np.abs(delta).max(axis=1) // step))
-    else:
-        n = np.asarray(parts, dtype=np.int64).reshape(len(delta))
+    n = arc_parts(p, step) if parts is None else np.asarray(parts, dtype=np.int64).reshape(len(delta))
+    ends = np.cumsum(n)  # one past each arc's last point
     arc = np.repeat(np.arange(len(n)), n)  # the arc of each point, and its part 1..n
-    i = np.arange(len(arc)) - np.repeat(np.cumsum(n) - n, n) + 1
+    i = np.arange(len(arc)) - np.repeat(ends - n, n) + 1
     # a + (b − a)·i / n + ½ in the order Python's integers and floats take it: the product
     # exact, one correctly rounded division, then the two additions
     out = np.floor(a[arc] + (delta[arc] * i[:, None]) / n[arc][:, None] + 0.5).astype(np.int64)
-    out[np.cumsum(n) - 1] = p[1:]  # each arc ends at its end exactly
+    out[ends - 1] = p[1:]  # each arc ends at its end exactly
     return out
 
 
