@@ -369,16 +369,13 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
         ratios: dict[str, list[float]] = {}
         for r in time_rows:
             t = time_goes(r)
-            ms = lambda key: fmt(t[key] * 1000, ".1f") if key in t else "–"  # noqa: E731
             seq_ms = lambda key: fmt(r[key] * 1000, ".1f") if r.get(key) is not None else "–"  # noqa: E731
-            in_one = r["placement"] == "in-process"
             if "floor_ratio" in t:
                 ratios.setdefault(r["placement"], []).append(t["floor_ratio"])
             out.append(f"| {r['scenario']} | {r['placement']} | {r['wall_time_s'] * 1000:.1f} | "
                        f"{r['sequential_ms']:.1f} | {seq_ms('sequential_search_s')} | "
                        f"{seq_ms('sequential_finish_s')} | {fmt(r.get('wall_speedup'), '.2f')} | "
-                       f"{ms('search' if in_one else 'search_x')} | {ms('search_y')} | {ms('send_x')} | "
-                       f"{ms('wait_x')} | {ms('finish')} | {ms('rest')} | {ms('floor')} | "
+                       f"{_split_cells(t, ('search_x', 'search_y', 'send_x', 'wait_x', 'finish', 'rest', 'floor'))} | "
                        f"{fmt(t.get('floor_ratio'), '.2f')} |")
         for placement, values in ratios.items():
             out += ["", f"Floor / sequential, {placement}: {min(values):.2f} to {max(values):.2f} over the "
@@ -404,13 +401,11 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                     "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
             for r in hosts_rows:
                 t = time_goes(r)
-                ms = lambda key: fmt(t[key] * 1000, ".1f") if key in t else "–"  # noqa: E731
                 out.append(f"| {r['scenario']} | {r['placement']} | {r['mode']} | {r['k5']} | {r['status']} | "
                            f"{fmt(r['nodes_x'], 'd')} | {fmt(r['nodes_y'], 'd')} | {r['micro_steps']} | "
                            f"{fmt(r.get('rounds'), 'd')} | {r['wall_time_s'] * 1000:.1f} | {r['sequential_ms']:.1f} | "
                            f"{fmt(r.get('wall_speedup'), '.2f')} | "
-                           f"{ms('search_x') if 'search_x' in t else ms('search')} | "
-                           f"{ms('search_y')} | {ms('send_x')} | {ms('wait_x')} | {ms('finish')} | "
+                           f"{_split_cells(t, ('search_x', 'search_y', 'send_x', 'wait_x', 'finish'))} | "
                            f"{fmt(t.get('floor_ratio'), '.2f')} |")
     if bus_rows:
         out += ["", "## One lockstep round over the bus", "",
@@ -826,6 +821,16 @@ def time_goes(row: dict[str, Any]) -> dict[str, Any]:
     return {"search_x": x["search_s"], "search_y": y["search_s"], "send_x": x["send_s"], "wait_x": x["wait_s"],
             "finish": finish, "rest": row["time_s"] - max(x["wall_s"], y["wall_s"]) - finish,
             "floor": floor, "floor_ratio": floor / seq}
+
+
+def _split_cells(t: dict[str, Any], keys: tuple[str, ...]) -> str:
+    """The table cells (ms) of these parts of :func:`time_goes`; in one process the X search
+    column has both searchers' search."""
+    cells = []
+    for key in keys:
+        key = "search" if key == "search_x" and "search" in t else key
+        cells.append(format(t[key] * 1000, ".1f") if key in t else "–")
+    return " | ".join(cells)
 
 
 def format_distributed(rows: list[dict[str, Any]]) -> str:
