@@ -568,12 +568,13 @@ def arc_free(kind, params, boxes, a0, a1, a2, b0, b1, b2, ca, cb, step, stack):
     c_prev = ca
     for i in range(1, n + 1):
         q0, q1, q2 = arc_point(a0, a1, a2, b0, b1, b2, i, n)
-        c_next = cb if i == n else np.nan
+        # a point's clearance is worked out once, for the motion it ends and the one it begins
+        c_next = cb if i == n else clearance(kind, params, boxes, float(q0), float(q1), float(q2))
         if not certify(kind, params, boxes, float(p0), float(p1), float(p2), float(q0), float(q1),
                        float(q2), c_prev, c_next, stack):
             return False
         p0, p1, p2 = q0, q1, q2
-        c_prev = np.nan
+        c_prev = c_next
     return True
 
 
@@ -671,6 +672,26 @@ def rehash(HK, HV, NK, NV):
             NV[s] = HV[i]
 
 
+_NONE_KEY = np.int64(1) << 62  # a lookup's key for an empty cell: larger than any node's
+
+
+@njit(cache=True)
+def _cell_key(e, dx, dy, dz):
+    """The key (Chebyshev distance << 40 | row) of pool entry ``e`` from a point, given
+    the entry's cell corner minus the point per axis; the largest key for an empty entry."""
+    d = max(abs(dx + ((e >> 16) & 255)), abs(dy + ((e >> 8) & 255)), abs(dz + (e & 255)))
+    return ((d << 40) | (e >> 24)) if e != 0 else _NONE_KEY
+
+
+@njit(cache=True)
+def _nearest_answer(best, tol):
+    """(node, distance) from the least key, (−1, tolerance + 1) when none is within it."""
+    d_best = best >> 40
+    if best == _NONE_KEY or d_best > tol:
+        return np.int64(NO_NODE), tol + 1
+    return (best & ((np.int64(1) << 40) - 1)) - 1, d_best
+
+
 @njit(cache=True)
 def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     """(node, Chebyshev distance) of the stored node nearest to (x, y, z) within the
@@ -679,13 +700,14 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     pool alone, without branches: each cell gives the key (distance, row), an empty one
     the largest key, and the least key wins (the lower row on equal distances)."""
     tol = np.int64(P[PTOL])
+    if tol > 0 and P[PDENSE] != 0.0:
+        return _nearest_dense(P, G, BP, x, y, z)
     c = np.int64(P[PCELL])
     nb = np.int64(P[PNB])
     dense = P[PDENSE] != 0.0
     cx, cy, cz = x // c + 1, y // c + 1, z // c + 1  # coordinates are >= 0: plain division
     reach = 1 if tol > 0 else 0  # the 27 cells around (one for exact repeats): fixed loops
-    none = np.int64(1) << 62
-    best = none
+    best = _NONE_KEY
     mask = HK.shape[0] - 1
     # the block key, the offset in the block and the cell's corner minus the point, per
     # axis as the loops go in: the innermost loop adds only its own axis's part
@@ -710,14 +732,47 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
                             break
                         slot = (slot + 1) & mask
                 e = BP[max(blk - 1, 0) * BLOCK + (oxy | (nz & 7))] if blk else np.int64(0)
-                # the node's coordinates: its cell's corner and its offsets in the cell
-                d = max(abs(bx + ((e >> 16) & 255)), abs(by + ((e >> 8) & 255)),
-                        abs((nz - 1) * c + (e & 255) - z))
-                best = min(best, ((d << 40) | (e >> 24)) if e != 0 else none)
-    d_best = best >> 40
-    if best == none or d_best > tol:
-        return np.int64(NO_NODE), tol + 1
-    return (best & ((np.int64(1) << 40) - 1)) - 1, d_best
+                best = min(best, _cell_key(e, bx, by, (nz - 1) * c - z))
+    return _nearest_answer(best, tol)
+
+
+@njit(cache=True)
+def _nearest_dense(P, G, BP, x, y, z):
+    """:func:`nearest_stored` with the dense block table and a tolerance above 0 (the
+    search's case), the same answer with less work. The point's own cell first: a node
+    there at distance d with 2·d <= tolerance is the answer (every other stored node lies
+    more than the tolerance from it, so more than tolerance − d >= d from the point: none
+    is nearer, none as near). Else the 27 cells: a column's three cells lie in at most two
+    blocks, looked up once per column; an empty block reads the pool's first block and is
+    masked, without a branch. Indices are unsigned: no negative-index wrapping."""
+    tol = np.int64(P[PTOL])
+    c = np.int64(P[PCELL])
+    nb = np.int64(P[PNB])
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
+    blk = np.int64(G[np.uint64(((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3))])
+    if blk != 0:
+        e = BP[np.uint64((blk - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7)))]
+        if e != 0:
+            own = _cell_key(e, (cx - 1) * c - x, (cy - 1) * c - y, (cz - 1) * c - z)
+            if 2 * (own >> 40) <= tol:
+                return _nearest_answer(own, tol)
+    best = _NONE_KEY
+    kz0, kz2 = (cz - 1) >> 3, (cz + 1) >> 3
+    for nx in range(cx - 1, cx + 2):
+        kx = (nx >> 3) * nb
+        ox = (nx & 7) << 6
+        bx = (nx - 1) * c - x
+        for ny in range(cy - 1, cy + 2):
+            kxy = (kx + (ny >> 3)) * nb
+            oxy = ox | ((ny & 7) << 3)
+            by = (ny - 1) * c - y
+            g0 = np.int64(G[np.uint64(kxy + kz0)])
+            g2 = np.int64(G[np.uint64(kxy + kz2)])
+            for nz in range(cz - 1, cz + 2):
+                blk = g0 if (nz >> 3) == kz0 else g2
+                e = BP[np.uint64(max(blk - 1, 0) * BLOCK + (oxy | (nz & 7)))]
+                best = min(best, _cell_key(e if blk != 0 else np.int64(0), bx, by, (nz - 1) * c - z))
+    return _nearest_answer(best, tol)
 
 
 # --- OPEN: a binary heap of node ids ordered by (f, h, id) ----------------------------------
