@@ -371,13 +371,13 @@ def finish(task: Task, path: NDArray[np.int64], stats: SearchStats,
     if task.shortcut:
         # the search checked its last gap to the goal through these points: the route's too
         full = path if np.array_equal(path[-1], goal_u[:3]) else np.vstack([path, goal_u[None, :3]])
-        route = shortcut(full, step=config.step, motion_free=task.motions.free)
+        route = shortcut(full, step=config.step, motions=task.motions)
         # the micro-steps of the plan through the search's own nodes (what --no-shortcut
         # gives): one per amplitude along each arc, and the start
         extra.update(micro_steps_without_shortcut=path_cost(full, config.step) + 1)
         if polishing:
             before = len(micro_steps(route, start_u, goal_u, config.step))  # what --no-polish gives
-            route, done = polish(route, config=config, model=task.states, motion_free=task.motions.free)
+            route, done = polish(route, config=config, model=task.states, motions=task.motions)
             extra.update(micro_steps_before_polish=before, polish_searches=done.searches,
                          polish_nodes=done.nodes, polish_splices=done.splices)
         extra["route_vertices"] = len(route)

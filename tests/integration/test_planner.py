@@ -404,7 +404,7 @@ def test_the_polish_keeps_the_ends_checks_every_arc_and_stays_in_its_budget() ->
     sc = load_scenario("pillar-tables")
     task = prepare(sc)
     raw = plan_bidirectional(sc, options=PlanOptions(polish=False))  # K3 = 1, K4 = 100: the detour
-    runs = [polish(raw.route, config=task.config, model=task.states, motion_free=task.motions.free,
+    runs = [polish(raw.route, config=task.config, model=task.states, motions=task.motions,
                    window_nodes=500, total_nodes=4000) for _ in range(2)]
     (route, done), (again, _) = runs
     assert np.array_equal(route, again)  # deterministic
@@ -413,7 +413,7 @@ def test_the_polish_keeps_the_ends_checks_every_arc_and_stays_in_its_budget() ->
     assert done.cost_after == path_cost(route, task.config.step) < done.cost_before == path_cost(raw.route, task.config.step)
     assert done.splices >= 1 and done.nodes <= 4000 + 64  # a search stops within one expansion of its limit
     # no budget: nothing searched, the route unchanged
-    same, none = polish(raw.route, config=task.config, model=task.states, motion_free=task.motions.free,
+    same, none = polish(raw.route, config=task.config, model=task.states, motions=task.motions,
                         total_nodes=0)
     assert np.array_equal(same, raw.route) and none.searches == 0 and none.cost_after == none.cost_before
 
@@ -434,7 +434,7 @@ def test_the_polish_runs_no_search_twice_and_answers_as_if_it_had() -> None:
     polish_module.search = search
     try:
         route, done = polish_module.polish(raw.route, config=task.config, model=task.states,
-                                           motion_free=task.motions.free)
+                                           motions=task.motions)
     finally:
         polish_module.search = real
     assert len(set(runs)) == len(runs)  # no pair searched twice with one budget

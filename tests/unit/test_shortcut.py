@@ -11,6 +11,8 @@ from ma2k_bus.search import SearchConfig, search
 from ma2k_bus.search.astar import arc_points
 from ma2k_bus.search.shortcut import path_cost, shortcut
 
+from ma2k_bus.world.collision import CertifiedMotionValidator
+
 from search_doubles import BoxWorld, empty_world, random_box_world, random_free_point
 
 STEP = 7
@@ -23,6 +25,12 @@ def staircase(a: tuple[int, int, int], n: int) -> np.ndarray:
         w, s, e = pts[-1]
         pts.append((w + STEP, s, e) if k % 2 == 0 else (w, s + STEP, e))
     return np.array(pts, dtype=np.int64)
+
+
+def checker(world: BoxWorld) -> CertifiedMotionValidator:
+    """The shortcut's arc check under the world's compiled model (the double's own
+    analytic motion test and dense sampling check its results, independently)."""
+    return CertifiedMotionValidator(world.model)
 
 
 def audit(world: BoxWorld, route: np.ndarray) -> None:
@@ -43,7 +51,7 @@ def test_path_cost_counts_micro_steps() -> None:
 def test_free_space_staircase_becomes_one_arc() -> None:
     world = empty_world()
     path = staircase((100, 100, 100), 20)
-    route = shortcut(path, step=STEP, motion_free=world.motion_free)
+    route = shortcut(path, step=STEP, motions=checker(world))
     assert route.tolist() == [path[0].tolist(), path[-1].tolist()]
     assert path_cost(route, STEP) == 10 < path_cost(path, STEP) == 20
 
@@ -54,7 +62,7 @@ def test_the_route_goes_round_a_box_and_never_through_it() -> None:
     path = np.array([(100, 100 + STEP * k, 100) for k in range(40)]
                     + [(100 + STEP * k, 100 + STEP * 39, 100) for k in range(1, 40)], dtype=np.int64)
     assert not world.motion_free(path[:1], path[-1:])[0]
-    route = shortcut(path, step=STEP, motion_free=world.motion_free)
+    route = shortcut(path, step=STEP, motions=checker(world))
     assert route[0].tolist() == path[0].tolist() and route[-1].tolist() == path[-1].tolist()
     assert len(route) >= 3  # it had to keep a corner
     assert path_cost(route, STEP) < path_cost(path, STEP)
@@ -64,13 +72,13 @@ def test_the_route_goes_round_a_box_and_never_through_it() -> None:
 def test_short_paths_come_back_unchanged() -> None:
     world = empty_world()
     for path in ([[5, 5, 5]], [[5, 5, 5], [12, 5, 5]]):
-        assert shortcut(np.array(path), step=STEP, motion_free=world.motion_free).tolist() == path
+        assert shortcut(np.array(path), step=STEP, motions=checker(world)).tolist() == path
 
 
 def test_a_path_already_straight_is_kept() -> None:
     world = empty_world()
     path = np.array([(10 + STEP * k, 20, 30) for k in range(10)])
-    route = shortcut(path, step=STEP, motion_free=world.motion_free)
+    route = shortcut(path, step=STEP, motions=checker(world))
     assert path_cost(route, STEP) == path_cost(path, STEP) == 9
     assert route[0].tolist() == [10, 20, 30] and route[-1].tolist() == path[-1].tolist()
 
@@ -87,17 +95,12 @@ def test_search_paths_in_random_worlds_shorten_and_stay_free(seed: int) -> None:
     if not r.solved:
         return
     path = r.path if np.array_equal(r.path[-1], b) else np.vstack([r.path, b[None]])
-    route = shortcut(path, step=STEP, motion_free=world.motion_free)
+    route = shortcut(path, step=STEP, motions=checker(world))
     assert route[0].tolist() == a.tolist() and route[-1].tolist() == b.tolist()
     assert path_cost(route, STEP) <= path_cost(path, STEP)
     audit(world, route)
-    again = shortcut(path, step=STEP, motion_free=world.motion_free)
+    again = shortcut(path, step=STEP, motions=checker(world))
     assert again.tolist() == route.tolist()  # deterministic
-    # the certified validator checks whole arcs in the kernel: a free route, never costlier
-    from ma2k_bus.world.collision import CertifiedMotionValidator
-    compiled = shortcut(path, step=STEP, motion_free=CertifiedMotionValidator(world.model).free)
-    assert path_cost(compiled, STEP) <= path_cost(path, STEP)
-    audit(world, compiled)
 
 
 @pytest.mark.parametrize("passes", [1, 2, 4])
@@ -105,6 +108,6 @@ def test_more_passes_never_cost_more(passes: int) -> None:
     world = BoxWorld([((120, 120, 0), (300, 300, 999))])
     path = np.array([(100, 100 + STEP * k, 100 + k) for k in range(40)]
                     + [(100 + STEP * k, 100 + STEP * 39, 139) for k in range(1, 40)], dtype=np.int64)
-    one = path_cost(shortcut(path, step=STEP, motion_free=world.motion_free, passes=1), STEP)
-    more = path_cost(shortcut(path, step=STEP, motion_free=world.motion_free, passes=passes), STEP)
+    one = path_cost(shortcut(path, step=STEP, motions=checker(world), passes=1), STEP)
+    more = path_cost(shortcut(path, step=STEP, motions=checker(world), passes=passes), STEP)
     assert more <= one < path_cost(path, STEP)

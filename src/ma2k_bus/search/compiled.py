@@ -105,7 +105,7 @@ def warm() -> None:
     motions.free(q[:1], q[1:])
     motions.free(q[:1], q[1:], np.array([np.nan]), np.array([1.0]))
     motions.arcs_free(q[:1].astype(np.int64), q[1:].astype(np.int64), 7)
-    motions.arc_free((500, 500, 500), (520, 480, 510), 7)
+    motions.farthest_pass(np.array([[500, 500, 500], [507, 500, 500], [514, 493, 500]]), 7)
     from ma2k_bus.world.collision import WholeArmModel
     whole = WholeArmModel(arm, wrist.world, padding_mm=20.0)
     whole.clearance(q)
@@ -118,4 +118,4 @@ def warm() -> None:
     whole.offender6(q6[0], ball=True)
     whole_motions = CertifiedMotionValidator(whole)
     whole_motions.free(q[:1], q[1:])
-    whole_motions.arc_free((500, 500, 500), (520, 480, 510), 7)
+    whole_motions.farthest_pass(np.array([[500, 500, 500], [507, 500, 500], [514, 493, 500]]), 7)

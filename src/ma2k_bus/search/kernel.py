@@ -589,6 +589,48 @@ def arc_free_many(kind, params, boxes, a, b, step):
     return out
 
 
+@njit(cache=True)
+def farthest_pass(kind, params, boxes, pts, step):
+    """One pass of farthest visible point over the integer points ``pts`` (k, 3), whose
+    consecutive arcs are free: from each kept point, gallop ahead (1, 2, 4, … points)
+    while the arc to the point there is free (:func:`arc_free`, nothing known of the
+    ends), bisect between the last free and the first blocked, and keep the point found.
+    The indices of the kept points, the first and the last included (see
+    :mod:`ma2k_bus.search.shortcut`)."""
+    n = pts.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    kept = 1
+    stack = np.empty((64, 9))
+    i, last = 0, n - 1
+    while i < last:
+        a0, a1, a2 = pts[i, 0], pts[i, 1], pts[i, 2]
+        good, ahead, bad = i + 1, 1, -1  # the next point is always reachable (the input's own arc)
+        while True:  # gallop
+            ahead *= 2
+            j = min(i + ahead, last)
+            if arc_free(kind, params, boxes, a0, a1, a2, pts[j, 0], pts[j, 1], pts[j, 2],
+                        np.nan, np.nan, step, stack):
+                good = j
+                if j == last:
+                    break
+            else:
+                bad = j
+                break
+        if bad >= 0:  # bisect in (good, bad)
+            while bad - good > 1:
+                mid = (good + bad) // 2
+                if arc_free(kind, params, boxes, a0, a1, a2, pts[mid, 0], pts[mid, 1], pts[mid, 2],
+                            np.nan, np.nan, step, stack):
+                    good = mid
+                else:
+                    bad = mid
+        keep[kept] = good
+        kept += 1
+        i = good
+    return keep[:kept]
+
+
 # --- the repeat index -------------------------------------------------------------------
 #
 # Cells of side tolerance + 1 (one node each at most), numbered with one padding cell on

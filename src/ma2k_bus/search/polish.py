@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ma2k_bus.search.astar import SearchConfig, SearchModel, search
-from ma2k_bus.search.shortcut import MotionFree, path_cost, shortcut
+from ma2k_bus.search.shortcut import ArcChecker, path_cost, shortcut
 
 #: nodes one search between two vertices may generate, and the whole polish
 WINDOW_NODES = 1000
@@ -55,7 +55,7 @@ class PolishStats:
     cost_after: int
 
 
-def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion_free: MotionFree,
+def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motions: ArcChecker,
            window_nodes: int = WINDOW_NODES, total_nodes: int = TOTAL_NODES
            ) -> tuple[NDArray[np.int64], PolishStats]:
     """A route (k, 3) from ``route[0]`` to ``route[-1]`` costing no more micro-steps than
@@ -88,7 +88,7 @@ def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion
                         sub = found.path
                         if not np.array_equal(sub[-1], best[j]):  # the search ends near its goal
                             sub = np.vstack([sub, best[j][None]])
-                        sub = shortcut(sub, step=step, motion_free=motion_free)
+                        sub = shortcut(sub, step=step, motions=motions)
                     asked[pair] = (budget, used, sub)
                 searches += 1
                 nodes += used
@@ -96,7 +96,7 @@ def polish(route: ArrayLike, *, config: SearchConfig, model: SearchModel, motion
                     continue
                 if path_cost(sub, step) >= path_cost(best[i:j + 1], step):
                     continue
-                joined = shortcut(np.vstack([best[:i], sub, best[j + 1:]]), step=step, motion_free=motion_free)
+                joined = shortcut(np.vstack([best[:i], sub, best[j + 1:]]), step=step, motions=motions)
                 joined_cost = path_cost(joined, step)
                 if joined_cost < cost:
                     best, cost, spliced = joined, joined_cost, True

@@ -14,9 +14,11 @@ not only at their ends. Passes stop when the cost no longer drops (at most ``pas
 
 **What "free" means.** An arc is checked exactly as the search checks one: the motion
 through the very integer points (:func:`~ma2k_bus.search.astar.path_points`) the
-micro-steps will visit, each motion certified by the injected ``motion_free``. Gallop
-and bisection find *a* far visible node, not always the farthest (visibility along a
-path need not be monotone); every accepted arc is checked, so the result is always free.
+micro-steps will visit, each motion certified by the compiled kernel's
+:func:`~ma2k_bus.search.kernel.arc_free` under the validator's model. A whole pass runs
+in the kernel (:func:`~ma2k_bus.search.kernel.farthest_pass`). Gallop and bisection find
+*a* far visible node, not always the farthest (visibility along a path need not be
+monotone); every accepted arc is checked, so the result is always free.
 
 **Cost.** Micro-steps at the amplitude: an arc of Chebyshev length d costs ``ceil(d /
 step)``. A pass is kept only when it lowers that cost; the result never costs more than
@@ -25,20 +27,20 @@ the input.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ma2k_bus.search.astar import arc_points, path_points
+from ma2k_bus.search.astar import path_points
 
-#: motion_free(a, b, clear_a, clear_b): motions a[i] → b[i] ((N, 3) each; the ends'
-#: clearances, NaN where unknown) → (N,) True where free.
-MotionFree = Callable[..., NDArray[np.bool_]]
 
-Point = tuple[int, int, int]
+class ArcChecker(Protocol):
+    """What the shortcut checks its arcs with: a certified motion validator
+    (:class:`~ma2k_bus.world.collision.CertifiedMotionValidator`)."""
+
+    def farthest_pass(self, points: NDArray[np.int64], step: int) -> NDArray[np.int64]:
+        ...
 
 
 def path_cost(path: ArrayLike, step: int) -> int:
@@ -50,85 +52,21 @@ def path_cost(path: ArrayLike, step: int) -> int:
     return int((-(-d // step)).sum())
 
 
-class _Arcs:
-    """Free-arc queries, remembered: gallop and bisection ask about some arcs twice."""
-
-    def __init__(self, step: int, motion_free: MotionFree) -> None:
-        self.step = step
-        self.motion_free = motion_free
-        # a certified validator checks a whole arc in one compiled call
-        validator: Any = getattr(motion_free, "__self__", None)
-        self.arc_free = getattr(validator, "arc_free", None)
-        self.known: dict[tuple[Point, Point], bool] = {}
-        self.checked = 0
-
-    def free(self, a: Point, b: Point) -> bool:
-        key = (a, b)
-        got = self.known.get(key)
-        if got is None:
-            if self.arc_free is not None:
-                got = self.arc_free(a, b, self.step)
-            else:
-                points = [a] + arc_points(a, b, self.step)
-                n = len(points) - 1
-                nan = [math.nan] * n
-                got = bool(self.motion_free(points[:-1], points[1:], nan, nan).all())
-            self.known[key] = got
-            self.checked += 1
-        return got
-
-
-def _densify(path: list[Point], step: int) -> list[Point]:
-    return [path[0]] + list(map(tuple, path_points(path, step).tolist()))  # type: ignore[arg-type]
-
-
-def _farthest_pass(points: list[Point], arcs: _Arcs) -> list[Point]:
-    """One pass of farthest-visible-node over ``points`` (consecutive arcs known free)."""
-    out = [points[0]]
-    i, last = 0, len(points) - 1
-    while i < last:
-        a = points[i]
-        good, ahead = i + 1, 1  # the next point is always reachable (the input's own arc)
-        bad = None
-        while True:  # gallop
-            ahead *= 2
-            j = min(i + ahead, last)
-            if arcs.free(a, points[j]):
-                good = j
-                if j == last:
-                    break
-            else:
-                bad = j
-                break
-        if bad is not None:  # bisect in (good, bad)
-            while bad - good > 1:
-                mid = (good + bad) // 2
-                if arcs.free(a, points[mid]):
-                    good = mid
-                else:
-                    bad = mid
-        out.append(points[good])
-        i = good
-    return out
-
-
-def shortcut(path: ArrayLike, *, step: int, motion_free: MotionFree, passes: int = 4
-             ) -> NDArray[np.int64]:
+def shortcut(path: ArrayLike, *, step: int, motions: ArcChecker, passes: int = 4) -> NDArray[np.int64]:
     """A path (k, 3) from ``path[0]`` to ``path[-1]`` through free straight arcs, costing no
-    more micro-steps than ``path`` (whose consecutive arcs must be free, as a search's are).
-    See the module doc."""
-    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
+    more micro-steps than ``path`` (whose consecutive arcs must be free, as a search's are),
+    its arcs checked by ``motions``. See the module doc."""
+    p = np.ascontiguousarray(np.asarray(path, dtype=np.int64).reshape(-1, 3))
     if len(p) < 3:
         return p.copy()
-    arcs = _Arcs(step, motion_free)
-    best = list(map(tuple, p.tolist()))
-    cost = path_cost(best, step)
-    points: list[Point] = best  # type: ignore[assignment]
+    best, cost = p, path_cost(p, step)
+    points = p
     for _ in range(max(1, passes)):
-        cand = _farthest_pass(points, arcs)
+        cand = points[motions.farthest_pass(points, step)]
         c = path_cost(cand, step)
         if c >= cost:
             break
-        best, cost = cand, c  # type: ignore[assignment]
-        points = _densify(cand, step)
+        best, cost = cand, c
+        # the next pass runs over the micro-step points of this one's arcs
+        points = np.ascontiguousarray(np.vstack([cand[:1], path_points(cand, step)]))
     return np.array(best, dtype=np.int64).reshape(-1, 3)

@@ -336,7 +336,6 @@ class CertifiedMotionValidator:
         params = params.copy()
         params[0] = self.min_piece
         self.kernel_model = (kind, params, boxes)
-        self._stack: NDArray[np.float64] | None = None  # certification's room, for arc_free
 
     def free(self, a: NDArray[np.float64], b: NDArray[np.float64],
              clear_a: NDArray[np.float64] | None = None,
@@ -345,12 +344,12 @@ class CertifiedMotionValidator:
         m = len(pa)
         return _kernel().certify_many(*self.kernel_model, pa, pb, _values(clear_a, m), _values(clear_b, m))
 
-    def arc_free(self, a: tuple[int, int, int], b: tuple[int, int, int], step: int) -> bool:
-        """:meth:`arcs_free` of one arc, in one call of the kernel (the shortcut's question)."""
-        if self._stack is None:
-            self._stack = np.empty((64, 9))
-        return bool(_kernel().arc_free(*self.kernel_model, int(a[0]), int(a[1]), int(a[2]), int(b[0]),
-                                       int(b[1]), int(b[2]), math.nan, math.nan, int(step), self._stack))
+    def farthest_pass(self, points: ArrayLike, step: int) -> NDArray[np.int64]:
+        """One shortcut pass over integer points (k, 3) whose consecutive arcs are free, in
+        one call of the kernel (:func:`~ma2k_bus.search.kernel.farthest_pass`): the
+        indices of the points it keeps, the first and the last included."""
+        pts = np.ascontiguousarray(np.asarray(points, dtype=np.int64).reshape(-1, 3))
+        return _kernel().farthest_pass(*self.kernel_model, pts, int(step))
 
     def arcs_free(self, a: ArrayLike, b: ArrayLike, step: int) -> NDArray[np.bool_]:
         """Whether each integer arc a[i] → b[i] is free as the micro-steps make it: through
