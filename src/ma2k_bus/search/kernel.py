@@ -658,14 +658,20 @@ def _block_of(P, G, HK, HV, cx, cy, cz):
     key = ((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3)
     if P[PDENSE] != 0.0:
         return G[key]
+    return _hashed_block(HK, HV, key)
+
+
+@njit(cache=True)
+def _hashed_block(HK, HV, key):
+    """The block (number + 1, 0 for none) with key ``key`` in the hash of occupied blocks."""
     mask = HK.shape[0] - 1
     s = _hash_slot(HK, key)
     while True:
         k = HK[s]
         if k == key:
-            return HV[s]
+            return np.int64(HV[s])
         if k < 0:
-            return 0
+            return np.int64(0)
         s = (s + 1) & mask
 
 
@@ -741,56 +747,24 @@ def nearest_stored(I, P, G, HK, HV, BP, x, y, z):
     entries hold the nodes' offsets in their cells, so the distances are computed from the
     pool alone, without branches: each cell gives the key (distance, row), an empty one
     the largest key, and the least key wins (the lower row on equal distances)."""
-    tol = np.int64(P[PTOL])
-    if tol > 0 and P[PDENSE] != 0.0:
+    if P[PDENSE] != 0.0:
         return _nearest_dense(P, G, BP, x, y, z)
-    c = np.int64(P[PCELL])
-    nb = np.int64(P[PNB])
-    dense = P[PDENSE] != 0.0
-    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1  # coordinates are >= 0: plain division
-    reach = 1 if tol > 0 else 0  # the 27 cells around (one for exact repeats): fixed loops
-    best = _NONE_KEY
-    mask = HK.shape[0] - 1
-    # the block key, the offset in the block and the cell's corner minus the point, per
-    # axis as the loops go in: the innermost loop adds only its own axis's part
-    for nx in range(cx - reach, cx + reach + 1):
-        kx = (nx >> 3) * nb
-        ox = (nx & 7) << 6
-        bx = (nx - 1) * c - x
-        for ny in range(cy - reach, cy + reach + 1):
-            kxy = (kx + (ny >> 3)) * nb
-            oxy = ox | ((ny & 7) << 3)
-            by = (ny - 1) * c - y
-            for nz in range(cz - reach, cz + reach + 1):
-                key = kxy + (nz >> 3)
-                if dense:
-                    blk = np.int64(G[key])
-                else:
-                    blk = np.int64(0)
-                    slot = ((key * np.int64(-7046029254386353131)) >> 20) & mask
-                    while HK[slot] >= 0:
-                        if HK[slot] == key:
-                            blk = np.int64(HV[slot])
-                            break
-                        slot = (slot + 1) & mask
-                e = BP[max(blk - 1, 0) * BLOCK + (oxy | (nz & 7))] if blk else np.int64(0)
-                best = min(best, _cell_key(e, bx, by, (nz - 1) * c - z))
-    return _nearest_answer(best, tol)
+    return _nearest_hashed(P, HK, HV, BP, x, y, z)
 
 
 @njit(cache=True)
 def _nearest_dense(P, G, BP, x, y, z):
-    """:func:`nearest_stored` with the dense block table and a tolerance above 0 (the
-    search's case), the same answer with less work. The point's own cell first: a node
-    there at distance d with 2·d <= tolerance is the answer (every other stored node lies
-    more than the tolerance from it, so more than tolerance − d >= d from the point: none
-    is nearer, none as near). Else the 27 cells: a column's three cells lie in at most two
-    blocks, looked up once per column; an empty block reads the pool's first block and is
-    masked, without a branch. Indices are unsigned: no negative-index wrapping."""
+    """:func:`nearest_stored` through the dense block table. The point's own cell first: a
+    node there at distance d with 2·d <= tolerance is the answer (every other stored node
+    lies more than the tolerance from it, so more than tolerance − d >= d from the point:
+    none is nearer, none as near); with tolerance 0 (cells of one point) that cell is the
+    whole answer. Else the 27 cells: a column's three cells lie in at most two blocks,
+    looked up once per column; an empty block reads the pool's first block and is masked,
+    without a branch. Indices are unsigned: no negative-index wrapping."""
     tol = np.int64(P[PTOL])
     c = np.int64(P[PCELL])
     nb = np.int64(P[PNB])
-    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1  # coordinates are >= 0: plain division
     blk = np.int64(G[np.uint64(((cx >> 3) * nb + (cy >> 3)) * nb + (cz >> 3))])
     if blk != 0:
         e = BP[np.uint64((blk - 1) * BLOCK + (((cx & 7) << 6) | ((cy & 7) << 3) | (cz & 7)))]
@@ -799,7 +773,11 @@ def _nearest_dense(P, G, BP, x, y, z):
             if 2 * (own >> 40) <= tol:
                 return _nearest_answer(own, tol)
     best = _NONE_KEY
+    if tol == 0:
+        return _nearest_answer(best, tol)
     kz0, kz2 = (cz - 1) >> 3, (cz + 1) >> 3
+    # per axis as the loops go in: the block key, the offset in the block and the cell's
+    # corner minus the point
     for nx in range(cx - 1, cx + 2):
         kx = (nx >> 3) * nb
         ox = (nx & 7) << 6
@@ -814,6 +792,32 @@ def _nearest_dense(P, G, BP, x, y, z):
                 blk = g0 if (nz >> 3) == kz0 else g2
                 e = BP[np.uint64(max(blk - 1, 0) * BLOCK + (oxy | (nz & 7)))]
                 best = min(best, _cell_key(e if blk != 0 else np.int64(0), bx, by, (nz - 1) * c - z))
+    return _nearest_answer(best, tol)
+
+
+@njit(cache=True)
+def _nearest_hashed(P, HK, HV, BP, x, y, z):
+    """:func:`nearest_stored` through the hash of occupied blocks (ranges too large for the
+    dense table): the 27 cells around the point (one for tolerance 0), each block looked
+    up in the hash."""
+    tol = np.int64(P[PTOL])
+    c = np.int64(P[PCELL])
+    nb = np.int64(P[PNB])
+    cx, cy, cz = x // c + 1, y // c + 1, z // c + 1
+    reach = 1 if tol > 0 else 0
+    best = _NONE_KEY
+    for nx in range(cx - reach, cx + reach + 1):
+        kx = (nx >> 3) * nb
+        ox = (nx & 7) << 6
+        bx = (nx - 1) * c - x
+        for ny in range(cy - reach, cy + reach + 1):
+            kxy = (kx + (ny >> 3)) * nb
+            oxy = ox | ((ny & 7) << 3)
+            by = (ny - 1) * c - y
+            for nz in range(cz - reach, cz + reach + 1):
+                blk = _hashed_block(HK, HV, kxy + (nz >> 3))
+                e = BP[(blk - 1) * BLOCK + (oxy | (nz & 7))] if blk else np.int64(0)
+                best = min(best, _cell_key(e, bx, by, (nz - 1) * c - z))
     return _nearest_answer(best, tol)
 
 

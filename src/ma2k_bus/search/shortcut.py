@@ -56,7 +56,7 @@ def shortcut(path: ArrayLike, *, step: int, motions: ArcChecker, passes: int = 4
     """A path (k, 3) from ``path[0]`` to ``path[-1]`` through free straight arcs, costing no
     more micro-steps than ``path`` (whose consecutive arcs must be free, as a search's are),
     its arcs checked by ``motions``. See the module doc."""
-    p = np.ascontiguousarray(np.asarray(path, dtype=np.int64).reshape(-1, 3))
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 3)
     if len(p) < 3:
         return p.copy()
     best, cost = p, path_cost(p, step)
@@ -68,5 +68,5 @@ def shortcut(path: ArrayLike, *, step: int, motions: ArcChecker, passes: int = 4
             break
         best, cost = cand, c
         # the next pass runs over the micro-step points of this one's arcs
-        points = np.ascontiguousarray(np.vstack([cand[:1], path_points(cand, step)]))
-    return np.array(best, dtype=np.int64).reshape(-1, 3)
+        points = np.vstack([cand[:1], path_points(cand, step)])
+    return best.copy()  # never the caller's array
