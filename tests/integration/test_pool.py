@@ -29,8 +29,19 @@ def test_four_searchers_serve_eight_parents_at_once_with_the_solo_results() -> N
         finally:
             presence.close()
             session.close()
+        # the eight ask at once: each, the first time it has found two idle searchers, waits
+        # for the others to have found theirs (each parent opens its own session, and with
+        # sessions opening one after another a pair could finish every plan before the next
+        # parent looked, and serve all eight)
+        together = threading.Barrier(8, timeout=60)
+        asked = threading.local()
+
+        def notify(line: str) -> None:
+            if line.startswith("planning on searchers") and not getattr(asked, "once", False):
+                asked.once = True
+                together.wait()
         dist = DistributedOptions(prefix="pool8", meeting="first", bus=BusOptions(connect=(spawned.endpoint,)),
-                                  find_timeout_s=60.0, timeout_s=120.0)
+                                  find_timeout_s=60.0, timeout_s=120.0, notify=notify)
         results: list = [None] * 8
         errors: list[BaseException] = []
 
