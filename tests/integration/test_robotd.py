@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 
@@ -188,7 +189,6 @@ def test_runs_a_sequence_and_refuses_a_broken_one(rig: Rig) -> None:
 
 
 def test_a_daemon_lost_mid_execution_is_noticed_within_a_second(rig: Rig) -> None:
-    import threading
 
     from ma2k_bus.robotd.client import RobotLost
     outcome: dict[str, object] = {}
@@ -260,6 +260,79 @@ def test_an_arm_slow_to_settle_after_a_resume_is_given_the_settle_time() -> None
                 assert max(abs(p - t) for p, t in zip(st.positions, steps[-1])) <= 3, st
         finally:
             rig.close()
+
+
+class _GatedClock:
+    """The real clock, except that the daemon's motion thread stops in its next wait while
+    the gate is shut: a busy machine's way of keeping that thread from running."""
+
+    def __init__(self, clock: RealClock) -> None:
+        self.clock = clock
+        self.open = threading.Event()
+        self.open.set()
+        self.parked = threading.Event()
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def sleep_until(self, t: float) -> None:
+        if threading.current_thread().name == "robotd-motion" and not self.open.is_set():
+            self.parked.set()
+            self.open.wait(10)
+        self.clock.sleep_until(t)
+
+
+@pytest.mark.parametrize("at", ["mid-motion", "last step"])
+def test_a_hold_and_resume_the_motion_thread_did_not_see_are_still_come_back_from(at: str) -> None:
+    """A hold and its resume both while the motion thread is not running: the hold has put
+    the references where the arm stopped, and the motion comes back from there (the
+    approach within the limits) and ends on its last step, not a watchdog fault on the
+    hold's reference."""
+    rig = Rig()
+    gated = _GatedClock(rig.clock)
+    rig.daemon.clock = gated
+    written: list[tuple[int, ...]] = []  # every reference the daemon writes, the hold's too
+    held_at: list[int] = []  # where in ``written`` the hold's references (where the arm is) are
+    io = rig.daemon.robot.io
+    put, hold_here = io.put_references, io.hold_here
+
+    def put_logged(refs):  # type: ignore[no-untyped-def]
+        written.append(tuple(int(v) for v in refs))
+        return put(refs)
+
+    def hold_logged():  # type: ignore[no-untyped-def]
+        here = hold_here()
+        held_at.append(len(written))
+        written.append(tuple(int(v) for v in here))
+        return here
+    io.put_references, io.hold_here = put_logged, hold_logged
+    try:
+        steps = line(40 if at == "mid-motion" else 12, step=7)
+        rig.cmd(command="execute", micro_steps=steps, session="unseen")
+        deadline = time.monotonic() + 10
+        while rig.cmd(command="status").progress < (15 if at == "mid-motion" else 12):
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        gated.open.clear()
+        assert gated.parked.wait(5)  # the motion thread waits in the gate
+        assert rig.cmd(command="hold").state == "holding"
+        time.sleep(0.3)  # the arm stops where the hold put its references
+        rig.cmd(command="resume")
+        gated.open.set()
+        deadline = time.monotonic() + 15
+        while (st := rig.cmd(command="status")).state == "moving":
+            assert time.monotonic() < deadline, st
+            time.sleep(0.05)
+        assert st.state == "idle" and not st.fault, st
+        assert max(abs(p - t) for p, t in zip(st.positions, steps[-1])) <= 3, st
+        # from where the hold stopped the arm on, no reference was more than a micro-step's
+        # limit from the one before it
+        assert len(held_at) == 1
+        jumps = np.abs(np.diff(np.array(written[held_at[0]:]), axis=0)).max(axis=0)
+        assert (jumps <= np.array(rig.daemon.limits.max_increment)).all(), (jumps, written[held_at[0]:])
+    finally:
+        gated.open.set()
+        rig.close()
 
 
 def test_stop_ends_the_motion_and_a_new_command_is_taken(rig: Rig) -> None:
@@ -364,7 +437,6 @@ def test_a_move_after_an_execute_starts_from_where_the_arm_is_commanded(rig: Rig
 def test_a_hold_is_served_while_other_commands_wait(rig: Rig) -> None:
     # the command server is stuck on a slow command and more wait behind it: hold and stop
     # have a queue and a thread of their own (and, on the hold key, a link of their own)
-    import threading
     steps = line(60, step=5)
     rig.cmd(command="execute", micro_steps=steps, session="busy")
     release = threading.Event()

@@ -76,6 +76,7 @@ class _Job:
     ends_by: float = float("inf")  # (clock time) a sequence may run until then, waits included
     commander_seen: bool = False   # its token has been seen: from then on, its end is a loss
     commander_by: float = 0.0      # (monotonic) a token not seen by then is lost all the same
+    holds_seen: int = 0            # the daemon's hold count when this job last came back from one
 
 
 class _GuardedClock:
@@ -97,7 +98,7 @@ class _GuardedClock:
                 raise _Cancelled()
             if d.clock.now() > self.job.ends_by:
                 raise MotionRefused(f"the sequence ran longer than one command may ({d.limits.max_command_s:g} s)")
-            if d._hold:
+            if d._held(self.job):
                 start = d.clock.now()
                 d._wait_while_held(self.job)
                 t += d.clock.now() - start  # the sequence's own timing resumes
@@ -158,6 +159,7 @@ class RobotDaemon:
         self.fault = ""
         self.progress = self.total = 0
         self._hold = False
+        self._holds = 0                         # holds so far: one the job thread did not see is still one
         self._job: _Job | None = None
         self._closed = False
         self._drops = Drops(log, "command")
@@ -290,6 +292,7 @@ class RobotDaemon:
                               fault="" if self.state != "fault" else self.fault)
                 else:
                     self._hold = True
+                    self._holds += 1
                     if self.state == "moving":
                         self._set(state="holding")
                 self._wake.notify_all()
@@ -414,6 +417,7 @@ class RobotDaemon:
     def _start(self, job: _Job) -> None:
         job.commander_by = time.monotonic() + COMMANDER_GRACE_S
         with self._lock:
+            job.holds_seen = self._holds
             old = self._job
             if old is not None:  # a held motion gives way to the new one
                 old.cancelled = True
@@ -481,17 +485,24 @@ class RobotDaemon:
         if self._job is job:
             self.hold()
 
+    def _held(self, job: _Job) -> bool:
+        """Whether the arm holds, or has held since ``job`` last came back from a hold: a
+        hold and its resume both between two of the job's looks (a busy machine) have still
+        put the references where the arm stopped, and the job must come back from there."""
+        return self._hold or job.holds_seen != self._holds
+
     def _wait_while_held(self, job: _Job) -> None:
         with self._lock:
             while self._hold and not self._closed and not job.cancelled:
                 self._wake.wait(0.05)
+            job.holds_seen = self._holds
         if job.cancelled:
             raise _Cancelled()
 
     def _put(self, job: _Job, refs: tuple[int, ...]) -> bool:
         """Write ``refs`` unless the arm holds or the job ended; whether it was written."""
         with self._ref_lock:
-            if self._hold or job.cancelled or self._closed:
+            if self._held(job) or job.cancelled or self._closed:
                 return False
             self.robot.io.put_references(refs)
             return True
@@ -510,7 +521,7 @@ class RobotDaemon:
 
     def _sleep(self, job: _Job, until: float) -> None:
         """Wait until ``until`` tick by tick; returns early on a hold or the job's end."""
-        while self.clock.now() < until and not self._hold and not job.cancelled and not self._closed:
+        while self.clock.now() < until and not self._held(job) and not job.cancelled and not self._closed:
             self.clock.sleep_until(min(until, self.clock.now() + TICK_S))
 
     def _run(self, job: _Job) -> None:
@@ -521,7 +532,7 @@ class RobotDaemon:
             if job.cancelled or self._closed:
                 return
             self._watch_commander(job)
-            if self._hold:
+            if self._held(job):
                 self._wait_while_held(job)
                 resumed = True
                 continue
@@ -533,7 +544,7 @@ class RobotDaemon:
             if not self._put(job, steps[k]):
                 continue
             self._sleep(job, self.clock.now() + interval)
-            if self._hold or job.cancelled:
+            if self._held(job) or job.cancelled:
                 continue  # steps[k] again after resume: the hold may have cut it short
             k += 1
             with self._lock:
@@ -555,7 +566,7 @@ class RobotDaemon:
             if job.cancelled or self._closed:
                 return
             self._watch_commander(job)
-            if self._hold:
+            if self._held(job):
                 self._wait_while_held(job)
                 self._approach(job, target)
                 self._put(job, target)
