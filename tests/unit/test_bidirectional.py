@@ -164,13 +164,17 @@ def test_parallelisation_factors() -> None:
     assert parallelisation_factors(0, 0, 0, 0) == (None, None)
 
 
-def test_each_node_knows_its_nearest_opposite_node() -> None:
+@pytest.mark.parametrize("rounds", [6, 60])
+def test_each_node_knows_its_nearest_opposite_node(rounds) -> None:
+    """Every OPEN node's nearest opposite node is kept up to date by the batches, also
+    after many rounds, when coarse cells have had all their OPEN nodes closed and been
+    taken up again (the batches look only into cells that hold OPEN nodes now)."""
     su, gu, states, motions = task("one-wall")
     cfg = BiConfig(k3=1.0, k4=1.0, k5=4)
     sx = Searcher(X, su[:3], gu[:3], cfg, states)
     from ma2k_bus.search.bidirectional import Y
     sy = Searcher(Y, gu[:3], su[:3], cfg, states)
-    for _ in range(6):
+    for _ in range(rounds):
         sx.run_round()
         sy.run_round()
         bx, by = sx.take_batch(), sy.take_batch()
@@ -178,7 +182,9 @@ def test_each_node_knows_its_nearest_opposite_node() -> None:
         sy.receive(bx)
     opp = sy.coords_array().astype(np.int64)
     status = sx.status
-    for node in np.flatnonzero(status == 1)[:50].tolist():  # OPEN nodes are kept up to date
+    open_nodes = np.flatnonzero(status == 1).tolist()
+    assert len(open_nodes) > 20
+    for node in open_nodes:
         coords, dist, g = sx.nearest_opposite(node)
         q = np.array(sx.coords(node))
         d = np.abs(opp - q).max(axis=1)

@@ -911,14 +911,14 @@ def pop_best(t, opp):
     """Take the best OPEN node off OPEN and close it; −1 when OPEN is empty."""
     I, S, F, C, P, R, G, HK, HV, BP, H = t
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
-    return _pop_best(I, S, F, C, P, OI, CELLS)
+    return _pop_best(I, S, F, C, P, OI, CELLS, OCNT)
 
 
 # The internal functions take the arrays themselves, not the tuples: numba counts references
 # to every array taken out of a tuple, atomically, and that would cost more than the search.
 
 @njit(cache=True)
-def _pop_best(I, S, F, C, P, OI, CELLS):
+def _pop_best(I, S, F, C, P, OI, CELLS, OCNT):
     while True:
         n = heap_pop(I, F, C, P)
         if n < 0 or S[n] == OPEN:
@@ -926,7 +926,7 @@ def _pop_best(I, S, F, C, P, OI, CELLS):
     if n >= 0:
         S[n] = CLOSED
         if P[PBI] != 0.0:
-            _unlink_own(I, P, OI, CELLS, n)
+            _unlink_own(I, P, OI, CELLS, OCNT, n)
     return n
 
 
@@ -1364,11 +1364,11 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, O
 #   OC (ocap, 4) int32: the opposite nodes received (x, y, z, next node in the same fine
 #     cell); OG (ocap,) their g;
 #   CELLS (ncells, 16) int32 per coarse cell: newest opposite node + 1 (0: none), first own
-#     OPEN node + 2 (0: the cell never held one, 1: none now; zeros, so that a new index
-#     writes only the cells its nodes reach), its record's number in SUB (column 2, while
-#     it holds opposite nodes), and the list of cells that held own nodes (entry i of
-#     column 3: the i-th such cell, its low corner in columns 7–9; columns 4–6 are not
-#     used); in columns 10–15 (BOX) the bounding box of the cell's opposite nodes;
+#     OPEN node + 1 (0: none; zeros, so that a new index writes only the cells its nodes
+#     reach), its record's number in SUB (column 2, while it holds opposite nodes), its
+#     place in the list of the cells that hold own OPEN nodes now (column 4, while it does:
+#     entry i of column 3 is the i-th such cell, its low corner in columns 7–9; column 6 is
+#     not used); in columns 10–15 (BOX) the bounding box of the cell's opposite nodes;
 #     OWN_MAX (ncells,) a bound of the nearest-opposite distance of the cell's own OPEN
 #     nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
@@ -1417,19 +1417,20 @@ def _box_gap(CELLS, cell, x, y, z):
 def opposite_add(P, opp, bc, bg):
     """Add the opposite nodes bc (k, 3) with g bg (k,) to the index (room made)."""
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = opp
-    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg)
+    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg, 0, bc.shape[0])
 
 
 @njit(cache=True)
-def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg):
+def _opposite_add(P, OC, OG, CELLS, OCNT, SUB, J, JG, first_j, last_j):
+    """Add rows first_j..last_j − 1 of J (x, y, z in its first columns) with g JG."""
     side = np.int64(P[PCSIDE])
     fine = side >> 2
-    for j in range(bc.shape[0]):
+    for j in range(first_j, last_j):
         i = OCNT[ON_OPP]
         OCNT[ON_OPP] = i + 1
-        x, y, z = np.int64(bc[j, 0]), np.int64(bc[j, 1]), np.int64(bc[j, 2])
+        x, y, z = np.int64(J[j, 0]), np.int64(J[j, 1]), np.int64(J[j, 2])
         OC[i, 0], OC[i, 1], OC[i, 2] = x, y, z
-        OG[i] = bg[j]
+        OG[i] = JG[j]
         cell = _coarse(P, x, y, z)
         if CELLS[cell, 0] == 0:  # a new occupied cell: its record, its super cell's bit
             CELLS[cell, 2] = OCNT[ON_OCC_OPP]
@@ -1682,34 +1683,42 @@ def _record_opposite(I, P, B, OI, CELLS, OWN_MAX, OCNT, OSCR, n):
     B[n, 1] = OSCR[1]
     B[n, 2] = OSCR[3]
     cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
-    head = CELLS[cell, 1] - 2
-    if head == -2:  # never held a node: the cell joins the occupied list, with its low corner
-        i_occ = OCNT[ON_OCC_OWN]
+    head = CELLS[cell, 1] - 1
+    if head < 0:  # no OPEN node there now: the cell joins the list of those with some
+        i = OCNT[ON_OCC_OWN]
         side = np.int64(P[PCSIDE])
-        CELLS[i_occ, 3] = cell
-        CELLS[i_occ, 7] = (I[n, IX] // side) * side
-        CELLS[i_occ, 8] = (I[n, IY] // side) * side
-        CELLS[i_occ, 9] = (I[n, IZ] // side) * side
-        OCNT[ON_OCC_OWN] += 1
+        CELLS[i, 3] = cell
+        CELLS[i, 7] = (I[n, IX] // side) * side
+        CELLS[i, 8] = (I[n, IY] // side) * side
+        CELLS[i, 9] = (I[n, IZ] // side) * side
+        CELLS[cell, 4] = i
+        OCNT[ON_OCC_OWN] = i + 1
         OWN_MAX[cell] = B[n, 1]
-        head = -1
     OI[n, 1] = -1
     OI[n, 2] = head
     if head >= 0:
         OI[head, 1] = n
-    CELLS[cell, 1] = n + 2
+    CELLS[cell, 1] = n + 1
     if B[n, 1] > OWN_MAX[cell]:
         OWN_MAX[cell] = B[n, 1]
 
 
 @njit(cache=True)
-def _unlink_own(I, P, OI, CELLS, n):
+def _unlink_own(I, P, OI, CELLS, OCNT, n):
+    """Take node n (closed) out of its coarse cell's list of OPEN nodes; a cell left with
+    none leaves the list of cells that hold some (the last entry takes its place)."""
     prev, nxt = OI[n, 1], OI[n, 2]
     if prev >= 0:
         OI[prev, 2] = nxt
     else:
         cell = _coarse(P, np.int64(I[n, IX]), np.int64(I[n, IY]), np.int64(I[n, IZ]))
-        CELLS[cell, 1] = nxt + 2
+        CELLS[cell, 1] = nxt + 1
+        if nxt < 0:
+            i, last = CELLS[cell, 4], OCNT[ON_OCC_OWN] - 1
+            moved = CELLS[last, 3]
+            CELLS[i, 3], CELLS[i, 7], CELLS[i, 8], CELLS[i, 9] = moved, CELLS[last, 7], CELLS[last, 8], CELLS[last, 9]
+            CELLS[moved, 4] = i
+            OCNT[ON_OCC_OWN] = last
     if nxt >= 0:
         OI[nxt, 1] = prev
 
@@ -1741,32 +1750,30 @@ def receive(t, opp, bc, bg):
     """:func:`_receive` into the tree ``t``."""
     I, S, F, C, P, R, G, HK, HV, BP, H = _borrow_tree(t)
     B, OI, OC, OG, CELLS, OWN_MAX, OCNT, OSCR, SUB = _borrow_opp(opp)
-    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, _borrow(bc), _borrow(bg))
+    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, _borrow(bc), _borrow(bg), 0, bc.shape[0])
 
 
 @njit(cache=True)
-def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg):
-    """Add the opposite side's new nodes; bring every OPEN node's nearest opposite node up
-    to date against them (ties keep the older node), recompute its h and move it in OPEN.
-    Coarse cells whose OPEN nodes are all nearer to their opposite node than the batch's
-    bounding box is to the cell are skipped, and so are such nodes in the other cells."""
-    k = bc.shape[0]
-    if k == 0:
+def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first_j, last_j):
+    """Add the opposite side's new nodes (rows first_j..last_j − 1 of J, the first three
+    columns, and of JG: the batch itself, or the other side's own arrays); bring every OPEN
+    node's nearest opposite node up to date against them (ties keep the older node),
+    recompute its h and move it in OPEN. Coarse cells whose OPEN nodes are all nearer to
+    their opposite node than the batch's bounding box is to the cell are skipped, and so
+    are such nodes in the other cells."""
+    if last_j <= first_j:
         return
     first = OCNT[ON_OPP]
-    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, bc, bg)
-    lo0, lo1, lo2 = bc[0, 0], bc[0, 1], bc[0, 2]
+    _opposite_add(P, OC, OG, CELLS, OCNT, SUB, J, JG, first_j, last_j)
+    lo0, lo1, lo2 = J[first_j, 0], J[first_j, 1], J[first_j, 2]
     hi0, hi1, hi2 = lo0, lo1, lo2
-    for j in range(1, k):
-        lo0, lo1, lo2 = min(lo0, bc[j, 0]), min(lo1, bc[j, 1]), min(lo2, bc[j, 2])
-        hi0, hi1, hi2 = max(hi0, bc[j, 0]), max(hi1, bc[j, 1]), max(hi2, bc[j, 2])
+    for j in range(first_j + 1, last_j):
+        lo0, lo1, lo2 = min(lo0, J[j, 0]), min(lo1, J[j, 1]), min(lo2, J[j, 2])
+        hi0, hi1, hi2 = max(hi0, J[j, 0]), max(hi1, J[j, 1]), max(hi2, J[j, 2])
     side = np.int64(P[PCSIDE])
     k3, k4g = P[PK3], P[PK4G]
-    for i in range(OCNT[ON_OCC_OWN]):
+    for i in range(OCNT[ON_OCC_OWN]):  # the cells that hold OPEN nodes
         cell = CELLS[i, 3]
-        n = CELLS[cell, 1] - 2
-        if n < 0:
-            continue
         # the gap between the cell (from its low corner, listed beside it) and the batch's
         # bounding box
         c0, c1, c2 = CELLS[i, 7], CELLS[i, 8], CELLS[i, 9]
@@ -1775,6 +1782,7 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg):
         if gap >= OWN_MAX[cell]:
             continue
         top = 0.0
+        n = CELLS[cell, 1] - 1
         while n >= 0:
             x, y, z = I[n, IX], I[n, IY], I[n, IZ]
             # the node's gap to the batch's bounding box: no batch node is nearer than that
@@ -1785,14 +1793,14 @@ def _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg):
                 n = OI[n, 2]
                 continue
             bkey = np.int64(1) << 62  # the least (distance << 32 | index): ties to the older
-            for j in range(k):
-                d = max(abs(x - bc[j, 0]), abs(y - bc[j, 1]), abs(z - bc[j, 2]))
-                bkey = min(bkey, (np.int64(d) << 32) | j)
+            for j in range(first_j, last_j):
+                d = max(abs(x - J[j, 0]), abs(y - J[j, 1]), abs(z - J[j, 2]))
+                bkey = min(bkey, (np.int64(d) << 32) | (j - first_j))
             bj, bd = bkey & 0xFFFFFFFF, bkey >> 32
             if bd < B[n, 1]:
                 OI[n, 0] = first + bj
                 B[n, 1] = bd
-                B[n, 2] = bg[bj]
+                B[n, 2] = JG[first_j + bj]
                 F[n, FH] = B[n, 0] + k3 * B[n, 1] + k4g * B[n, 2]
                 heap_update(I, F, C, P, n)
             if B[n, 1] > top:
@@ -1833,7 +1841,7 @@ def _run_round(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX
                kind, params, boxes, scratch, work, cl, stack):
     step = np.int64(P[PSTEP])
     for _ in range(np.int64(P[PK5])):
-        node = _pop_best(I, S, F, C, P, OI, CELLS)
+        node = _pop_best(I, S, F, C, P, OI, CELLS, OCNT)
         if node < 0:
             return NO_PATH
         o = _meets(I, F, P, B, OI, OC, kind, params, boxes, node, stack)
@@ -1923,18 +1931,6 @@ def _no_room(I, C, P, HK, BP, OC, OCNT, SUB, room):
 
 
 @njit(cache=True)
-def _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first, last):
-    """Receive the other side's nodes first..last − 1 (from its arrays J, their g as sent JG)."""
-    k = last - first
-    bc = np.empty((k, 3), dtype=np.int32)
-    bg = np.empty(k)
-    for j in range(k):
-        bc[j, 0], bc[j, 1], bc[j, 2] = J[first + j, 0], J[first + j, 1], J[first + j, 2]
-        bg[j] = JG[first + j]
-    _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, bc, bg)
-
-
-@njit(cache=True)
 def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hist, max_rounds):
     """Both searchers on the lockstep schedule with lag D = ctl[LS_LAG] for at most
     ``max_rounds`` rounds (resumed where it stopped when called again).
@@ -1982,8 +1978,8 @@ def lockstep(tx, ox, sx, gx, ty, oy, sy, gy, kind, params, boxes, stats, ctl, hi
             j = r - lag
             if j >= 0:  # take in the other side's batch of round r − D
                 first = hist[1 - side, (j - 1) % NH] if j > 0 else 0
-                _batch_into(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first,
-                            hist[1 - side, j % NH])
+                _receive(I, F, C, P, B, OI, OC, OG, CELLS, OWN_MAX, OCNT, SUB, J, JG, first,
+                         hist[1 - side, j % NH])
                 if ctl[peer] >= 0 and ctl[peer + 2] == j:
                     outcome = STOPPED
             if outcome == RUNNING and extra >= 0:
@@ -2059,7 +2055,7 @@ def run_search(t, kind, params, boxes, opp, scratch, max_expansions):
         if (C[CN] + 6 > I.shape[0] or (C[CNBLOCKS] + 6) * BLOCK > BP.shape[0]
                 or (P[PDENSE] == 0.0 and 2 * (C[CHCOUNT] + 6) > HK.shape[0])):
             return NEED_ROOM
-        node = _pop_best(I, S, F, C, P, OI, CELLS)
+        node = _pop_best(I, S, F, C, P, OI, CELLS, OCNT)
         if node < 0:
             return NO_PATH
         if _reaches_target(I, F, P, kind, params, boxes, node, stack):
