@@ -6,7 +6,9 @@ compiled code in its cache (beside the sources, or the user's cache folder where
 read-only); later processes load it from there. The first process to need the kernel after
 an install or a change of the kernel compiles it, and says so in one line on stderr. The
 cache is marked warm by a stamp file in numba's cache folder, named after the kernel's
-source, numba's and Python's versions; :func:`warm` compiles every function the search
+source, numba's and Python's versions and the processor numba compiles for (a stamp of
+another version of the source is removed when this one is written: see
+:func:`_ensure_warm`); :func:`warm` compiles every function the search
 calls, with the argument types it calls them with, so that nothing compiles later, and a
 warm process loads only the functions it calls.
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
@@ -33,33 +36,47 @@ def kernel() -> ModuleType:
 
 
 def _stamp_path(module: ModuleType) -> Path:
+    """The stamp that says numba's cache holds the kernel compiled for these sources, this
+    numba and this processor: ma2k-kernel-<code>-<machine>-py<version>.warm in the cache
+    folder of the kernel's functions."""
     import numba
+    from numba.core.registry import cpu_target
     source = Path(module.__file__ or "kernel.py")
-    digest = hashlib.sha256()
+    code = hashlib.sha256(numba.__version__.encode())
     for name in ("kernel.py", "kernel_layout.py", "compiled.py"):  # the code and what warm() calls
-        digest.update((source.parent / name).read_bytes())
+        code.update((source.parent / name).read_bytes())
+    # numba keys compiled code by the target too (triple, processor, features)
+    machine = hashlib.sha256(repr(cpu_target.target_context.codegen().magic_tuple()).encode())
     folder = None
     cache = getattr(module.run_search, "_cache", None)
     locator = getattr(cache, "_cache_path", None)
     if isinstance(locator, str):
         folder = Path(locator)
     folder = folder or source.parent / "__pycache__"
-    return folder / (f"ma2k-kernel-{digest.hexdigest()[:16]}-numba{numba.__version__}"
+    return folder / (f"ma2k-kernel-{code.hexdigest()[:16]}-{machine.hexdigest()[:8]}"
                      f"-py{sys.version_info[0]}{sys.version_info[1]}.warm")
 
 
-def _ensure_warm(module: ModuleType) -> None:
+def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = None) -> None:
+    """Compile (or load) every function the search calls unless the stamp says it is done;
+    then stamp it, and remove the stamps of other versions of the code (numba keeps one
+    index per function and source file, so the version compiled last has overwritten the
+    others' where their functions coincide: each must compile again, and say so)."""
     stamp = _stamp_path(module)
     if stamp.exists():
         return  # each function loads its compiled code from the cache when first called
     sys.stderr.write("compiling the search kernel, once: ")
     sys.stderr.flush()
     t0 = time.perf_counter()
-    warm()
+    (compile_all or warm)()
     sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n")
     sys.stderr.flush()
+    code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
+        for other in stamp.parent.glob(f"ma2k-kernel-*-{python}"):
+            if other.name.split("-")[2] != code:  # another version (other machines' stay)
+                other.unlink(missing_ok=True)
         stamp.write_text("the compiled search kernel is in this cache\n")
     except OSError:
         pass  # a read-only cache: numba recompiles in memory; the line is printed again
