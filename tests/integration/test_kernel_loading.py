@@ -83,3 +83,40 @@ def test_the_kernel_compiles_once_and_says_so(tmp_path: Path) -> None:
         for key in ("wall_time_s", "nodes_per_second", "search_s", "finish_s"):
             p["stats"].pop(key)
     assert plans[0] == plans[1]
+
+
+def test_a_warm_process_compiles_nothing() -> None:
+    """After the first compile, a process that plans every way a user can (sequential,
+    polished, the straight distance, bidirectional with either meeting, a distributed
+    searcher's round, on a wrist-centre and a whole-arm scenario) loads every function it
+    calls from the cache: numba counts a cache miss for each function it had to compile,
+    silently, and there are none."""
+    code = """
+from numba.core.registry import CPUDispatcher
+from ma2k_bus.search.compiled import kernel
+from ma2k_bus.planner import plan, plan_bidirectional, PlanOptions
+from ma2k_bus.world import load_scenario
+from ma2k_bus.search.bidirectional import BiConfig, NodeBatch, Searcher
+from ma2k_bus.search.astar import SearchConfig
+from ma2k_bus.world.collision import CSpaceBoxes
+k = kernel()
+for name in ("one-wall", "shelf-bays"):
+    sc = load_scenario(name)
+    assert plan(sc).solved and plan(sc, options=PlanOptions(polish=True)).solved
+    assert plan(sc, options=PlanOptions(distance="straight")).solved
+    assert plan_bidirectional(sc).solved and plan_bidirectional(sc, meeting="first").solved
+boxes = CSpaceBoxes([((20, 0, 0), (24, 40, 30))])
+cfg = BiConfig(search=SearchConfig(units_max=60))
+sx, sy = Searcher("X", (5, 5, 5), (40, 20, 10), cfg, boxes), Searcher("Y", (40, 20, 10), (5, 5, 5), cfg, boxes)
+sx.run_round(); sy.run_round()
+b = sy.take_batch()
+sx.receive(NodeBatch(b.coords.copy(), b.g.copy()))
+sx.run_round()
+misses = {n: sum(d._cache_misses.values()) for n in dir(k)
+          if isinstance(d := getattr(k, n), CPUDispatcher) and sum(d._cache_misses.values())}
+print(misses)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "{}", out.stdout
+    assert "compiling" not in out.stderr
