@@ -37,3 +37,5 @@ def test_launcher_and_units_are_well_formed() -> None:
     for unit in (DEPLOY / "systemd").glob("*.service"):
         text = unit.read_text()
         assert "[Service]" in text and "ExecStart=" in text and "ma2k " in text
+        if "ma2k searcher" in text:  # it compiles the kernel: a cache folder of the service's own
+            assert "CacheDirectory=ma2k\n" in text and "Environment=NUMBA_CACHE_DIR=%C/ma2k/" in text

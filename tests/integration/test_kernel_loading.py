@@ -120,3 +120,60 @@ print(misses)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "{}", out.stdout
     assert "compiling" not in out.stderr
+
+
+_read_only_cache = pytest.mark.skipif(
+    os.geteuid() != 0 and not os.environ.get("CI"),
+    reason="read-only mounts in a mount namespace need root (CI runs as root, where this test always runs)")
+
+
+def _plan_with_nowhere_to_cache(tmp_path: Path, seed: bool, mode: int = 0o700) -> subprocess.CompletedProcess:
+    """``ma2k plan`` where numba can cache neither beside the sources (the source tree
+    mounted read-only, in a mount namespace of its own) nor in the user's cache folder
+    (HOME read-only too), as for a service's account without a home; TMPDIR is
+    ``tmp_path``. ``seed``: its folder there starts with a copy of the compiled kernel
+    (numba's own layout for a cache folder), so that the test need not compile it."""
+    import hashlib
+    import shutil
+
+    from ma2k_bus.search import compiled
+    src = Path(compiled.__file__).resolve().parents[2]  # the tree that holds ma2k_bus
+    home = tmp_path / "home"
+    home.mkdir()
+    folder = tmp_path / f"ma2k-numba-{os.getuid()}"
+    folder.mkdir(mode=mode)
+    folder.chmod(mode)
+    if seed:
+        search = Path(compiled.__file__).resolve().parent
+        sub = folder / f"search_{hashlib.sha1(str(search).encode()).hexdigest()}"  # numba's subpath
+        shutil.copytree(search / "__pycache__", sub, ignore=shutil.ignore_patterns("*.pyc"))
+    script = (f"mount --bind {src} {src} && mount -o remount,bind,ro {src} && "
+              f"mount --bind {home} {home} && mount -o remount,bind,ro {home} && "
+              f"exec {MA2K} plan --scenario one-wall --json")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"), TMPDIR=str(tmp_path))
+    return subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script],
+                          capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+
+
+@_read_only_cache
+def test_with_nowhere_to_cache_the_kernel_is_cached_in_a_folder_of_the_users_own(tmp_path: Path) -> None:
+    """numba gives up with "no locator available" when it can write neither beside the
+    sources nor in the user's cache folder (the plan died of it); the kernel then goes to
+    the user's own folder under TMPDIR, and the plan says where."""
+    r = _plan_with_nowhere_to_cache(tmp_path, seed=True)
+    assert r.returncode == 0, r.stderr
+    folder = tmp_path / f"ma2k-numba-{os.getuid()}"
+    assert f"cached in {folder}" in r.stderr and "NUMBA_CACHE_DIR" in r.stderr
+    assert "compiling" not in r.stderr  # loaded from that folder: numba used it
+    assert json.loads(r.stdout)["status"] == "solved"
+
+
+@_read_only_cache
+def test_a_cache_folder_that_others_can_write_to_is_refused(tmp_path: Path) -> None:
+    """Compiled code is loaded from the folder: one that others can write to is not used;
+    the plan ends with a clear error, not a traceback."""
+    r = _plan_with_nowhere_to_cache(tmp_path, seed=False, mode=0o777)
+    assert r.returncode != 0
+    assert "only it can write to" in r.stderr and "NUMBA_CACHE_DIR" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr

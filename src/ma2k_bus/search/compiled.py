@@ -16,23 +16,75 @@ warm process loads only the functions it calls.
 from __future__ import annotations
 
 import hashlib
+import os
+import stat
 import sys
+import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+from ma2k_bus.errors import ConfigError
+
 _kernel: ModuleType | None = None
+_warming: ModuleType | None = None  # the module while warm() runs (it calls kernel() itself)
+_loading = threading.RLock()  # a searcher loads it in a thread of its own while requests come
 
 
 def kernel() -> ModuleType:
-    """The compiled kernel module, warmed (compiled or loaded from the cache) on first use."""
-    global _kernel
+    """The compiled kernel module, warmed (compiled or loaded from the cache) on first use;
+    other threads that ask meanwhile wait for it."""
+    global _kernel, _warming
     if _kernel is None:
-        from ma2k_bus.search import kernel as module
-        _kernel = module
-        _ensure_warm(module)
+        with _loading:
+            if _kernel is None:
+                if _warming is not None:  # warm() itself, in this thread
+                    return _warming
+                module = _warming = _import_kernel()
+                try:
+                    _ensure_warm(module)
+                finally:
+                    _warming = None
+                _kernel = module
     return _kernel
+
+
+def _import_kernel() -> ModuleType:
+    """Import the kernel module; where numba finds no place to cache it (the sources'
+    folder not writable and no cache folder of the user's, as for a service's account
+    without a home), in a folder of this user's own under the temporary folder, said on
+    stderr, rather than not at all."""
+    try:
+        from ma2k_bus.search import kernel as module
+        return module
+    except RuntimeError as exc:
+        if "no locator available" not in str(exc):
+            raise
+    from numba.core import config
+    folder = _own_folder(Path(tempfile.gettempdir()) / f"ma2k-numba-{os.getuid()}")
+    config.CACHE_DIR = str(folder)
+    sys.stderr.write(f"numba cannot cache the search kernel beside its sources or in this user's cache "
+                     f"folder: it is cached in {folder} (NUMBA_CACHE_DIR names another)\n")
+    from ma2k_bus.search import kernel as module
+    return module
+
+
+def _own_folder(folder: Path) -> Path:
+    """``folder``, made if need be, when it is a folder of this user's that no one else can
+    write to (compiled code is loaded from it); ConfigError otherwise."""
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(folder)
+    except OSError as exc:
+        raise ConfigError(f"numba has no place to cache the search kernel, and {folder} cannot be made "
+                          f"({exc.strerror}): set NUMBA_CACHE_DIR to a folder of your own") from None
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise ConfigError(f"numba has no place to cache the search kernel, and {folder} is not a folder "
+                          "of this user's that only it can write to: set NUMBA_CACHE_DIR to a folder of "
+                          "your own")
+    return folder
 
 
 def _stamp_path(module: ModuleType) -> Path:
