@@ -80,3 +80,35 @@ def test_another_machines_stamp_of_the_same_version_stays(tmp_path: Path,
     assert _warm(a, capsys)
     assert stamp.exists() and other_machine.exists() and not other_version.exists()
     assert other_python.exists()  # another Python's index files are its own
+
+
+def test_a_process_that_finds_another_compiling_waits_and_compiles_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two processes that need the kernel at once on one cache (two searchers started
+    together): the second waits for the first's compile, says so, and loads it."""
+    import subprocess
+    import sys
+    module = _module(tmp_path, "a")
+    stamp = compiled._stamp_path(module)  # type: ignore[arg-type]
+    stamp.parent.mkdir(parents=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", (
+            "import fcntl, sys, time\n"
+            f"f = open({str(stamp.parent / 'ma2k-kernel.lock')!r}, 'a')\n"
+            "fcntl.flock(f, fcntl.LOCK_EX)\n"
+            "print('holding', flush=True)\n"
+            "time.sleep(1.0)\n"
+            f"open({str(stamp)!r}, 'w').write('compiled')\n"
+            "fcntl.flock(f, fcntl.LOCK_UN)\n")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "holding"
+        calls: list[int] = []
+        compiled._ensure_warm(module, lambda: calls.append(1))  # type: ignore[arg-type]
+    finally:
+        holder.wait(timeout=30)
+    err = capsys.readouterr().err
+    assert calls == []
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("another process is compiling the search kernel; waiting for it: ")
+    assert float(lines[0].rsplit(": ", 1)[1].removesuffix(" s")) >= 0.5

@@ -15,6 +15,7 @@ warm process loads only the functions it calls.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import stat
@@ -22,7 +23,8 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
 
@@ -113,25 +115,55 @@ def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = No
     """Compile (or load) every function the search calls unless the stamp says it is done;
     then stamp it, and remove the stamps of other versions of the code (numba keeps one
     index per function and source file, so the version compiled last has overwritten the
-    others' where their functions coincide: each must compile again, and say so)."""
+    others' where their functions coincide: each must compile again, and say so). One
+    process at a time compiles into a cache folder: another that needs the kernel then
+    waits for it, says so, and loads what it compiled."""
     stamp = _stamp_path(module)
     if stamp.exists():
         return  # each function loads its compiled code from the cache when first called
-    sys.stderr.write("compiling the search kernel, once: ")
-    sys.stderr.flush()
-    t0 = time.perf_counter()
-    (compile_all or warm)()
-    sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n")
-    sys.stderr.flush()
-    code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
+    with _compile_lock(stamp.parent):
+        if stamp.exists():
+            return
+        sys.stderr.write("compiling the search kernel, once: ")
+        sys.stderr.flush()
+        t0 = time.perf_counter()
+        (compile_all or warm)()
+        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n")
+        sys.stderr.flush()
+        code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
+        try:
+            for other in stamp.parent.glob(f"ma2k-kernel-*-{python}"):
+                if other.name.split("-")[2] != code:  # another version (other machines' stay)
+                    other.unlink(missing_ok=True)
+            stamp.write_text("the compiled search kernel is in this cache\n")
+        except OSError:
+            pass  # a read-only cache: numba recompiles in memory; the line is printed again
+
+
+@contextmanager
+def _compile_lock(folder: Path) -> Iterator[None]:
+    """An exclusive lock on the cache folder's lock file (none where it cannot be made): a
+    process that has to wait for it says so, with how long it waited."""
     try:
-        stamp.parent.mkdir(parents=True, exist_ok=True)
-        for other in stamp.parent.glob(f"ma2k-kernel-*-{python}"):
-            if other.name.split("-")[2] != code:  # another version (other machines' stay)
-                other.unlink(missing_ok=True)
-        stamp.write_text("the compiled search kernel is in this cache\n")
+        folder.mkdir(parents=True, exist_ok=True)
+        handle = open(folder / "ma2k-kernel.lock", "a")  # noqa: SIM115  (held across the yield)
     except OSError:
-        pass  # a read-only cache: numba recompiles in memory; the line is printed again
+        yield
+        return
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            sys.stderr.write("another process is compiling the search kernel; waiting for it: ")
+            sys.stderr.flush()
+            t0 = time.perf_counter()
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            sys.stderr.write(f"{time.perf_counter() - t0:.1f} s\n")
+            sys.stderr.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def warm() -> None:
