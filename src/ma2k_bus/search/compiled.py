@@ -3,8 +3,11 @@
 :func:`kernel` imports :mod:`ma2k_bus.search.kernel` (and so numba) on first use, never at
 import time, so that commands that do not search start without it. numba keeps the
 compiled code in its cache (beside the sources, or the user's cache folder where those are
-read-only); later processes load it from there. The first process to need the kernel after
-an install or a change of the kernel compiles it, and says so in one line on stderr. The
+read-only, or else a folder of the user's own under the temporary folder:
+:func:`_import_kernel`); later processes load it from there. The first process to need the
+kernel after an install or a change of the kernel compiles it, and says so in one line on
+stderr; one process at a time compiles into a cache folder, and another that needs it
+meanwhile waits for it (:func:`_compile_lock`). The
 cache is marked warm by a stamp file in numba's cache folder, named after the kernel's
 source, numba's and Python's versions and the processor numba compiles for (a stamp of
 another version of the source is removed when this one is written: see
