@@ -127,15 +127,26 @@ _read_only_cache = pytest.mark.skipif(
     reason="read-only mounts in a mount namespace need root (CI runs as root, where this test always runs)")
 
 
+def _seed(folder: Path) -> Path:
+    """A copy of the compiled kernel of this tree (its in-tree cache) laid out in
+    ``folder`` as numba lays out a cache folder named by NUMBA_CACHE_DIR; the copy's
+    folder for kernel.py."""
+    import hashlib
+    import shutil
+
+    from ma2k_bus.search import compiled
+    search = Path(compiled.__file__).resolve().parent
+    sub = folder / f"search_{hashlib.sha1(str(search).encode()).hexdigest()}"  # numba's subpath
+    shutil.copytree(search / "__pycache__", sub, ignore=shutil.ignore_patterns("*.pyc"))
+    return sub
+
+
 def _plan_with_nowhere_to_cache(tmp_path: Path, seed: bool, mode: int = 0o700) -> subprocess.CompletedProcess:
     """``ma2k plan`` where numba can cache neither beside the sources (the source tree
     mounted read-only, in a mount namespace of its own) nor in the user's cache folder
     (HOME read-only too), as for a service's account without a home; TMPDIR is
     ``tmp_path``. ``seed``: its folder there starts with a copy of the compiled kernel
     (numba's own layout for a cache folder), so that the test need not compile it."""
-    import hashlib
-    import shutil
-
     from ma2k_bus.search import compiled
     src = Path(compiled.__file__).resolve().parents[2]  # the tree that holds ma2k_bus
     home = tmp_path / "home"
@@ -144,9 +155,7 @@ def _plan_with_nowhere_to_cache(tmp_path: Path, seed: bool, mode: int = 0o700) -
     folder.mkdir(mode=mode)
     folder.chmod(mode)
     if seed:
-        search = Path(compiled.__file__).resolve().parent
-        sub = folder / f"search_{hashlib.sha1(str(search).encode()).hexdigest()}"  # numba's subpath
-        shutil.copytree(search / "__pycache__", sub, ignore=shutil.ignore_patterns("*.pyc"))
+        _seed(folder)
     script = (f"mount --bind {src} {src} && mount -o remount,bind,ro {src} && "
               f"mount --bind {home} {home} && mount -o remount,bind,ro {home} && "
               f"exec {MA2K} plan --scenario one-wall --json")
@@ -177,3 +186,24 @@ def test_a_cache_folder_that_others_can_write_to_is_refused(tmp_path: Path) -> N
     assert r.returncode != 0
     assert "only it can write to" in r.stderr and "NUMBA_CACHE_DIR" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> None:
+    """A cache file cut short (a crash while it was written, a partial copy) made every
+    later plan die of numba's UnpicklingError. Now the plan says which entry, compiles it
+    again and plans; the next process compiles whatever else that entry's index held
+    (saying so, as any compile), and the one after loads everything, silently."""
+    from ma2k_bus.search import compiled
+    sub = _seed(tmp_path / "cache")
+    assert (sub / compiled._stamp_path(compiled.kernel()).name).exists()  # the copy is warm
+    entry = sorted(sub.glob("kernel.run_search-*.nbc"))[0]
+    entry.write_bytes(entry.read_bytes()[:100])
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [_plan(env) for _ in range(3)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["status"] == "solved"
+    assert "unreadable entry for run_search" in runs[0].stderr and "compiling it again" in runs[0].stderr
+    assert runs[1].stderr.startswith("compiling the search kernel, once: ")
+    assert "unreadable" not in runs[1].stderr + runs[2].stderr
+    assert runs[2].stderr == ""

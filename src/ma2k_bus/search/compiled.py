@@ -30,12 +30,15 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from ma2k_bus.errors import ConfigError
 
 _kernel: ModuleType | None = None
 _warming: ModuleType | None = None  # the module while warm() runs (it calls kernel() itself)
 _loading = threading.RLock()  # a searcher loads it in a thread of its own while requests come
+_compiling: list[bool] = []  # not empty while the compile's line on stderr is open
+_notes: list[str] = []  # what to say after it
 
 
 def kernel() -> ModuleType:
@@ -49,11 +52,49 @@ def kernel() -> ModuleType:
                     return _warming
                 module = _warming = _import_kernel()
                 try:
+                    _recover_unreadable_entries(module)
                     _ensure_warm(module)
                 finally:
                     _warming = None
                 _kernel = module
     return _kernel
+
+
+def _recover_unreadable_entries(module: ModuleType) -> None:
+    """An entry of numba's cache that cannot be read (a file cut short or overwritten: a
+    crash while it was written, a partial copy of the cache) raises out of numba's loading
+    in every later process. Instead, the kernel's functions take it as not cached: the
+    process says so on stderr and compiles the function again, its index file and the
+    kernel's stamp are removed (numba writes a fresh index, and the next process compiles
+    whatever else the index held, saying so)."""
+    from numba.core.registry import CPUDispatcher
+    stamp = _stamp_path(module)
+    for name in dir(module):
+        dispatcher = getattr(module, name)
+        if not isinstance(dispatcher, CPUDispatcher):
+            continue
+        cache = dispatcher._cache
+        index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+        if isinstance(index, str):
+            cache.load_overload = _tolerant_load(name, cache.load_overload, (Path(index), stamp))
+
+
+def _tolerant_load(name: str, load: Callable[..., Any], broken: tuple[Path, ...]) -> Callable[..., Any]:
+    def load_overload(sig: Any, target_context: Any) -> Any:
+        try:
+            return load(sig, target_context)
+        except Exception as exc:  # whatever an unreadable file makes pickle or LLVM raise
+            note = (f"numba's cache of the search kernel has an unreadable entry for {name} "
+                    f"({type(exc).__name__}: {exc}): compiling it again\n")
+            if _compiling:  # after the compile's line, not inside it
+                _notes.append(note)
+            else:
+                sys.stderr.write(note)
+                sys.stderr.flush()
+            for path in broken:
+                path.unlink(missing_ok=True)
+            return None
+    return load_overload
 
 
 def _import_kernel() -> ModuleType:
@@ -130,8 +171,13 @@ def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = No
         sys.stderr.write("compiling the search kernel, once: ")
         sys.stderr.flush()
         t0 = time.perf_counter()
-        (compile_all or warm)()
-        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n")
+        _compiling.append(True)
+        try:
+            (compile_all or warm)()
+        finally:
+            _compiling.clear()
+        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n" + "".join(_notes))
+        _notes.clear()
         sys.stderr.flush()
         code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
         try:
