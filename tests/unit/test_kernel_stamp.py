@@ -112,3 +112,16 @@ def test_a_process_that_finds_another_compiling_waits_and_compiles_nothing(
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("another process is compiling the search kernel; waiting for it: ")
     assert float(lines[0].rsplit(": ", 1)[1].removesuffix(" s")) >= 0.5
+
+
+def test_the_kernel_names_the_layout_it_was_written_for() -> None:
+    """numba's cache goes by kernel.py's text and keeps the constants it compiled in: a
+    change of kernel_layout.py alone would leave the compiled code with the old ones
+    (column numbers, parameter slots) while the Python side uses the new. The layout's
+    digest written in kernel.py makes every change of the layout a change of kernel.py."""
+    import hashlib
+
+    from ma2k_bus.search import kernel
+    layout = Path(kernel.__file__).with_name("kernel_layout.py").read_bytes()
+    assert kernel.LAYOUT_SHA256 == hashlib.sha256(layout).hexdigest()[:16], (
+        "kernel_layout.py changed: write its new digest into kernel.LAYOUT_SHA256")

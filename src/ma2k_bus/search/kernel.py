@@ -39,6 +39,12 @@ from numba.extending import intrinsic
 
 from ma2k_bus.search.kernel_layout import *  # noqa: F403  (the layout's names are the kernel's)
 
+#: The first 16 hex digits of kernel_layout.py's SHA-256. numba compiles the layout's
+#: constants into the code and judges its cache fresh by this file's text alone, so a
+#: change of the layout must change this file: this line (tests/unit/test_kernel_stamp.py
+#: checks it). Otherwise the cache would keep the old constants.
+LAYOUT_SHA256 = "78fab3fe7260e818"
+
 _RAD_TO_DEG = 180.0 / math.pi
 
 
