@@ -143,10 +143,13 @@ def _stamp_path(module: ModuleType) -> Path:
     code = hashlib.sha256(numba.__version__.encode())
     for name in ("kernel.py", "kernel_layout.py", "compiled.py"):  # the code and what warm() calls
         code.update((source.parent / name).read_bytes())
+    cache = getattr(module.run_search, "_cache", None)
+    # and numba's own mark of kernel.py's freshness (its content's digest; in older
+    # releases its modification time and size): what numba goes by, this stamp goes by
+    code.update(repr(getattr(getattr(cache, "_cache_file", None), "_source_stamp", None)).encode())
     # numba keys compiled code by the target too (triple, processor, features)
     machine = hashlib.sha256(repr(cpu_target.target_context.codegen().magic_tuple()).encode())
     folder = None
-    cache = getattr(module.run_search, "_cache", None)
     locator = getattr(cache, "_cache_path", None)
     if isinstance(locator, str):
         folder = Path(locator)
