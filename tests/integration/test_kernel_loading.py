@@ -196,8 +196,10 @@ def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> N
     from ma2k_bus.search import compiled
     sub = _seed(tmp_path / "cache")
     assert (sub / compiled._stamp_path(compiled.kernel()).name).exists()  # the copy is warm
-    entry = sorted(sub.glob("kernel.run_search-*.nbc"))[0]
-    entry.write_bytes(entry.read_bytes()[:100])
+    entries = list(sub.glob("kernel.run_search-*.nbc"))  # (a worked-on tree may hold older ones)
+    assert entries
+    for entry in entries:
+        entry.write_bytes(entry.read_bytes()[:100])
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     runs = [_plan(env) for _ in range(3)]
     for r in runs:
@@ -207,3 +209,31 @@ def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> N
     assert runs[1].stderr.startswith("compiling the search kernel, once: ")
     assert "unreadable" not in runs[1].stderr + runs[2].stderr
     assert runs[2].stderr == ""
+
+
+@_read_only_cache
+def test_a_full_disk_leaves_the_kernel_compiled_in_memory(tmp_path: Path) -> None:
+    """numba could not write its cache (a full disk): the plan died of "No space left on
+    device". Now the process runs the function compiled in memory and says so, does not
+    stamp the cache warm, and the next process compiles what is missing again, saying so.
+    A copy of the compiled kernel in a filesystem of its own (a tmpfs in a mount namespace),
+    run_search's entries and the stamp taken out and the rest of the space filled."""
+    sub = _seed(tmp_path / "seed")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    script = (f"mount -t tmpfs -o size=256m tmpfs {cache} && cp -r {tmp_path / 'seed'}/. {cache}/ && "
+              f"rm {cache / sub.name}/kernel.run_search-* {cache / sub.name}/ma2k-kernel-*.warm && "
+              f"(cat /dev/zero > {cache}/filler 2>/dev/null; true) && "
+              f"for i in 1 2; do {MA2K} plan --scenario one-wall --json > {tmp_path}/plan$i.json "
+              f"2> {tmp_path}/plan$i.err || exit 1; done; ls {cache / sub.name} > {tmp_path}/left")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    r = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script],
+                       capture_output=True, text=True, env=env, timeout=600)
+    errs = [(tmp_path / f"plan{i}.err").read_text() for i in (1, 2)]
+    assert r.returncode == 0, r.stderr + "".join(errs)
+    for i, err in zip((1, 2), errs):
+        assert json.loads((tmp_path / f"plan{i}.json").read_text())["status"] == "solved"
+        lines = err.splitlines()
+        assert lines[0].startswith("compiling the search kernel, once: ") and lines[0].endswith("(not all cached)")
+        assert "could not write the search kernel's cache (No space left on device)" in lines[1]
+    assert not [n for n in (tmp_path / "left").read_text().split() if n.endswith(".warm")]

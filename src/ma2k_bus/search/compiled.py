@@ -39,6 +39,7 @@ _warming: ModuleType | None = None  # the module while warm() runs (it calls ker
 _loading = threading.RLock()  # a searcher loads it in a thread of its own while requests come
 _compiling: list[bool] = []  # not empty while the compile's line on stderr is open
 _notes: list[str] = []  # what to say after it
+_unsaved: list[bool] = []  # not empty once numba could not write an entry of the cache
 
 
 def kernel() -> ModuleType:
@@ -52,7 +53,7 @@ def kernel() -> ModuleType:
                     return _warming
                 module = _warming = _import_kernel()
                 try:
-                    _recover_unreadable_entries(module)
+                    _guard_cache(module)
                     _ensure_warm(module)
                 finally:
                     _warming = None
@@ -60,13 +61,19 @@ def kernel() -> ModuleType:
     return _kernel
 
 
-def _recover_unreadable_entries(module: ModuleType) -> None:
-    """An entry of numba's cache that cannot be read (a file cut short or overwritten: a
-    crash while it was written, a partial copy of the cache) raises out of numba's loading
-    in every later process. Instead, the kernel's functions take it as not cached: the
-    process says so on stderr and compiles the function again, its index file and the
-    kernel's stamp are removed (numba writes a fresh index, and the next process compiles
-    whatever else the index held, saying so)."""
+def _guard_cache(module: ModuleType) -> None:
+    """numba's cache, made safe to use for the kernel's functions:
+
+    - an entry that cannot be read (a file cut short or overwritten: a crash while it was
+      written, a partial copy of the cache) raised out of numba's loading in every later
+      process; now it is taken as not cached: the process says so and compiles the
+      function again, and the function's index file and the kernel's stamp are removed
+      (numba writes a fresh index, and the next process compiles whatever else it held,
+      saying so);
+    - an entry that cannot be written (a full disk) ended the plan; now the function runs
+      compiled in memory, the process says so once, and the kernel is not stamped warm,
+      so that a later process compiles what is missing, saying so.
+    """
     from numba.core.registry import CPUDispatcher
     stamp = _stamp_path(module)
     for name in dir(module):
@@ -77,6 +84,16 @@ def _recover_unreadable_entries(module: ModuleType) -> None:
         index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
         if isinstance(index, str):
             cache.load_overload = _tolerant_load(name, cache.load_overload, (Path(index), stamp))
+            cache.save_overload = _tolerant_save(cache.save_overload)
+
+
+def _say(note: str) -> None:
+    """A line on stderr, after the compile's line if that is open."""
+    if _compiling:
+        _notes.append(note)
+    else:
+        sys.stderr.write(note)
+        sys.stderr.flush()
 
 
 def _tolerant_load(name: str, load: Callable[..., Any], broken: tuple[Path, ...]) -> Callable[..., Any]:
@@ -84,17 +101,24 @@ def _tolerant_load(name: str, load: Callable[..., Any], broken: tuple[Path, ...]
         try:
             return load(sig, target_context)
         except Exception as exc:  # whatever an unreadable file makes pickle or LLVM raise
-            note = (f"numba's cache of the search kernel has an unreadable entry for {name} "
-                    f"({type(exc).__name__}: {exc}): compiling it again\n")
-            if _compiling:  # after the compile's line, not inside it
-                _notes.append(note)
-            else:
-                sys.stderr.write(note)
-                sys.stderr.flush()
+            _say(f"numba's cache of the search kernel has an unreadable entry for {name} "
+                 f"({type(exc).__name__}: {exc}): compiling it again\n")
             for path in broken:
                 path.unlink(missing_ok=True)
             return None
     return load_overload
+
+
+def _tolerant_save(save: Callable[..., Any]) -> Callable[..., Any]:
+    def save_overload(sig: Any, data: Any) -> None:
+        try:
+            save(sig, data)
+        except OSError as exc:
+            if not _unsaved:
+                _say(f"numba could not write the search kernel's cache ({exc.strerror or exc}): "
+                     "this process runs it compiled in memory, and a later one compiles it again\n")
+            _unsaved.append(True)
+    return save_overload
 
 
 def _import_kernel() -> ModuleType:
@@ -179,7 +203,8 @@ def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = No
             (compile_all or warm)()
         finally:
             _compiling.clear()
-        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s (cached for later runs)\n" + "".join(_notes))
+        kept = "not all cached" if _unsaved else "cached for later runs"
+        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s ({kept})\n" + "".join(_notes))
         _notes.clear()
         sys.stderr.flush()
         code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
@@ -187,7 +212,8 @@ def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = No
             for other in stamp.parent.glob(f"ma2k-kernel-*-{python}"):
                 if other.name.split("-")[2] != code:  # another version (other machines' stay)
                     other.unlink(missing_ok=True)
-            stamp.write_text("the compiled search kernel is in this cache\n")
+            if not _unsaved:  # else the cache lacks what this process compiled
+                stamp.write_text("the compiled search kernel is in this cache\n")
         except OSError:
             pass  # a read-only cache: numba recompiles in memory; the line is printed again
 
