@@ -104,7 +104,10 @@ def _tolerant_load(name: str, load: Callable[..., Any], broken: tuple[Path, ...]
             _say(f"numba's cache of the search kernel has an unreadable entry for {name} "
                  f"({type(exc).__name__}: {exc}): compiling it again\n")
             for path in broken:
-                path.unlink(missing_ok=True)
+                try:
+                    path.unlink(missing_ok=True)
+                except OSError:
+                    pass  # numba overwrites the entry when it saves the new one
             return None
     return load_overload
 
@@ -117,7 +120,7 @@ def _tolerant_save(save: Callable[..., Any]) -> Callable[..., Any]:
             if not _unsaved:
                 _say(f"numba could not write the search kernel's cache ({exc.strerror or exc}): "
                      "this process runs it compiled in memory, and a later one compiles it again\n")
-            _unsaved.append(True)
+                _unsaved.append(True)
     return save_overload
 
 
