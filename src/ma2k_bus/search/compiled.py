@@ -37,9 +37,14 @@ from ma2k_bus.errors import ConfigError
 _kernel: ModuleType | None = None
 _warming: ModuleType | None = None  # the module while warm() runs (it calls kernel() itself)
 _loading = threading.RLock()  # a searcher loads it in a thread of its own while requests come
-_compiling: list[bool] = []  # not empty while the compile's line on stderr is open
-_notes: list[str] = []  # what to say after it
-_unsaved: list[bool] = []  # not empty once numba could not write an entry of the cache
+
+
+class _Run:
+    """This process's compile: whether its line on stderr is open (what to say after it
+    waits in ``notes``), and whether numba could not write an entry of the cache."""
+    compiling = False
+    unsaved = False
+    notes: list[str] = []
 
 
 def kernel() -> ModuleType:
@@ -75,7 +80,6 @@ def _guard_cache(module: ModuleType) -> None:
       so that a later process compiles what is missing, saying so.
     """
     from numba.core.registry import CPUDispatcher
-    stamp = _stamp_path(module)
     for name in dir(module):
         dispatcher = getattr(module, name)
         if not isinstance(dispatcher, CPUDispatcher):
@@ -83,27 +87,27 @@ def _guard_cache(module: ModuleType) -> None:
         cache = dispatcher._cache
         index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
         if isinstance(index, str):
-            cache.load_overload = _tolerant_load(name, cache.load_overload, (Path(index), stamp))
+            cache.load_overload = _tolerant_load(name, cache.load_overload, Path(index), module)
             cache.save_overload = _tolerant_save(cache.save_overload)
 
 
 def _say(note: str) -> None:
     """A line on stderr, after the compile's line if that is open."""
-    if _compiling:
-        _notes.append(note)
+    if _Run.compiling:
+        _Run.notes.append(note)
     else:
         sys.stderr.write(note)
         sys.stderr.flush()
 
 
-def _tolerant_load(name: str, load: Callable[..., Any], broken: tuple[Path, ...]) -> Callable[..., Any]:
+def _tolerant_load(name: str, load: Callable[..., Any], index: Path, module: ModuleType) -> Callable[..., Any]:
     def load_overload(sig: Any, target_context: Any) -> Any:
         try:
             return load(sig, target_context)
         except Exception as exc:  # whatever an unreadable file makes pickle or LLVM raise
             _say(f"numba's cache of the search kernel has an unreadable entry for {name} "
                  f"({type(exc).__name__}: {exc}): compiling it again\n")
-            for path in broken:
+            for path in (index, _stamp_path(module)):
                 try:
                     path.unlink(missing_ok=True)
                 except OSError:
@@ -117,10 +121,10 @@ def _tolerant_save(save: Callable[..., Any]) -> Callable[..., Any]:
         try:
             save(sig, data)
         except OSError as exc:
-            if not _unsaved:
+            if not _Run.unsaved:
                 _say(f"numba could not write the search kernel's cache ({exc.strerror or exc}): "
                      "this process runs it compiled in memory, and a later one compiles it again\n")
-                _unsaved.append(True)
+                _Run.unsaved = True
     return save_overload
 
 
@@ -201,21 +205,21 @@ def _ensure_warm(module: ModuleType, compile_all: Callable[[], None] | None = No
         sys.stderr.write("compiling the search kernel, once: ")
         sys.stderr.flush()
         t0 = time.perf_counter()
-        _compiling.append(True)
+        _Run.compiling = True
         try:
             (compile_all or warm)()
         finally:
-            _compiling.clear()
-        kept = "not all cached" if _unsaved else "cached for later runs"
-        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s ({kept})\n" + "".join(_notes))
-        _notes.clear()
+            _Run.compiling = False
+        kept = "not all cached" if _Run.unsaved else "cached for later runs"
+        sys.stderr.write(f"{time.perf_counter() - t0:.1f} s ({kept})\n" + "".join(_Run.notes))
+        _Run.notes.clear()
         sys.stderr.flush()
         code, python = stamp.name.split("-")[2], stamp.name.rsplit("-", 1)[1]
         try:
             for other in stamp.parent.glob(f"ma2k-kernel-*-{python}"):
                 if other.name.split("-")[2] != code:  # another version (other machines' stay)
                     other.unlink(missing_ok=True)
-            if not _unsaved:  # else the cache lacks what this process compiled
+            if not _Run.unsaved:  # else the cache lacks what this process compiled
                 stamp.write_text("the compiled search kernel is in this cache\n")
         except OSError:
             pass  # a read-only cache: numba recompiles in memory; the line is printed again
