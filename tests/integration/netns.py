@@ -17,7 +17,7 @@ __all__ = ["HOSTS", "Namespaces", "hosts_fixture", "needs_root", "sh"]
 
 needs_root = pytest.mark.skipif(
     os.geteuid() != 0 and not os.environ.get("CI"),
-    reason="network namespaces need root (CI runs as root, where this test always runs)")
+    reason="namespaces (network, mount) need root (CI runs as root, where this test always runs)")
 
 
 def hosts_fixture() -> Iterator[Namespaces]:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from netns import needs_root
+
 MA2K = str(Path(sys.executable).parent / "ma2k")
 
 #: what each command that does not search imports (cli.py's cmd_* functions)
@@ -122,11 +124,6 @@ print(misses)
     assert "compiling" not in out.stderr
 
 
-_read_only_cache = pytest.mark.skipif(
-    os.geteuid() != 0 and not os.environ.get("CI"),
-    reason="read-only mounts in a mount namespace need root (CI runs as root, where this test always runs)")
-
-
 def _seed(folder: Path) -> Path:
     """A copy of the compiled kernel of this tree (its in-tree cache) laid out in
     ``folder`` as numba lays out a cache folder named by NUMBA_CACHE_DIR; the copy's
@@ -165,7 +162,7 @@ def _plan_with_nowhere_to_cache(tmp_path: Path, seed: bool, mode: int = 0o700) -
                           capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
 
 
-@_read_only_cache
+@needs_root  # a mount namespace
 def test_with_nowhere_to_cache_the_kernel_is_cached_in_a_folder_of_the_users_own(tmp_path: Path) -> None:
     """numba gives up with "no locator available" when it can write neither beside the
     sources nor in the user's cache folder (the plan died of it); the kernel then goes to
@@ -178,7 +175,7 @@ def test_with_nowhere_to_cache_the_kernel_is_cached_in_a_folder_of_the_users_own
     assert json.loads(r.stdout)["status"] == "solved"
 
 
-@_read_only_cache
+@needs_root  # a mount namespace
 def test_a_cache_folder_that_others_can_write_to_is_refused(tmp_path: Path) -> None:
     """Compiled code is loaded from the folder: one that others can write to is not used;
     the plan ends with a clear error, not a traceback."""
@@ -211,7 +208,7 @@ def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> N
     assert runs[2].stderr == ""
 
 
-@_read_only_cache
+@needs_root  # a mount namespace
 def test_a_full_disk_leaves_the_kernel_compiled_in_memory(tmp_path: Path) -> None:
     """numba could not write its cache (a full disk): the plan died of "No space left on
     device". Now the process runs the function compiled in memory and says so, does not
