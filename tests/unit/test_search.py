@@ -848,3 +848,14 @@ def test_cspace_kernel_model_agrees_with_the_independent_double(seed: int) -> No
     # and passes all but motions that graze a box closer than the certification's piece
     assert (certified == exact).mean() > 0.99
     assert exact.sum() > 100 and (~exact).sum() > 100
+
+
+def test_stop_condition_is_polled_on_time_across_the_trees_growth() -> None:
+    """The compiled loop stops before an expansion that might not fit, the tree grows, and
+    the loop goes on with what was left of its budget, not with a new one."""
+    stop = StopAfter(3, Status.ABORTED)
+    res = run(WALL_START, WALL_GOAL, BoxWorld(WALL), should_stop=stop, poll_every=400,
+              units_max=WALL_U, k1=0, k2=0)  # breadth first: thousands of nodes
+    assert res.status is Status.ABORTED and stop.seen == 3
+    assert res.stats.nodes_stored > 1024  # the tree grew past its first room on the way
+    assert res.stats.nodes_expanded == 3 * 400

@@ -501,8 +501,9 @@ class Tree:
         """The compiled loop for at most ``max_expansions`` expansions; the kernel's outcome
         code (room is made as the tree grows)."""
         k = self._k
+        end = self.expanded + max_expansions  # the budget goes on across the room made
         while True:
-            code = k.run_search(self.t, *self._model, self.opp, self._scratch, max_expansions)
+            code = k.run_search(self.t, *self._model, self.opp, self._scratch, end - self.expanded)
             if code != k.NEED_ROOM:
                 return int(code)
             self._room(6)
