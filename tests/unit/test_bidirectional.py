@@ -192,6 +192,36 @@ def test_each_node_knows_its_nearest_opposite_node(rounds) -> None:
         assert coords in {tuple(r) for r in opp[d == d.min()].tolist()} | {tuple(gu[:3])}
 
 
+@pytest.mark.parametrize("name", ["one-wall", "three-obstacles"])
+def test_without_the_opposite_terms_each_side_grows_the_sequential_tree(name: str) -> None:
+    """K3 = K4 = 0: the batches, the nearest-opposite queries and OPEN's re-evaluation all
+    run, and change nothing of either tree: each side grows, node for node, the sequential
+    search's tree from its own root (what ``ma2k bench kernel``'s "same trees" compares)."""
+    from ma2k_bus.search import Tree
+    from ma2k_bus.search.bidirectional import Y
+    su, gu, states, motions = task(name)
+    search = SearchConfig(k1=1.0, k2=100.0)
+    cfg = BiConfig(search=search, k3=0.0, k4=0.0, k5=4)
+    sides = [Searcher(X, su[:3], gu[:3], cfg, states), Searcher(Y, gu[:3], su[:3], cfg, states)]
+    batches = None
+    for _ in range(40):
+        if batches is not None:
+            sides[0].receive(batches[1])
+            sides[1].receive(batches[0])
+        ends = [s.run_round() for s in sides]
+        batches = [s.take_batch() for s in sides]
+        assert ends == [None, None]
+    assert min(len(b) for b in batches) > 0 and sides[0]._opp[6][0] > 100  # nodes went both ways
+    for side, root, target in ((sides[0], su, gu), (sides[1], gu, su)):
+        tree = Tree(root[:3], target[:3], search, states)
+        assert tree.run(side.expanded) == 0  # RUNNING: the budget ran out
+        assert (tree.expanded, tree.generated, len(tree)) == (side.expanded, side.generated, len(side))
+        np.testing.assert_array_equal(tree.coords_array(), side.coords_array())
+        np.testing.assert_array_equal(tree.parent, side.parent)
+        np.testing.assert_array_equal(tree.depth, side.depth)
+        np.testing.assert_array_equal(tree.status, side.status)
+
+
 def test_lockstep_stops_when_told_to_after_a_whole_round() -> None:
     su, gu, states, motions = task("three-obstacles")
     cfg = BiConfig(search=SearchConfig(k1=1.0, k2=100.0), k3=1.0, k4=100.0, k5=4)

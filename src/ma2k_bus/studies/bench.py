@@ -447,9 +447,13 @@ def report(*, memory_row: dict[str, Any], rows: list[dict[str, Any]], command: s
                 "--json` process, warm in-process plans (request to micro-steps); the cost of a "
                 "generated node in the sequential search and in the in-process lockstep search "
                 "(heuristics C, K5 = 4, the search alone, the straight distance: a node's cost, the guide "
-                "grid being a cost per plan), and of one bidirectional searcher doing the "
-                "sequential search's own work (K3 = K4 = 0, no peer: what the bidirectional "
-                "bookkeeping adds); encode + decode of one node batch.", "",
+                "grid being a cost per plan), with the collision checks per generated node of "
+                "both; then the same trees: the lockstep search with K3 = K4 = 0, whose sides grow, "
+                "node for node, the sequential search's trees from the start and from the goal "
+                "while the batches, the nearest-opposite queries and OPEN's re-evaluation all run, "
+                "against those two sequential searches run to the same expansions (what the "
+                "bidirectional bookkeeping costs a node, the trees and their collision work being "
+                "the same); encode + decode of one node batch.", "",
                 "```", format_kernel(k), "```"]
     if wholearm_costs:
         out += ["", "## The whole-arm model", "",
@@ -1071,10 +1075,11 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
     """What the compiled kernel costs and gains: the first compile (a process with an empty
     numba cache), a cached process's first and second plan, the whole ``ma2k plan`` process;
     per scenario the cost of a node in the sequential search and in the in-process lockstep
-    search (heuristics C; search alone), and of a bidirectional searcher doing the
-    sequential search's own work (K3 = K4 = 0, no peer: the bookkeeping alone), and the
-    collision checks per generated node (successors' clearances and certified motions) of
-    both; encode + decode per node batch."""
+    search (heuristics C; search alone), and the collision checks per generated node
+    (successors' clearances and certified motions) of both; the same trees: the lockstep
+    search with K3 = K4 = 0 (each side grows the sequential search's tree from its root,
+    with the whole exchange running) against the two sequential searches run to the same
+    expansions; encode + decode per node batch."""
     import re
     import tempfile
 
@@ -1121,13 +1126,21 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
         seq_tree.run(1 << 62)
         sides = [Searcher(role, p, q, cfg, task.states) for role, p, q in ((X, a, b), (Y, b, a))]
         _lockstep_sides(*sides)
-        same_s, same_nodes = float("inf"), 0
+        # the same trees (the test of that: tests/unit/test_bidirectional.py)
+        same_cfg = BiConfig(search=task.config, k3=0.0, k4=0.0, k5=4, meeting="first", lag=1)
+        same_s = twin_s = float("inf")
+        same_nodes = 0
         for _ in range(repeats):
-            side = Searcher(X, a, b, BiConfig(search=task.config, k3=0.0, k4=0.0, k5=100), task.states)
             t0 = time.perf_counter()
-            while side.run_round() is None:
-                pass
-            same_s, same_nodes = min(same_s, time.perf_counter() - t0), side.generated
+            same = run_lockstep(a, b, config=same_cfg, model=task.states)
+            t1 = time.perf_counter()
+            forward, backward = Tree(a, b, task.config, task.states), Tree(b, a, task.config, task.states)
+            forward.run(same.expanded_x)
+            backward.run(same.expanded_y)
+            t2 = time.perf_counter()
+            assert (forward.generated, backward.generated) == (same.nodes_x, same.nodes_y)
+            same_s, twin_s = min(same_s, t1 - t0), min(twin_s, t2 - t1)
+            same_nodes = same.nodes_x + same.nodes_y
         seq_us = seq_s / seq.stats.nodes_generated * 1e6
         bi_nodes = bi.nodes_x + bi.nodes_y
         work_seq = (seq_tree.clearances + seq_tree.certified) / seq_tree.generated
@@ -1137,8 +1150,10 @@ def kernel(*, scenarios: tuple[str, ...] = SHIPPED, repeats: int = 5,
                      "sequential_us_per_node": seq_us, "lockstep_nodes": bi_nodes,
                      "lockstep_us_per_node": bi_s / bi_nodes * 1e6,
                      "lockstep_ratio": bi_s / bi_nodes * 1e6 / seq_us,
-                     "same_work_us_per_node": same_s / same_nodes * 1e6,
-                     "same_work_ratio": same_s / same_nodes * 1e6 / seq_us,
+                     "same_trees_nodes": same_nodes,
+                     "same_trees_lockstep_us_per_node": same_s / same_nodes * 1e6,
+                     "same_trees_sequential_us_per_node": twin_s / same_nodes * 1e6,
+                     "same_trees_ratio": same_s / twin_s,
                      "mean_batch_nodes": bi.batch_nodes / max(1, bi.batches)})
     out["nodes"] = rows
     out["codec"] = [{"batch_nodes": n, **_codec(n)} for n in (6, 24, 96)]
@@ -1154,13 +1169,16 @@ def format_kernel(k: dict[str, Any]) -> str:
              f"whole `ma2k plan --scenario one-wall --json` process (warm cache): {ms(k['plan_process_s'])}"]
     lines += [f"warm in-process plan, {w['scenario']} C: {w['warm_plan_ms']:.1f} ms" for w in k["warm_plans"]]
     lines.append(f"{'scenario':16} {'seq T':>7} {'seq µs/node':>11} {'lockstep T':>10} {'lockstep µs/node':>16} "
-                 f"{'ratio':>6} {'same work µs/node':>17} {'ratio':>6} {'nodes/batch':>11} "
-                 f"{'checks/node seq':>15} {'checks/node lockstep':>20}")
+                 f"{'ratio':>6} {'nodes/batch':>11} {'checks/node seq':>15} {'checks/node lockstep':>20}")
     for r in k["nodes"]:
         lines.append(f"{r['scenario']:16} {r['sequential_nodes']:>7} {r['sequential_us_per_node']:>11.3f} "
                      f"{r['lockstep_nodes']:>10} {r['lockstep_us_per_node']:>16.3f} {r['lockstep_ratio']:>6.2f} "
-                     f"{r['same_work_us_per_node']:>17.3f} {r['same_work_ratio']:>6.2f} {r['mean_batch_nodes']:>11.1f} "
-                     f"{r['sequential_checks_per_node']:>15.2f} {r['lockstep_checks_per_node']:>20.2f}")
+                     f"{r['mean_batch_nodes']:>11.1f} {r['sequential_checks_per_node']:>15.2f} "
+                     f"{r['lockstep_checks_per_node']:>20.2f}")
+    lines.append(f"{'same trees':16} {'T':>7} {'lockstep µs/node':>16} {'sequential µs/node':>18} {'ratio':>6}")
+    for r in k["nodes"]:
+        lines.append(f"{r['scenario']:16} {r['same_trees_nodes']:>7} {r['same_trees_lockstep_us_per_node']:>16.3f} "
+                     f"{r['same_trees_sequential_us_per_node']:>18.3f} {r['same_trees_ratio']:>6.2f}")
     lines += [f"node batch of {c['batch_nodes']:>3} nodes ({c['bytes']} bytes): encode {c['encode_us']:.1f} µs + "
               f"decode {c['decode_us']:.1f} µs" for c in k["codec"]]
     return "\n".join(lines)
