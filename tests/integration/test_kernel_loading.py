@@ -193,7 +193,9 @@ def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> N
     from ma2k_bus.search import compiled
     sub = _seed(tmp_path / "cache")
     assert (sub / compiled._stamp_path(compiled.kernel()).name).exists()  # the copy is warm
-    entries = list(sub.glob("kernel.run_search-*.nbc"))  # (a worked-on tree may hold older ones)
+    # path_to_root: a plan calls it, and it compiles in a moment (a worked-on tree may hold
+    # older entries)
+    entries = list(sub.glob("kernel.path_to_root-*.nbc"))
     assert entries
     for entry in entries:
         entry.write_bytes(entry.read_bytes()[:100])
@@ -202,7 +204,7 @@ def test_an_unreadable_entry_of_the_cache_is_compiled_again(tmp_path: Path) -> N
     for r in runs:
         assert r.returncode == 0, r.stderr
         assert json.loads(r.stdout)["status"] == "solved"
-    assert "unreadable entry for run_search" in runs[0].stderr and "compiling it again" in runs[0].stderr
+    assert "unreadable entry for path_to_root" in runs[0].stderr and "compiling it again" in runs[0].stderr
     assert runs[1].stderr.startswith("compiling the search kernel, once: ")
     assert "unreadable" not in runs[1].stderr + runs[2].stderr
     assert runs[2].stderr == ""
@@ -214,12 +216,13 @@ def test_a_full_disk_leaves_the_kernel_compiled_in_memory(tmp_path: Path) -> Non
     device". Now the process runs the function compiled in memory and says so, does not
     stamp the cache warm, and the next process compiles what is missing again, saying so.
     A copy of the compiled kernel in a filesystem of its own (a tmpfs in a mount namespace),
-    run_search's entries and the stamp taken out and the rest of the space filled."""
+    the entries of path_to_root (which a plan calls, and which compiles in a moment) and the
+    stamp taken out and the rest of the space filled."""
     sub = _seed(tmp_path / "seed")
     cache = tmp_path / "cache"
     cache.mkdir()
     script = (f"mount -t tmpfs -o size=256m tmpfs {cache} && cp -r {tmp_path / 'seed'}/. {cache}/ && "
-              f"rm {cache / sub.name}/kernel.run_search-* {cache / sub.name}/ma2k-kernel-*.warm && "
+              f"rm {cache / sub.name}/kernel.path_to_root-* {cache / sub.name}/ma2k-kernel-*.warm && "
               f"(cat /dev/zero > {cache}/filler 2>/dev/null; true) && "
               f"for i in 1 2; do {MA2K} plan --scenario one-wall --json > {tmp_path}/plan$i.json "
               f"2> {tmp_path}/plan$i.err || exit 1; done; ls {cache / sub.name} > {tmp_path}/left")
