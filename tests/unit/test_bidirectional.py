@@ -199,6 +199,8 @@ def test_without_the_opposite_terms_each_side_grows_the_sequential_tree(name: st
     search's tree from its own root (what ``ma2k bench kernel``'s "same trees" compares)."""
     from ma2k_bus.search import Tree
     from ma2k_bus.search.bidirectional import Y
+    from ma2k_bus.search.compiled import kernel
+    k = kernel()
     su, gu, states, motions = task(name)
     search = SearchConfig(k1=1.0, k2=100.0)
     cfg = BiConfig(search=search, k3=0.0, k4=0.0, k5=4)
@@ -211,10 +213,11 @@ def test_without_the_opposite_terms_each_side_grows_the_sequential_tree(name: st
         ends = [s.run_round() for s in sides]
         batches = [s.take_batch() for s in sides]
         assert ends == [None, None]
-    assert min(len(b) for b in batches) > 0 and sides[0]._opp[6][0] > 100  # nodes went both ways
+    assert min(len(b) for b in batches) > 0
+    assert min(s._opp[6][k.ON_OPP] for s in sides) > 100  # opposite nodes taken in, both ways
     for side, root, target in ((sides[0], su, gu), (sides[1], gu, su)):
         tree = Tree(root[:3], target[:3], search, states)
-        assert tree.run(side.expanded) == 0  # RUNNING: the budget ran out
+        assert tree.run(side.expanded) == k.RUNNING  # the budget ran out
         assert (tree.expanded, tree.generated, len(tree)) == (side.expanded, side.generated, len(side))
         np.testing.assert_array_equal(tree.coords_array(), side.coords_array())
         np.testing.assert_array_equal(tree.parent, side.parent)
