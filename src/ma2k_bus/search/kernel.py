@@ -1373,8 +1373,8 @@ def _expand(I, S, F, C, P, R, G, HK, HV, BP, H, B, OI, OC, OG, CELLS, OWN_MAX, O
 #     OPEN node + 1 (0: none; zeros, so that a new index writes only the cells its nodes
 #     reach), its record's number in SUB (column 2, while it holds opposite nodes), its
 #     place in the list of the cells that hold own OPEN nodes now (column 4, while it does:
-#     entry i of column 3 is the i-th such cell, its low corner in columns 7–9; column 6 is
-#     not used); in columns 10–15 (BOX) the bounding box of the cell's opposite nodes;
+#     entry i of column 3 is the i-th such cell, its low corner in columns 7–9; columns 5
+#     and 6 are not used); in columns 10–15 (BOX) the bounding box of the cell's opposite nodes;
 #     OWN_MAX (ncells,) a bound of the nearest-opposite distance of the cell's own OPEN
 #     nodes;
 #   OCNT int64 counters (below); OSCR float64 scratch;
